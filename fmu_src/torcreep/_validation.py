@@ -1,0 +1,120 @@
+"""Input checks shared by every model function.
+
+Bad input raises a :class:`ValueError` that names the parameter, the value
+and the accepted range. Input that is valid but outside the range the report
+calibrated the model on emits a :class:`CalibrationRangeWarning`, once per
+cause (see :func:`warn_once`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings"]
+
+
+class CalibrationRangeWarning(UserWarning):
+    """An input lies outside the range the report calibrated the model on."""
+
+
+_WARNED: set[str] = set()
+
+
+def warn_once(cause: str, message: str) -> None:
+    """Emit a :class:`CalibrationRangeWarning` the first time ``cause`` occurs.
+
+    Parameters
+    ----------
+    cause : str
+        Key that identifies the cause (for example ``"p_m below calibration"``).
+        The warning is issued only the first time this key is seen in a process
+        (or since :func:`reset_warnings`).
+    message : str
+        Text of the warning.
+    """
+    if cause in _WARNED:
+        return
+    _WARNED.add(cause)
+    warnings.warn(message, CalibrationRangeWarning, stacklevel=3)
+
+
+def reset_warnings() -> None:
+    """Forget which calibration-range warnings were already issued."""
+    _WARNED.clear()
+
+
+def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        return f"{left}{lo:g}, {hi:g}{right}{u}"
+    if lo is not None:
+        return f"{'>' if lo_open else '>='} {lo:g}{u}"
+    if hi is not None:
+        return f"{'<' if hi_open else '<='} {hi:g}{u}"
+    return "finite numbers"
+
+
+def check_range(
+    name: str,
+    value,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    unit: str = "",
+    allow_inf: bool = False,
+):
+    """Raise ValueError unless every element of ``value`` is finite and in range.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name used in the message.
+    value : float or array_like
+        Value(s) to check.
+    lo, hi : float, optional
+        Bounds of the accepted range; ``None`` for unbounded.
+    lo_open, hi_open : bool
+        Whether the bounds are excluded.
+    unit : str
+        Unit printed after the range (for example ``"N"``).
+    allow_inf : bool
+        Accept +inf (used for caps such as ``kx`` that may be unlimited).
+
+    Returns
+    -------
+    value
+        The input, unchanged, so the call can be used inline.
+    """
+    rng = _range_text(lo, hi, lo_open, hi_open, unit)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        v = float(value)
+        bad = math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0))
+        if not bad:
+            bad = (
+                (lo is not None and (v <= lo if lo_open else v < lo))
+                or (hi is not None and (v >= hi if hi_open else v > hi))
+            )
+        if bad:
+            raise ValueError(f"{name} = {value!r} is outside the accepted range {rng}")
+        return value
+    arr = np.asarray(value, dtype=float)
+    ok = ~np.isnan(arr) & (np.isfinite(arr) | (allow_inf & (arr > 0)))
+    with np.errstate(invalid="ignore"):
+        if lo is not None:
+            ok &= arr > lo if lo_open else arr >= lo
+        if hi is not None:
+            ok &= arr < hi if hi_open else arr <= hi
+    if not np.all(ok):
+        idx = np.unravel_index(int(np.argmin(ok)), arr.shape) if arr.ndim else ()
+        where = f"[{', '.join(str(i) for i in idx)}]" if idx else ""
+        raise ValueError(
+            f"{name}{where} = {float(arr[idx])!r} is outside the accepted range {rng}"
+        )
+    return value

@@ -1,0 +1,159 @@
+"""The twin-disc rig variant of the TOR product model (report 4.2, Eq. 10, R14)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import check_range
+from .catalogue import Product
+from .contact import line_contact_half_width, line_contact_load
+from .creep import adhesion_coefficient, tor_creep_force_vec
+from .polach import POLACH_REPORT, PolachParameters
+from .tor import (
+    _consumption_rate,
+    capped_mass,
+    check_calibration_range,
+    creepage_factor,
+    pressure_factor,
+    tor_friction_coefficient,
+)
+
+__all__ = ["TwinDiscRig", "TwinDiscResult", "simulate_twin_disc"]
+
+
+@dataclass(frozen=True)
+class TwinDiscRig:
+    """A twin-disc rig (defaults: SUROS, R21).
+
+    Attributes
+    ----------
+    disc_radius : float
+        Radius of both discs (47 mm diameter). [m]
+    disc_width : float
+        Contact width. [m]
+    speed : float
+        Rolling speed (400 rpm on 23.5 mm radius, about 0.98 m/s). [m/s]
+    E : float
+        Young's modulus. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+    rig_factor : float
+        Factor on the applied mass (section 4.3.1: 5 to fit twin-disc and
+        full-scale data with one parameter set, R14). [-]
+    """
+
+    disc_radius: float = 0.0235
+    disc_width: float = 0.010
+    speed: float = 400.0 / 60.0 * 2.0 * math.pi * 0.0235
+    E: float = 210e9
+    nu: float = 0.3
+    rig_factor: float = 5.0
+
+    def __post_init__(self):
+        check_range("disc_radius", self.disc_radius, 0.0, lo_open=True, unit="m")
+        check_range("disc_width", self.disc_width, 0.0, lo_open=True, unit="m")
+        check_range("speed", self.speed, 0.0, unit="m/s")
+        check_range("rig_factor", self.rig_factor, 0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class TwinDiscResult:
+    """Per-cycle result of :func:`simulate_twin_disc`.
+
+    Attributes
+    ----------
+    mu : ndarray
+        Friction coefficient of each cycle (Eq. 8). [-]
+    adhesion : ndarray
+        Adhesion coefficient T/N at the cycle's creepage (Eq. 2). [-]
+    mass : ndarray
+        Product mass in the contact entering each cycle, after that cycle's
+        application. [kg]
+    consumed : ndarray
+        Mass consumed in each cycle. [kg]
+    """
+
+    mu: np.ndarray
+    adhesion: np.ndarray
+    mass: np.ndarray
+    consumed: np.ndarray
+
+
+def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6, *,
+                       mu_clean: float = 0.58, polach: PolachParameters | None = None,
+                       rig: TwinDiscRig = TwinDiscRig(), initial_mass: float = 0.0,
+                       ) -> TwinDiscResult:
+    """Simulate a twin-disc test log of applications and load cycles (Eq. 10).
+
+    Parameters
+    ----------
+    product : Product
+        Table 7 parameters.
+    applied_mass : array_like
+        Weighed mass applied before each cycle (0 where none). [kg]
+    creepage : float or array_like
+        Creepage of each cycle. [-]
+    p0 : float or array_like
+        Peak Hertz pressure of each cycle. [Pa]
+    mu_clean : float
+        Clean friction coefficient (R4). [-]
+    polach : PolachParameters, optional
+        Clean-curve parameters; default the report's with mu0 = mu_clean.
+    rig : TwinDiscRig
+        Disc geometry, speed and the rig factor on applied mass (R14).
+    initial_mass : float
+        Product mass in the contact before the first cycle. [kg]
+
+    Returns
+    -------
+    TwinDiscResult
+
+    Notes
+    -----
+    Report Equation 10: m^j + dm^j = m^{j-1} + m_a^j. Each cycle: add the
+    application (times the rig factor, R14); friction from the entering mass
+    (Eq. 4, 8); consume dm (Eq. 3, 5-7) with m0 = the most recent
+    application (R7) and p_m = (pi/4) p0 (R9). The adhesion is the clean
+    Polach curve of the equivalent ellipse (R17) scaled by mu/mu_clean (Eq. 2).
+    """
+    applied = np.asarray(applied_mass, dtype=float).ravel()
+    n = applied.size
+    check_range("applied_mass", applied, 0.0, unit="kg")
+    check_range("initial_mass", initial_mass, 0.0, unit="kg")
+    cx = np.broadcast_to(np.asarray(creepage, dtype=float), (n,)).copy()
+    p0v = np.broadcast_to(np.asarray(p0, dtype=float), (n,)).copy()
+    check_range("creepage", cx, -1.0, 1.0)
+    check_range("p0", p0v, 0.0, lo_open=True, unit="Pa")
+    params = polach or PolachParameters(mu_clean, POLACH_REPORT.kA, POLACH_REPORT.kS,
+                                        POLACH_REPORT.A, POLACH_REPORT.B)
+    mu_clean = params.mu0
+    check_range("mu_clean", mu_clean, product.mu_TOR, 2.0, lo_open=True)
+    p_mean = 0.25 * math.pi * p0v
+    check_calibration_range(p_mean, cx, source="twin-disc")
+    f_p = pressure_factor(p_mean, product.kp)
+    f_c = creepage_factor(cx, 0.0, product.kc)
+    disc = dict(disc_radius_1=rig.disc_radius, disc_radius_2=rig.disc_radius, E=rig.E, nu=rig.nu)
+    a = line_contact_half_width(p0v, **disc)
+    Q = line_contact_load(p0v, rig.disc_width, **disc)
+    b = np.full(n, 2.0 * rig.disc_width / math.pi)
+    Fx, Fy = tor_creep_force_vec(Q, rig.speed, cx, 0.0, 0.0, mu_clean, a, b, rig.E, rig.nu, params)
+    adh_clean = adhesion_coefficient(Fx, Fy, Q)
+
+    effective = applied * rig.rig_factor
+    mass = np.empty(n)
+    consumed = np.empty(n)
+    m = float(initial_mass)
+    m0 = 0.0
+    for j in range(n):  # Eq. 10 is sequential in the cycles
+        if effective[j] > 0.0:
+            m += effective[j]
+            m0 = effective[j]
+        mass[j] = m
+        dm = float(_consumption_rate(m, m0, product, f_p[j], f_c[j]))
+        consumed[j] = dm
+        m -= dm
+    mu = tor_friction_coefficient(capped_mass(mass, product.kx), mu_clean, product.mu_TOR, product.km)
+    return TwinDiscResult(mu=mu, adhesion=adh_clean * mu / mu_clean, mass=mass, consumed=consumed)

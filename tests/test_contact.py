@@ -1,0 +1,139 @@
+"""Hertz contact and Kalker's coefficients (R16-R18)."""
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import torcreep
+from torcreep.contact import contact_modulus, hertz_shape
+
+E, NU = 210e9, 0.3
+ESTAR = E / (2 * (1 - NU**2))
+
+
+def test_sphere_on_plane_closed_form():
+    # Equal crossed cylinders = sphere on a plane (Johnson 1985, eq. 4.22):
+    # a = b = (3 Q R / (4 E*))^(1/3). Exact branch: round-off tolerance.
+    R, Q = 0.3, 50e3
+    e = torcreep.hertz_ellipse(Q, wheel_radius=R, rail_profile_radius=R, E=E, nu=NU)
+    expected = (3 * Q * R / (4 * ESTAR)) ** (1 / 3)
+    assert e.a == pytest.approx(expected, rel=1e-14)
+    assert e.b == pytest.approx(expected, rel=1e-14)
+    # p0 = 3Q/(2 pi a^2), p_m = Q/(pi a^2)
+    assert e.p_max == pytest.approx(3 * Q / (2 * math.pi * expected**2), rel=1e-13)
+
+
+def test_nearly_circular_contact_joins_the_closed_form():
+    # Curvature ratio 1 + 1e-6: the root-finding branch must meet the
+    # closed form; a changes by O(1e-6) relative, so rtol 1e-5.
+    R, Q = 0.3, 50e3
+    e = torcreep.hertz_ellipse(Q, wheel_radius=R, rail_profile_radius=R * (1 - 1e-6), E=E, nu=NU)
+    expected = (3 * Q * R / (4 * ESTAR)) ** (1 / 3)
+    assert e.a == pytest.approx(expected, rel=1e-5)
+    assert e.b == pytest.approx(expected, rel=1e-5)
+
+
+def _elliptic_K_E_by_quadrature(m):
+    K = quad(lambda t: 1 / math.sqrt(1 - m * math.sin(t) ** 2), 0, math.pi / 2, epsabs=0, epsrel=1e-13)[0]
+    Ee = quad(lambda t: math.sqrt(1 - m * math.sin(t) ** 2), 0, math.pi / 2, epsabs=0, epsrel=1e-13)[0]
+    return K, Ee
+
+
+@pytest.mark.parametrize("R_wheel,R_rail", [(0.46, 0.30), (0.46, 0.08), (0.30, 0.46), (0.5, 1.2)])
+def test_elliptical_contact_satisfies_hertz_equations(R_wheel, R_rail):
+    # Independent check: put the returned semi-axes back into Hertz's defining
+    # equations (Johnson 1985, eqs. 4.39-4.40), with elliptic integrals from
+    # numerical quadrature rather than scipy.special. Tolerance 1e-9 covers
+    # quadrature error (1e-13) and the root solve (1e-15).
+    Q = 80e3
+    e = torcreep.hertz_ellipse(Q, wheel_radius=R_wheel, rail_profile_radius=R_rail, E=E, nu=NU)
+    A_x, B_y = 1 / (2 * R_wheel), 1 / (2 * R_rail)
+    major, minor = max(e.a, e.b), min(e.a, e.b)
+    A_small, B_large = (A_x, B_y) if e.a >= e.b else (B_y, A_x)
+    assert A_small <= B_large  # the major axis lies along the smaller curvature
+    m = 1 - (minor / major) ** 2
+    K, Ee = _elliptic_K_E_by_quadrature(m)
+    p0 = 3 * Q / (2 * math.pi * major * minor)
+    A_back = p0 / ESTAR * minor / (m * major**2) * (K - Ee)
+    B_back = p0 / ESTAR * minor / (m * major**2) * ((major / minor) ** 2 * Ee - K)
+    assert A_back == pytest.approx(A_small, rel=1e-9)
+    assert B_back == pytest.approx(B_large, rel=1e-9)
+
+
+def test_default_wheel_on_rail_is_longer_along_rolling_direction():
+    # R = 0.46 m wheel (A = 1.09 1/m) on a 0.30 m head (B = 1.67 1/m):
+    # smaller curvature along x, so a > b (R16).
+    e = torcreep.hertz_ellipse(80e3)
+    assert e.a > e.b
+    ca, cb = hertz_shape(0.46, 0.30)
+    assert e.a == pytest.approx(ca * 80e3 ** (1 / 3), rel=1e-15)
+
+
+def test_twin_disc_equivalent_ellipse_matches_report():
+    # R17: lateral semi-axis 2L/pi = 6.37 mm for L = 10 mm (report, Figure 32);
+    # contact area and length kept; p_m = (pi/4) p0 = 1178 MPa at p0 = 1500 MPa (R9).
+    e = torcreep.twin_disc_ellipse(1500e6, disc_width=0.010)
+    assert e.b == pytest.approx(6.37e-3, abs=0.005e-3)
+    b_l = torcreep.line_contact_half_width(1500e6)
+    assert e.a == b_l
+    assert e.area == pytest.approx(2 * b_l * 0.010, rel=1e-15)
+    assert e.p_mean == pytest.approx(1178e6, rel=1e-3)
+    # line contact relation p0 = 2 Q / (pi b L) (Johnson 1985, eq. 4.45)
+    assert 2 * e.Q / (math.pi * b_l * 0.010) == pytest.approx(1500e6, rel=1e-14)
+    # b_l = sqrt(4 Q R / (pi L E*)), R = 23.5/2 mm (Johnson 1985, eq. 4.43)
+    R = 0.0235 / 2
+    assert b_l == pytest.approx(math.sqrt(4 * e.Q * R / (math.pi * 0.010 * contact_modulus(E, NU))), rel=1e-13)
+
+
+# --- Kalker ---------------------------------------------------------------------------
+
+def _table_rows():
+    path = Path(torcreep.__file__).parent / "data" / "kalker_creep_coefficients.csv"
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_package_copy_of_kalker_table_equals_the_shared_one():
+    shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "kalker_creep_coefficients.csv"
+    if not shared.exists():
+        pytest.skip(f"shared data not beside the checkout ({shared})")
+    ours = Path(torcreep.__file__).parent / "data" / "kalker_creep_coefficients.csv"
+    assert ours.read_text().split() == shared.read_text().split()
+
+
+@pytest.mark.parametrize("row", _table_rows(), ids=lambda r: f"{r['side']}={r['g']}")
+@pytest.mark.parametrize("nu,col", [(0.0, "nu0"), (0.25, "nu025"), (0.5, "nu05")])
+def test_kalker_reproduces_table_nodes(row, nu, col):
+    # Table nodes are reproduced to round-off: interpolation weights are 0/1.
+    g = float(row["g"])
+    ratio = g if row["side"] == "a_over_b" else 1 / g
+    c = torcreep.kalker_coefficients(ratio, nu)
+    expected = [float(row[f"C11_{col}"]), float(row[f"C22_{col}"]), float(row[f"C23_{col}"])]
+    np.testing.assert_allclose(c, expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.1, 0.25, 0.3, 0.4, 0.5])
+def test_kalker_is_smooth_between_nodes_and_across_sides(nu):
+    # Continuity: on a fine grid of a/b from 0.02 to 50 no step between neighbours
+    # exceeds 2 % of the value (table steps are 1-10 % per 0.1 in g; grid 200x finer).
+    ratios = np.geomspace(0.02, 50, 4000)
+    c = np.array([torcreep.kalker_coefficients(r, nu) for r in ratios])
+    steps = np.abs(np.diff(c, axis=0)) / c[:-1]
+    assert steps.max() < 0.02
+    # c22 grows as the contact gets longer in the rolling direction, and so does
+    # c11 from a/b = 0.4 on (Kalker's own table dips slightly below that at nu = 0.5)
+    assert np.all(np.diff(c[:, 1]) >= -1e-12)
+    assert np.all(np.diff(c[ratios >= 0.4, 0]) >= -1e-12)
+
+
+def test_kalker_asymptote_small_g():
+    # Kalker: c11 -> pi^2 / (4 (1 - nu)), c22 -> pi^2/4 as a/b -> 0. Our
+    # asymptotes are scaled to meet the table at g = 0.1, so at g = 0.001 they
+    # agree with Kalker's limit to the scaling (table 2.51 vs limit 2.467: 2 %).
+    c11, c22, _ = torcreep.kalker_coefficients(0.001, 0.0)
+    assert c11 == pytest.approx(math.pi**2 / 4, rel=0.02)
+    assert c22 == pytest.approx(math.pi**2 / 4, rel=0.02)
