@@ -5,16 +5,17 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Product", "load_catalogue", "get_product", "builtin_catalogue_path", "PRODUCT_KEYS"]
+__all__ = ["Product", "ProductParams", "load_catalogue", "get_product", "builtin_catalogue_path", "PRODUCT_KEYS"]
 
 # key: (SI unit, lower bound, lower bound open, upper bound, description)
 PRODUCT_KEYS: dict[str, tuple[str, float | None, bool, float | None, str]] = {
@@ -33,6 +34,25 @@ PRODUCT_KEYS: dict[str, tuple[str, float | None, bool, float | None, str]] = {
     "k_cycle_scale": ("1", 0.0, True, None, "cycle constant of k(m, N) (Table 8)"),
 }
 _UNIT_FACTORS = {"kg": {"kg": 1.0, "g": 1e-3}, "1": {"1": 1.0, "-": 1.0, "": 1.0}}
+
+
+class ProductParams(NamedTuple):
+    """The numeric parameters of a :class:`Product` (same names and units),
+    as a plain tuple of floats that compiled code (numba) accepts."""
+
+    k0: float
+    km1: float
+    km2: float
+    kp: float
+    kc: float
+    ki1: float
+    ki2: float
+    mu_TOR: float
+    km: float
+    kx: float
+    kx0: float
+    k_mass_scale: float
+    k_cycle_scale: float
 
 
 @dataclass(frozen=True)
@@ -90,6 +110,11 @@ class Product:
     description: str = ""
     type: str = ""
     k_source: str = ""
+
+    @property
+    def params(self) -> ProductParams:
+        """The numeric parameters as a :class:`ProductParams` tuple."""
+        return ProductParams(*(float(getattr(self, k)) for k in ProductParams._fields))
 
 
 def builtin_catalogue_path() -> Path:
@@ -207,8 +232,3 @@ def get_product(name: str, catalogue_file: str | os.PathLike | None = None) -> P
             f"product = {name!r} is not in the catalogue ({src}); "
             f"known products: {', '.join(cat)}")
     return cat[name]
-
-
-def product_fields() -> list[str]:
-    """Names of the numeric model parameters of a :class:`Product`."""
-    return [f.name for f in fields(Product) if f.name in PRODUCT_KEYS]

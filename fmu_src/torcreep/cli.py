@@ -68,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--speed", type=float, default=10.0, help="speed [m/s] (default 10)")
     demo.set_defaults(func=_cmd_demo)
 
+    from .field_cli import add_field_parser
+
+    add_field_parser(sub)
     return parser
 
 

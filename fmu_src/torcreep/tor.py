@@ -28,6 +28,8 @@ __all__ = [
 
 #: Reference mean pressure of Eq. 5: SUROS condition 1, p0 = 1500 MPa -> (pi/4) p0 (R9). [Pa]
 P_MEAN_REF = 1178e6
+#: Smallest normal double: floor of divisors that may be zero (no NaN, no branch). [kg]
+TINY = float(np.finfo(float).tiny)
 #: Reference creepage of Eq. 6 (SUROS condition 1, c_x = 1 %). [-]
 CREEPAGE_REF = 0.01
 #: Calibrated range of the mean pressure: p0 900-1800 MPa in the twin-disc (R8). [Pa]
@@ -153,7 +155,7 @@ def creepage_factor(cx, cy, kc):
     -----
     Report Equation 6; spin does not enter. Fitted on two creepage levels.
     """
-    return np.maximum(0.0, 1.0 + kc * (np.hypot(cx, cy) / CREEPAGE_REF - 1.0))
+    return np.maximum(0.0, 1.0 + kc * (np.sqrt(cx * cx + cy * cy) / CREEPAGE_REF - 1.0))
 
 
 def interaction_factor(m_c, ki1, ki2):
@@ -203,7 +205,8 @@ def consumption_rate(m, m0, product: Product, f_p=1.0, f_c=1.0):
     Notes
     -----
     Report Equations 3, 4 and 7. m_c = min(m, kx); m0 = min(m0, kx0). Where
-    m0 = 0 (no application yet, mass from elsewhere) the saturation term is 1.
+    m0 = 0 (no application yet, mass from elsewhere) the saturation term is 1
+    (m0 km2 is floored at the smallest normal double, 2.2e-308 kg).
     """
     _check_masses(m=m, m0=m0)
     check_range("f_p", f_p, 0.0)
@@ -211,11 +214,12 @@ def consumption_rate(m, m0, product: Product, f_p=1.0, f_c=1.0):
     return _consumption_rate(m, m0, product, f_p, f_c)
 
 
-def _consumption_rate(m, m0, product: Product, f_p, f_c):
+def _consumption_rate(m, m0, product, f_p, f_c):
+    # Pure arithmetic (no np.where / errstate) so that numba compiles the same
+    # source for the field simulator's loop; TINY guards m0 = 0 (R8 docstring).
     m_c = np.minimum(m, product.kx)
-    den = np.minimum(m0, product.kx0) * product.km2
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        sat = np.where(den > 0.0, 1.0 - np.exp(-m_c / np.where(den > 0.0, den, 1.0)), 1.0)
+    den = np.maximum(np.minimum(m0, product.kx0) * product.km2, TINY)
+    sat = 1.0 - np.exp(-m_c / den)
     f_i = interaction_factor(m_c, product.ki1, product.ki2)
     rate = product.k0 + product.km1 * sat * f_p * f_c * f_i
     return np.minimum(m, rate)
@@ -294,11 +298,15 @@ def wheel_rail_interaction(m_rail, m_wheel, N, m0, product: Product, mu_clean, f
         check_range("mu_clean", mu_clean, product.mu_TOR, 2.0, lo_open=True)
         check_range("f_p", f_p, 0.0)
         check_range("f_c", f_c, 0.0)
+    return _interaction(m_rail, m_wheel, N, m0, product, mu_clean, f_p, f_c)
+
+
+def _interaction(m_rail, m_wheel, N, m0, product, mu_clean, f_p, f_c):
+    # R11 steps 1-5; pure arithmetic, compiled by numba in torcreep._fastloop.
     m = m_rail + m_wheel
     mu = tor_friction_coefficient(np.minimum(m, product.kx), mu_clean, product.mu_TOR, product.km)
     dm = _consumption_rate(m, m0, product, f_p, f_c)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        keep = np.where(m > 0.0, 1.0 - dm / np.where(m > 0.0, m, 1.0), 0.0)
+    keep = 1.0 - dm / np.maximum(m, TINY)  # m = 0: dm = 0, keep = 1, nothing to keep
     r = m_rail * keep
     w = m_wheel * keep
     k = distribution_ratio(np.maximum(r, w), N, product)

@@ -1,0 +1,43 @@
+"""Regenerate docs/figures/ from the built-in scenarios (the report's Figures 47-52).
+
+    python docs/make_figures.py
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import warnings
+from pathlib import Path
+
+from torcreep import CalibrationRangeWarning
+from torcreep.field_cli import run_study, write_outputs
+from torcreep.scenario import load_study
+
+FIGURES = Path(__file__).resolve().parent / "figures"
+# (scenario, output figure, file name in docs/figures)
+WANTED = [
+    ("fig47", "track.png", "fig47_track.png"),
+    ("fig47", "passes.png", "fig49_passes.png"),
+    ("fig48", "creepages.png", "fig48_creepages.png"),
+    ("fig50", "passes.png", "fig50_single_application.png"),
+    ("fig51", "products.png", "fig51_products.png"),
+    ("fig52", "patterns.png", "fig52_patterns.png"),
+]
+
+
+def main() -> None:
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationRangeWarning)
+        for name in sorted({s for s, _, _ in WANTED}):
+            study = load_study(name)
+            result, comparisons = run_study(study)
+            write_outputs(study, result, comparisons, Path(tmp) / name)
+        for name, produced, target in WANTED:
+            shutil.copyfile(Path(tmp) / name / produced, FIGURES / target)
+            print(f"docs/figures/{target}  <- scenario {name} ({produced})")
+
+
+if __name__ == "__main__":
+    main()
