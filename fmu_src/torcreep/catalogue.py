@@ -133,10 +133,20 @@ def _bound_text(lo, lo_open, hi, unit):
 
 def _parse_file(path: Path) -> dict[str, Product]:
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+        text = Path(path).read_text()
     except FileNotFoundError:
         raise ValueError(f"catalogue_file = '{path}' does not exist") from None
+    return _parse_text(text, path)
+
+
+# Read once at import: inside an FMU the package folder may be deleted by the
+# host after the first instance, while the module stays in sys.modules.
+_BUILTIN_TEXT = builtin_catalogue_path().read_text()
+
+
+def _parse_text(text: str, path) -> dict[str, Product]:
+    try:
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"catalogue_file = '{path}' is not valid TOML: {exc}") from None
     units = doc.get("units", {})
@@ -211,7 +221,7 @@ def load_catalogue(path: str | os.PathLike | None = None,
     """
     cat: dict[str, Product] = {}
     if include_builtin:
-        cat.update(_parse_file(builtin_catalogue_path()))
+        cat.update(_parse_text(_BUILTIN_TEXT, builtin_catalogue_path()))
     if path is not None and str(path) != "":
         cat.update(_parse_file(Path(path)))
     return cat

@@ -330,8 +330,7 @@ def twin_disc_ellipse(p0: float, disc_width: float = 0.010, **disc) -> ContactEl
 _NU_NODES = (0.0, 0.25, 0.5)
 
 
-@functools.lru_cache(maxsize=1)
-def _kalker_table() -> dict[str, np.ndarray]:
+def _load_kalker_table() -> dict[str, np.ndarray]:
     """{'a_over_b': array (10, 3, 3), 'b_over_a': ...}: [g index, (c11,c22,c23), nu]."""
     text = resources.files("torcreep").joinpath("data/kalker_creep_coefficients.csv").read_text()
     rows = list(csv.DictReader(text.splitlines()))
@@ -346,6 +345,14 @@ def _kalker_table() -> dict[str, np.ndarray]:
         out[side] = arr
         out[side + "_g"] = np.array([float(r["g"]) for r in sel])
     return out
+
+
+# Loaded once at import (an FMU host may delete the package folder later).
+_KALKER_TABLE = _load_kalker_table()
+
+
+def _kalker_table() -> dict[str, np.ndarray]:
+    return _KALKER_TABLE
 
 
 def _asymptotes(side: str, g: float, nu: float) -> np.ndarray:

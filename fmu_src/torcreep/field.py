@@ -294,11 +294,11 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
     (:func:`torcreep.tor.wheel_rail_interaction`) in an order that respects
     its dependencies, and equal :func:`simulate_field_reference`.
     """
-    from . import _fastloop
-
     if engine not in ("auto", "compiled", "diagonal"):
         raise ValueError(f"engine = {engine!r} is not one of 'auto', 'compiled', 'diagonal'")
     if engine == "auto":
+        from . import _fastloop  # not imported on the FMU's path (engine="diagonal")
+
         engine = "compiled" if _fastloop.available() else "diagonal"
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -317,7 +317,7 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                                   summaries, bar)
     if bar is not None:
         bar.close()
-    adh = np.asarray(pre["adh_clean"])[np.array(kept) - 1]
+    adh = np.asarray(pre["adh_clean"])[np.array(kept, dtype=np.int64) - 1]
     out["adhesion"] = adh[:, None] * out["mu"] / sc.polach.mu0
     n_app = int(np.count_nonzero(pre["apply"]))
     ledger = _ledger(n_app * pre["band"], n_app * sc.applicator.dose, rail, 0.0, consumed, carried)

@@ -1,0 +1,32 @@
+"""An empty PythonFMU slave with TorCreep's variables: the benchmark's baseline.
+
+Its doStep does nothing; the difference to TorCreep is the cost of the model.
+"""
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+
+from torcreep.cosim import INPUTS, OUTPUTS, RailParameters
+from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
+
+
+class TorCreepEmpty(Fmi2Slave):
+
+    description = "Empty slave with the TorCreep interface (benchmark baseline)"
+
+    def __init__(self, n_wheels: int = 4, **kwargs):
+        super().__init__(**kwargs)
+        self.params = RailParameters()
+        self.specs = variable_specs(n_wheels)
+        self.u = np.zeros((len(INPUTS), n_wheels))
+        self.y = np.zeros((len(OUTPUTS), n_wheels))
+        register_variables(self, self.specs)
+
+    def global_value(self, name):
+        return 0
+
+    def to_xml(self, model_options=dict()):
+        return complete_model_description(super().to_xml(model_options), self.specs)
+
+    def do_step(self, current_time, step_size):
+        return True

@@ -1,0 +1,104 @@
+"""TorCreep: the FMI 2.0 co-simulation slave (PythonFMU) of torcreep.
+
+One instance is one rail with n wheels running over it. The physics and the
+track state live in :class:`torcreep.cosim.RailCoSimulation`; this class only
+registers the variables (:mod:`torcreep.fmu_interface`), forwards each step
+and keeps the host informed. Build with ``python build_fmu.py``.
+
+The module has a name of its own (``torcreep_slave``) because inside a Python
+host all FMUs share one interpreter and one ``sys.modules``.
+"""
+
+import traceback
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+from torcreep import __version__
+from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
+from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
+
+
+class TorCreep(Fmi2Slave):
+
+    author = "torcreep developers"
+    description = (
+        "Wheel-rail creep forces with top-of-rail friction products on one rail with n wheels: "
+        "Polach creep forces scaled by mu/mu_clean (Eq. 2), TOR product consumption (Eq. 3-7), "
+        "mass to friction (Eq. 8), pick-up and carry-on (Eq. 9, Table 8). Forces are those of "
+        "the rail on the wheel and oppose the creepage (Kalker's sign convention).")
+    version = __version__
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=35.0, step_size=0.01)
+
+    def __init__(self, n_wheels: int = 4, **kwargs):
+        super().__init__(**kwargs)
+        self.n_wheels = n_wheels
+        self.params = RailParameters()
+        self.model = None
+        self.specs = variable_specs(n_wheels)
+        self.u = np.zeros((len(INPUTS), n_wheels))
+        self.y = np.zeros((6, n_wheels))
+        register_variables(self, self.specs)
+
+    def global_value(self, name):
+        m = self.model
+        if m is None:
+            return 0
+        return {"applied_mass": m.applied, "consumed_mass": m.consumed,
+                "mass_on_track": m.mass_on_track, "mass_carried_off": m.carried_off,
+                "axles_counted": m.axles}[name]
+
+    def to_xml(self, model_options=dict()):
+        return complete_model_description(super().to_xml(model_options), self.specs)
+
+    def exit_initialization_mode(self):
+        try:
+            self.model = RailCoSimulation(self.params, self.n_wheels)
+        except ValueError as exc:  # a bad parameter: say which, then fail initialisation
+            self.log(f"parameter error: {exc}", Fmi2Status.error)
+            raise
+        self.y = self.model.out
+        problems = self.model.check_inputs(self.u)
+        if problems:
+            self.log("; ".join(problems), Fmi2Status.error)
+            raise ValueError("; ".join(problems))
+        self.model.place(self.u)
+        self._flush()
+
+    def do_step(self, current_time, step_size):
+        problems = self.model.check_inputs(self.u)
+        if problems:  # Discard, state untouched: the instance lives on
+            for text in problems:
+                self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
+            return False
+        try:
+            self.model.advance(self.u)
+        except Exception:  # never let an exception kill the host's instance
+            self.log("internal error, step discarded: " + traceback.format_exc(), Fmi2Status.error)
+            return False
+        self._flush()
+        return True
+
+    def _flush(self):
+        while self.model.messages:
+            self.log(self.model.messages.pop(0), Fmi2Status.warning)
+
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        state["__model__"] = None if self.model is None else self.model.get_state()
+        return state
+
+    def _set_fmu_state(self, state):
+        state = dict(state)
+        model_state = state.pop("__model__", None)
+        super()._set_fmu_state(state)
+        if model_state is None:
+            self.model = None
+            self.y = np.zeros((6, self.n_wheels))
+            return
+        if self.model is None or self.model.p != self.params:
+            self.model = RailCoSimulation(self.params, self.n_wheels)
+        self.model.set_state(model_state)
+        self.y = self.model.out
