@@ -42,13 +42,12 @@ class TorCreep(Fmi2Slave):
         self.y = np.zeros((6, n_wheels))
         register_variables(self, self.specs)
 
+    _GLOBALS = {"applied_mass": "applied", "consumed_mass": "consumed",
+                "mass_on_track": "mass_on_track", "mass_carried_off": "carried_off",
+                "axles_counted": "axles"}
+
     def global_value(self, name):
-        m = self.model
-        if m is None:
-            return 0
-        return {"applied_mass": m.applied, "consumed_mass": m.consumed,
-                "mass_on_track": m.mass_on_track, "mass_carried_off": m.carried_off,
-                "axles_counted": m.axles}[name]
+        return 0 if self.model is None else getattr(self.model, self._GLOBALS[name])
 
     def to_xml(self, model_options=dict()):
         return complete_model_description(super().to_xml(model_options), self.specs)

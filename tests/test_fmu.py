@@ -412,3 +412,19 @@ def test_eight_instances_in_one_process_stay_independent(fmu_path):
         np.testing.assert_array_equal(np.array(together[i]), _advance(alone, 40))
         alone.close()
     assert not np.allclose(together[0], together[1])
+
+
+def test_huge_finite_inputs_are_accepted_not_fatal():
+    # The fast input screen sums the inputs; 1e308 + 1e308 overflows to inf,
+    # which must send the step to the exact checks (no problem) rather than fail.
+    from torcreep.cosim import RailCoSimulation, RailParameters
+
+    m = RailCoSimulation(RailParameters(), 2)
+    u = np.zeros((6, 2))
+    u[0] = 80e3
+    u[5] = [-1e308, -1e308]
+    m.place(u)
+    u[4] = [1e308, 1e308]  # spin: finite, unbounded
+    assert m.check_inputs(u) == []
+    u[4, 1] = np.nan
+    assert m.check_inputs(u) == ["wheel[2].spin = nan is not a finite number"]

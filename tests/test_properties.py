@@ -8,7 +8,9 @@ import torcreep
 from torcreep.tor import consumption_rate, distribution_ratio, wheel_rail_interaction
 
 PRODUCTS = list(torcreep.load_catalogue().values())
-mass = st.floats(0.0, 2e-3, allow_nan=False)  # 0 to 2 g
+# 0 to 2 g. Subnormal masses (< 2.2e-308 kg) are excluded: the physics floors
+# divisors at the smallest normal double to stay branch-free (docs/model.md, 5).
+mass = st.floats(0.0, 2e-3, allow_nan=False, allow_subnormal=False)
 product = st.sampled_from(PRODUCTS)
 factor = st.floats(0.0, 20.0)
 cycles = st.integers(1, 10_000)

@@ -205,12 +205,19 @@ class RailCoSimulation:
     @property
     def mass_on_track(self) -> float:
         """Product on the rail plus on the wheels that are on the track. [kg]"""
-        on_wheels = sum(w.m for w in self.wheels if 0 <= w.point < self.n_points)
-        return math.fsum(self.rail) + on_wheels
+        on_wheels = [w.m for w in self.wheels if 0 <= w.point < self.n_points]
+        return math.fsum(self.rail.tolist() + on_wheels)
 
     # --- inputs -----------------------------------------------------------------------
     def check_inputs(self, u: np.ndarray) -> list[str]:
         """Problems with this step's inputs (u: rows Q, v, cx, cy, spin, x), empty if none."""
+        Q, v, cx, cy, spin, x = u.tolist()
+        # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
+        # which the exact checks below then clear) makes the sum non-finite
+        if (math.isfinite(sum(Q + v + cx + cy + spin + x))
+                and min(Q) >= 0.0 and min(v) >= 0.0 and max(map(abs, cx + cy)) <= 1.0
+                and all(w.point == _UNPLACED or xk >= w.x for w, xk in zip(self.wheels, x))):
+            return []  # the common case, without building messages
         problems = []
         names = [n for n, _, _ in INPUTS]
         for k in range(self.n_wheels):
@@ -329,13 +336,15 @@ class RailCoSimulation:
     def _forces(self, u: np.ndarray) -> None:
         out, mu_clean = self.out, self.p.mu_clean
         c11, c22, c23 = self._kalker
+        Qs, vs, cxs, cys, spins, _ = u.tolist()  # Python floats: fast scalar arithmetic
+        n = self.n_points
         for k, w in enumerate(self.wheels):
-            Q = float(u[0, k])
-            on_track = 0 <= w.point < self.n_points
+            Q = Qs[k]
+            on_track = 0 <= w.point < n
             mu = w.mu if on_track else mu_clean
             if Q > 0.0:
                 q3 = Q ** (1.0 / 3.0)
-                Fx, Fy = polach_creep_force(Q, u[1, k], u[2, k], u[3, k], u[4, k], self._ca * q3,
+                Fx, Fy = polach_creep_force(Q, vs[k], cxs[k], cys[k], spins[k], self._ca * q3,
                                             self._cb * q3, c11, c22, c23, self._G, self.polach,
                                             check=False)
                 Fx, Fy = scale_creep_curve(Fx, mu, mu_clean), scale_creep_curve(Fy, mu, mu_clean)

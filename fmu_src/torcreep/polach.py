@@ -178,7 +178,8 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     params : PolachParameters
         mu0, kA, kS, A, B; default the report's (R4).
     check : bool
-        Validate the inputs (the FMU validates once per step itself).
+        Validate the inputs and convert them to float. With ``check=False``
+        the caller passes Python floats (the FMU validates once per step).
 
     Returns
     -------
@@ -197,8 +198,8 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     """
     if check:
         _check_contact(Q, v, cx, cy, spin, a, b)
-    return _polach(_MATH, float(Q), float(v), float(cx), float(cy), float(spin),
-                   float(a), float(b), c11, c22, c23, G, params)
+        Q, v, cx, cy, spin, a, b = (float(x) for x in (Q, v, cx, cy, spin, a, b))
+    return _polach(_MATH, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params)
 
 
 def polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
