@@ -3,8 +3,9 @@
     python build_fmu.py                  # dist/TorCreep.fmu, 4 wheels
     python build_fmu.py --wheels 2 --out dist/TorCreep2.fmu
 
-The FMU carries the torcreep package in its resources; the host's Python needs
-numpy and scipy (numba is not needed inside the FMU). Exit code 0 on success,
+The FMU carries the torcreep package and a requirements.txt in its resources; the
+host's Python needs numpy and scipy (`pythonfmu deploy -f dist/TorCreep.fmu`
+installs them; numba is not needed inside the FMU). Exit code 0 on success,
 1 if the built FMU fails fmpy's validation (the problems are printed).
 """
 
@@ -29,7 +30,8 @@ def build(wheels: int = 4, out: Path | str = ROOT / "dist" / "TorCreep.fmu") -> 
     sys.path.insert(0, str(SRC))
     try:
         path = FmuBuilder.build_FMU(
-            SRC / "torcreep_slave.py", dest=out, project_files=[SRC / "torcreep"],
+            SRC / "torcreep_slave.py", dest=out,
+            project_files=[SRC / "torcreep", SRC / "fmu_resources" / "requirements.txt"],
             newargs={"n_wheels": wheels} if wheels != 4 else None,
             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     finally:

@@ -69,8 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     from .field_cli import add_field_parser
+    from .fmu_cli import add_fmu_parser
 
     add_field_parser(sub)
+    add_fmu_parser(sub)
     return parser
 
 

@@ -70,3 +70,23 @@ def plot_curves(curves, path, title: str, mu_clean: float | None = None):
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
     return _finish(fig, path)
+
+
+def plot_fmu_run(res, path, title: str = ""):
+    """Friction, creep force and product masses of wheel 1 against time (an FMU run)."""
+    t = res["time"]
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+    ax1.plot(t, res["wheel[1].mu"], color="k")
+    ax1.set_ylabel("mu [-]")
+    ax2.plot(t, res["wheel[1].Fx"] / 1e3, color="tab:purple")
+    ax2.set_ylabel("Fx on wheel [kN]")
+    ax3.plot(t, res["wheel[1].m_rail"] * 1e3, label="rail at contact")
+    ax3.plot(t, res["wheel[1].m_wheel"] * 1e3, label="wheel")
+    ax3.set_ylabel("product [g]")
+    ax3.set_xlabel("time [s]")
+    ax3.legend()
+    for ax in (ax1, ax2, ax3):
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return _finish(fig, path)

@@ -97,8 +97,16 @@ def scenario_inputs(sc: Scenario) -> np.ndarray:
         else:
             cols[f"wheel[{k}].x"] = -1.0 - s + 10.0 * t
             cols[f"wheel[{k}].cx"] = np.full_like(t, 0.05)
-    dtype = [(name, float) for name in cols]
-    return np.array(list(zip(*cols.values())), dtype=dtype)
+    # every input of every wheel, in model-description order (wheels that do not move
+    # keep their start values), so the file is complete on its own
+    from .fmu_interface import variable_specs
+
+    full = {"time": t}
+    for spec in variable_specs(4):
+        if spec.causality == "input":
+            full[spec.name] = cols.get(spec.name, np.full_like(t, spec.start))
+    dtype = [(name, float) for name in full]
+    return np.array(list(zip(*full.values())), dtype=dtype)
 
 
 def simulate_scenario(fmu, sc: Scenario, **kw) -> np.ndarray:
@@ -142,8 +150,9 @@ def write_scenario(fmu, sc: Scenario, folder: Path, provenance: str) -> Path:
         f"# {sc.name}\n\n{sc.description}\n\n"
         "Regression baseline (not an analytic solution): the outputs of the TorCreep FMU "
         f"simulated with fmpy {fmpy.__version__} (`simulate_fmu`, fixed step {sc.step_size} s, "
-        f"output every step), with the parameters of `start_values.json`; all other "
-        "parameters and the inputs not in `TorCreep_in.csv` keep their start values.\n\n"
+        f"output every step), with the parameters of `start_values.json` (all other "
+        "parameters keep their start values) and every input from `TorCreep_in.csv`. "
+        "Forces are those of the rail on the wheel (Kalker's sign).\n\n"
         f"Provenance: {provenance}\n\n"
         "Regenerate on purpose only: `python reference_results/make_references.py --write`.\n")
     return out
