@@ -379,7 +379,9 @@ def test_second_fmu_in_a_fresh_host_after_the_first_folder_is_gone(fmu_path, tmp
         "    s.exitInitializationMode(); s.doStep(0.0, 0.01); s.terminate(); s.freeInstance()\n"
         "    shutil.rmtree(d)\n"
         "    assert 'torcreep' in sys.modules\n"
-        "print('two instances ok')\n")
+        "print('two instances ok', flush=True)\n"
+        "import os\n"
+        "os._exit(0)  # skip interpreter teardown: PythonFMU's known exit race (docs/fmu.md)\n")
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
     assert "two instances ok" in r.stdout
