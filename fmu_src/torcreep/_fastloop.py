@@ -19,7 +19,7 @@ import types
 
 from . import tor
 
-__all__ = ["available", "field_loop"]
+__all__ = ["available", "field_loop", "mass_history"]
 
 
 def available() -> bool:
@@ -52,7 +52,8 @@ def _kernels():
     cons = _jit_rebound(tor._consumption_rate, interaction_factor=f_i)
     inter = _jit_rebound(tor._interaction, tor_friction_coefficient=fric,
                          _consumption_rate=cons, distribution_ratio=dist)
-    return _jit_rebound(_loop_source, _interaction=inter)
+    return (_jit_rebound(_loop_source, _interaction=inter),
+            _jit_rebound(_mass_history_source, _consumption_rate=cons))
 
 
 def _loop_source(j0, j1, n, apply, band, m0, f_p, f_c, loaded, p, mu_clean, rail,
@@ -101,6 +102,25 @@ def _loop_source(j0, j1, n, apply, band, m0, f_p, f_c, loaded, p, mu_clean, rail
     return kptr
 
 
+def _mass_history_source(applied, f_p, f_c, p, m_init, mass, consumed):
+    # Eq. 10, R14: m^j + dm^j = m^{j-1} + m_a^j; friction uses the entering mass
+    m = m_init
+    m0 = 0.0
+    for j in range(applied.size):
+        if applied[j] > 0.0:
+            m += applied[j]
+            m0 = applied[j]
+        mass[j] = m
+        dm = _consumption_rate(m, m0, p, f_p[j], f_c[j])
+        consumed[j] = dm
+        m -= dm
+
+
 def field_loop(*args):
     """Run passes j0..j1-1 of the compiled loop; see :func:`torcreep.field.simulate_field`."""
-    return _kernels()(*args)
+    return _kernels()[0](*args)
+
+
+def mass_history(*args):
+    """The compiled Eq. 10 loop; see :func:`torcreep.twindisc.mass_history`."""
+    return _kernels()[1](*args)

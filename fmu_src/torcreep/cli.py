@@ -68,11 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--speed", type=float, default=10.0, help="speed [m/s] (default 10)")
     demo.set_defaults(func=_cmd_demo)
 
+    from .diagnose_cli import add_diagnose_parser
     from .field_cli import add_field_parser
     from .fmu_cli import add_fmu_parser
 
     add_field_parser(sub)
     add_fmu_parser(sub)
+    add_diagnose_parser(sub)
     return parser
 
 

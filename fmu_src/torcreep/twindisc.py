@@ -82,10 +82,152 @@ class TwinDiscResult:
     consumed: np.ndarray
 
 
+def mass_history(product: Product, applied, f_p, f_c, initial_mass: float = 0.0,
+                 engine: str = "auto"):
+    """Product mass in a repeated contact, cycle by cycle (Eq. 10, R7, R14).
+
+    Parameters
+    ----------
+    product : Product
+        Table 7 parameters.
+    applied : ndarray
+        Effective mass added before each cycle (rig factor already applied). [kg]
+    f_p, f_c : ndarray
+        Pressure and creepage factors of each cycle (Eq. 5, 6). [-]
+    initial_mass : float
+        Mass in the contact before the first cycle. [kg]
+    engine : {"auto", "compiled", "python"}
+        The numba-compiled loop or the plain one; both run the same
+        :func:`torcreep.tor.consumption_rate` source.
+
+    Returns
+    -------
+    (mass, consumed) : ndarray, ndarray
+        Mass entering each cycle after its application, and the mass consumed
+        in it. [kg]
+    """
+    from . import _fastloop
+
+    n = applied.size
+    mass, consumed = np.empty(n), np.empty(n)
+    f_p = np.ascontiguousarray(np.broadcast_to(f_p, (n,)), dtype=float)
+    f_c = np.ascontiguousarray(np.broadcast_to(f_c, (n,)), dtype=float)
+    applied = np.ascontiguousarray(applied, dtype=float)
+    if engine == "compiled" or (engine == "auto" and _fastloop.available()):
+        _fastloop.mass_history(applied, f_p, f_c, product.params, float(initial_mass), mass, consumed)
+        return mass, consumed
+    m, m0 = float(initial_mass), 0.0
+    for j in range(n):
+        if applied[j] > 0.0:
+            m += applied[j]
+            m0 = applied[j]
+        mass[j] = m
+        dm = float(_consumption_rate(m, m0, product, f_p[j], f_c[j]))
+        consumed[j] = dm
+        m -= dm
+    return mass, consumed
+
+
+def repeated_contact(product: Product, applied_eff, cx, Q, a, b, p_mean, v, mu_clean,
+                     polach: PolachParameters, E: float = 210e9, nu: float = 0.3, *,
+                     f_p=None, f_c=None, initial_mass: float = 0.0) -> TwinDiscResult:
+    """Friction and adhesion of a repeated contact (twin-disc or full-scale rig), per cycle.
+
+    Parameters
+    ----------
+    product : Product
+        Table 7 parameters.
+    applied_eff : ndarray
+        Effective mass added before each cycle. [kg]
+    cx : ndarray
+        Creepage of each cycle. [-]
+    Q : ndarray
+        Normal load. [N]
+    a, b : ndarray
+        Contact semi-axes (rolling direction, lateral). [m]
+    p_mean : ndarray
+        Mean contact pressure (R9). [Pa]
+    v : ndarray
+        Rolling speed. [m/s]
+    mu_clean : float or ndarray
+        Clean friction coefficient, per cycle where it changes. [-]
+    polach : PolachParameters
+        kA, kS, A, B of the clean curve; its mu0 is replaced by ``mu_clean``.
+    E : float
+        Young's modulus. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+    f_p, f_c : ndarray, optional
+        Consumption factors; default Eq. 5 and Eq. 6.
+    initial_mass : float
+        Mass in the contact before the first cycle. [kg]
+
+    Returns
+    -------
+    TwinDiscResult
+
+    Notes
+    -----
+    Eq. 10 (:func:`mass_history`); Eq. 4 and 8 with the cycle's mu_clean;
+    Eq. 2 on the clean Polach curve at that mu_clean (R5, R20).
+    """
+    n = np.size(applied_eff)
+    if f_p is None:
+        f_p = pressure_factor(p_mean, product.kp)
+    if f_c is None:
+        f_c = creepage_factor(cx, 0.0, product.kc)
+    mass, consumed = mass_history(product, np.asarray(applied_eff, dtype=float), f_p, f_c,
+                                  initial_mass)
+    mu, adhesion = contact_adhesion(product, mass, cx, Q, a, b, v, mu_clean, polach, E, nu)
+    return TwinDiscResult(mu=mu, adhesion=adhesion, mass=mass, consumed=consumed)
+
+
+def contact_adhesion(product: Product, mass, cx, Q, a, b, v, mu_clean, polach: PolachParameters,
+                     E: float = 210e9, nu: float = 0.3):
+    """Friction coefficient and adhesion for product masses in a contact (Eq. 4, 8, 2).
+
+    Parameters
+    ----------
+    product : Product
+        mu_TOR, km, kx.
+    mass : ndarray
+        Product mass in the contact. [kg]
+    cx : ndarray
+        Creepage. [-]
+    Q : ndarray
+        Normal load. [N]
+    a, b : ndarray
+        Contact semi-axes. [m]
+    v : ndarray
+        Rolling speed. [m/s]
+    mu_clean : float or ndarray
+        Clean friction coefficient. [-]
+    polach : PolachParameters
+        kA, kS, A, B (mu0 replaced by ``mu_clean``).
+    E : float
+        Young's modulus. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+
+    Returns
+    -------
+    (mu, adhesion) : ndarray, ndarray
+        Eq. 8 friction and the adhesion T/N of the clean Polach curve scaled
+        by mu/mu_clean (Eq. 2, R5).
+    """
+    n = np.size(mass)
+    mu_c = np.broadcast_to(np.asarray(mu_clean, dtype=float), (n,))
+    clean = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
+    Fx, Fy = tor_creep_force_vec(Q, v, cx, 0.0, 0.0, mu_c, a, b, E, nu, clean)
+    adh_clean = adhesion_coefficient(Fx, Fy, Q)
+    mu = tor_friction_coefficient(capped_mass(mass, product.kx), mu_c, product.mu_TOR, product.km)
+    return mu, adh_clean * mu / mu_c
+
+
 def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6, *,
                        mu_clean: float = 0.58, polach: PolachParameters | None = None,
                        rig: TwinDiscRig = TwinDiscRig(), initial_mass: float = 0.0,
-                       ) -> TwinDiscResult:
+                       speed=None) -> TwinDiscResult:
     """Simulate a twin-disc test log of applications and load cycles (Eq. 10).
 
     Parameters
@@ -106,6 +248,8 @@ def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6,
         Disc geometry, speed and the rig factor on applied mass (R14).
     initial_mass : float
         Product mass in the contact before the first cycle. [kg]
+    speed : float or array_like, optional
+        Rolling speed of each cycle; default ``rig.speed``. [m/s]
 
     Returns
     -------
@@ -125,35 +269,18 @@ def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6,
     check_range("initial_mass", initial_mass, 0.0, unit="kg")
     cx = np.broadcast_to(np.asarray(creepage, dtype=float), (n,)).copy()
     p0v = np.broadcast_to(np.asarray(p0, dtype=float), (n,)).copy()
+    v = np.broadcast_to(np.asarray(rig.speed if speed is None else speed, dtype=float), (n,)).copy()
     check_range("creepage", cx, -1.0, 1.0)
     check_range("p0", p0v, 0.0, lo_open=True, unit="Pa")
+    check_range("speed", v, 0.0, unit="m/s")
     params = polach or PolachParameters(mu_clean, POLACH_REPORT.kA, POLACH_REPORT.kS,
                                         POLACH_REPORT.A, POLACH_REPORT.B)
-    mu_clean = params.mu0
-    check_range("mu_clean", mu_clean, product.mu_TOR, 2.0, lo_open=True)
+    check_range("mu_clean", params.mu0, product.mu_TOR, 2.0, lo_open=True)
     p_mean = 0.25 * math.pi * p0v
     check_calibration_range(p_mean, cx, source="twin-disc")
-    f_p = pressure_factor(p_mean, product.kp)
-    f_c = creepage_factor(cx, 0.0, product.kc)
     disc = dict(disc_radius_1=rig.disc_radius, disc_radius_2=rig.disc_radius, E=rig.E, nu=rig.nu)
     a = line_contact_half_width(p0v, **disc)
     Q = line_contact_load(p0v, rig.disc_width, **disc)
     b = np.full(n, 2.0 * rig.disc_width / math.pi)
-    Fx, Fy = tor_creep_force_vec(Q, rig.speed, cx, 0.0, 0.0, mu_clean, a, b, rig.E, rig.nu, params)
-    adh_clean = adhesion_coefficient(Fx, Fy, Q)
-
-    effective = applied * rig.rig_factor
-    mass = np.empty(n)
-    consumed = np.empty(n)
-    m = float(initial_mass)
-    m0 = 0.0
-    for j in range(n):  # Eq. 10 is sequential in the cycles
-        if effective[j] > 0.0:
-            m += effective[j]
-            m0 = effective[j]
-        mass[j] = m
-        dm = float(_consumption_rate(m, m0, product, f_p[j], f_c[j]))
-        consumed[j] = dm
-        m -= dm
-    mu = tor_friction_coefficient(capped_mass(mass, product.kx), mu_clean, product.mu_TOR, product.km)
-    return TwinDiscResult(mu=mu, adhesion=adh_clean * mu / mu_clean, mass=mass, consumed=consumed)
+    return repeated_contact(product, applied * rig.rig_factor, cx, Q, a, b, p_mean, v, params.mu0,
+                            params, rig.E, rig.nu, initial_mass=initial_mass)

@@ -1,0 +1,162 @@
+"""``torcreep diagnose``: find what the simulation gets wrong on measured data."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from .diagnose import BIC_THRESHOLD, Diagnosis, diagnose
+from .measured import load_experiment
+
+__all__ = ["add_diagnose_parser", "write_report"]
+
+
+def _figures(exp, d: Diagnosis, folder: Path) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = exp.data[exp.index_name]
+    out = []
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(idx, d.y, ".", ms=2, color="grey", label="measured")
+    ax.plot(idx, d.baseline, lw=1, color="tab:red", label="baseline model")
+    if d.accepted:
+        ax.plot(idx, d.extended, lw=1, color="tab:blue", label=f"extended ({', '.join(d.causes)})")
+    ax.set_xlabel(exp.index_name)
+    ax.set_ylabel("adhesion coefficient [-]")
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(folder / "fit.png", dpi=110)
+    plt.close(fig)
+    out.append("fit.png")
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for ax, (label, pred) in zip(axes, (("baseline", d.baseline), ("extended", d.extended))):
+        r = d.y - pred
+        ax.plot(idx[~d.held_out], r[~d.held_out], ".", ms=2, label="training")
+        ax.plot(idx[d.held_out], r[d.held_out], ".", ms=2, label="held out")
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_title(f"residual, {label}")
+        ax.set_xlabel(exp.index_name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(folder / "residuals.png", dpi=110)
+    plt.close(fig)
+    out.append("residuals.png")
+    cols = [c.split(":", 1)[1] for c in d.causes if c.startswith("covariate:")] or exp.covariates[:1]
+    for c in cols:
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        ax.plot(exp.data[c], d.y - d.baseline, ".", ms=2, label="baseline")
+        ax.plot(exp.data[c], d.y - d.extended, ".", ms=2, label="extended")
+        ax.set_xlabel(c)
+        ax.set_ylabel("residual [-]")
+        ax.legend(fontsize="small")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(folder / f"residual_vs_{c}.png", dpi=110)
+        plt.close(fig)
+        out.append(f"residual_vs_{c}.png")
+    return out
+
+
+def _report(exp, d: Diagnosis, figures) -> str:
+    mf = d.misfit
+    lines = [f"# Diagnosis of `{exp.path.name}`", "",
+             f"{exp.kind} log, product {exp.meta['product']}, {len(exp)} rows; held-out: 3 of 10 "
+             f"contiguous blocks of {exp.index_name}s ({int(d.held_out.sum())} rows).", "",
+             f"**Cause: `{d.cause}`**" + (f" (accepted in order: {', '.join(d.causes)})"
+                                          if len(d.causes) > 1 else ""), "",
+             f"Held-out RMSE: baseline {d.baseline_heldout_rmse:.5f} → extended "
+             f"{d.extended_heldout_rmse:.5f}.", "",
+             "## Misfit of the baseline", "",
+             f"- bias (measured − model): {mf['bias']:+.4f}; RMSE {mf['rmse']:.4f}",
+             f"- trend: {mf['trend_per_1000']:+.4f} per 1000 {exp.index_name}s "
+             f"(p = {mf['trend_p_value']:.1e})"]
+    if mf["bias_with_product"] is not None:
+        lines.append(f"- bias where product lowers friction: {mf['bias_with_product']:+.4f}")
+    if mf["bias_clean"] is not None:
+        lines.append(f"- bias on clean surfaces: {mf['bias_clean']:+.4f}")
+    for c, v in mf["covariate_correlation"].items():
+        lines.append(f"- residual against `{c}`: Spearman {v['spearman']:+.2f} (p = {v['p_value']:.1e})")
+    lines += ["", "## Candidates", "",
+              f"Fitted on the training blocks (scipy least_squares from a near and a far start). "
+              f"Accepted when ΔBIC < −{BIC_THRESHOLD:g} and the held-out RMSE falls.", "",
+              "| round | candidate | form | ΔBIC | held-out RMSE | parameters (± standard error) | flags |",
+              "|---|---|---|---|---|---|---|"]
+    for c in d.candidates:
+        params = ", ".join(f"{k} = {v:.4g} ± {e:.2g}" for k, (v, e) in c.params.items())
+        flags = []
+        if not c.success:
+            flags.append(c.message)
+        if c.flags.get("at_bound"):
+            flags.append("at bound: " + ", ".join(c.flags["at_bound"]))
+        if c.success and not c.flags.get("near_and_far_starts_agree"):
+            flags.append("near and far starts disagree")
+        mark = " **accepted**" if any(c is a for a in d.accepted) else ""
+        lines.append(f"| {c.round} | {c.name}{mark} | {c.form or '-'} | {c.delta_bic:.1f} | "
+                     f"{c.heldout_rmse:.5f} | {params} | {'; '.join(flags)} |")
+    for note in d.notes:
+        lines += ["", f"Note: {note}"]
+    lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(exp, d: Diagnosis, out: Path) -> list:
+    """Write report.md, diagnosis.json, model.toml and figures into ``out`` (all or nothing)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    try:
+        figures = _figures(exp, d, tmp)
+        (tmp / "report.md").write_text(_report(exp, d, figures))
+        (tmp / "diagnosis.json").write_text(json.dumps(d.as_dict(), indent=2, default=float) + "\n")
+        model = {"product": exp.meta["product"], "kind": exp.kind, "cause": d.cause,
+                 "extensions": {a.name.replace(":", "_") + (f"_{a.form}" if a.form else ""):
+                                {k: v for k, (v, _) in a.params.items()} for a in d.accepted}}
+        with open(tmp / "model.toml", "wb") as fh:
+            tomli_w.dump(model, fh)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+            written.append(out / f.name)
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _cmd(args) -> int:
+    exp = load_experiment(args.data, args.meta)
+    d = diagnose(exp, progress=(lambda name: print(f"  fitting {name} ...", flush=True))
+                 if args.verbose else None)
+    written = write_report(exp, d, Path(args.out))
+    print(f"{exp.path.name}: cause {d.cause}" + (f" ({', '.join(d.causes)})" if len(d.causes) > 1 else ""))
+    print(f"  held-out RMSE {d.baseline_heldout_rmse:.5f} (baseline) -> {d.extended_heldout_rmse:.5f}")
+    for a in d.accepted:
+        print(f"  {a.name}{' (' + a.form + ')' if a.form else ''}: " +
+              ", ".join(f"{k} = {v:.4g} +- {e:.2g}" for k, (v, e) in a.params.items()))
+    print(f"  wrote {', '.join(p.name for p in written)} to {args.out}")
+    return 0
+
+
+def add_diagnose_parser(sub) -> None:
+    p = sub.add_parser(
+        "diagnose", help="find what the simulation gets wrong on measured data",
+        description="Simulate a measured experiment (twin-disc, full-scale rig or field survey) "
+                    "with the baseline model, try every candidate extension on training blocks, "
+                    "score it on held-out blocks, and name the cause (or none).")
+    p.add_argument("data", help="the measurements (CSV, SI units)")
+    p.add_argument("--meta", required=True, help="what is fixed: kind, product, geometry (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for report.md, "
+                   "diagnosis.json, model.toml and figures")
+    p.add_argument("--verbose", action="store_true", help="say which candidate is being fitted")
+    p.set_defaults(func=_cmd)
