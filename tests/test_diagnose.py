@@ -228,3 +228,54 @@ def test_bad_meta_files(tmp_path, capsys, toml_text, message):
     err = capsys.readouterr().err.strip()
     assert err == f"torcreep diagnose: error: {tmp_path / 'log.toml'}: {message}", err
     assert re.search("error", err)
+
+
+# --- field surveys ------------------------------------------------------------------------
+
+from torcreep.synthetic import make_field_experiment  # noqa: E402
+
+
+@pytest.mark.parametrize("cause,knobs,truth,rtol", [
+    ("lateral_wander", {"wander": 0.4}, {"wander": 0.4}, {"wander": 0.03}),
+    ("measurement_gain", {"gain": 1.2, "offset": 0.0}, {"gain": 1.2}, {"gain": 0.02}),
+    ("falling_friction", {"polach_A": 0.5, "polach_B": 1.0}, {"polach_A": 0.5, "polach_B": 1.0},
+     {"polach_A": 0.05, "polach_B": 0.1}),
+    ("applied_mass_scale", {"mass_scale": 0.5}, {"mass_scale": 0.5}, {"mass_scale": 0.03}),
+    ("clean_friction_drift", {"drift": 0.05, "drift_cycles": 20.0},
+     {"drift": 0.05, "drift_cycles": 20.0}, {"drift": 0.1, "drift_cycles": 0.2}),
+    ("consumption_nonlinearity", {"exp_pressure": 0.3, "exp_creepage": 0.3},
+     {"exp_pressure": 0.3, "exp_creepage": 0.3}, {"exp_pressure": 0.3, "exp_creepage": 0.2}),
+])
+def test_field_survey_effect_found(cause, knobs, truth, rtol):
+    # 60 passes measured at every 3rd point over 150 m: 1080 rows, noise 0.005
+    d = diagnose(make_field_experiment(knobs, NOISE, seed=3))
+    check_found(d, cause, truth, rtol)
+
+
+def test_field_covariate_and_null():
+    d = diagnose(make_field_experiment({"cov_mu_clean": [("temperature", 0.015)]}, NOISE, seed=5,
+                                       covariates=("temperature", "humidity")))
+    check_found(d, "covariate:temperature", {"beta": 0.015}, {"beta": 0.1})
+    d = diagnose(make_field_experiment(None, NOISE, seed=6, covariates=("temperature",)))
+    assert d.cause == "none"
+
+
+FIELD_OK = ("pass,x,mu,Q,speed,creepage,applied_mass\n1,0,0.3,8e4,10,0.05,2e-4\n"
+            "1,2.89,0.4,8e4,10,0.05,2e-4\n2,0,0.3,8e4,10,0.05,0\n")
+
+
+@pytest.mark.parametrize("csv_text,message", [
+    (FIELD_OK.replace("1,2.89", "1,0"), "column 'x' row 3: 0 repeats 0 within pass 1 (x must increase)"),
+    (FIELD_OK.replace("2,0,0.3", "0,0,0.3"), "column 'pass' row 4: 0 follows 1 (passes must not decrease)"),
+    (FIELD_OK.replace("2,0,0.3", "3,0,0.3"), "column 'pass': pass 2 has no rows (a survey lists every "
+     "pass from 1 on, at the positions measured)"),
+    (FIELD_OK.replace("8e4,10,0.05,0\n", "80,10,0.05,0\n"),
+     "column 'Q' row 4: 80 is outside 100-1e+06 (Q is in N: 80 kN is 80000; a value like 80 is kN)"),
+])
+def test_bad_field_files(tmp_path, capsys, csv_text, message):
+    (tmp_path / "s.csv").write_text(csv_text)
+    (tmp_path / "s.toml").write_text('kind = "field"\nproduct = "FM-A"\n')
+    assert main(["diagnose", str(tmp_path / "s.csv"), "--meta", str(tmp_path / "s.toml"),
+                 "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"torcreep diagnose: error: {tmp_path / 's.csv'}: {message}", err

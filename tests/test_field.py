@@ -61,12 +61,18 @@ def _random_scenarios(n=24, seed=20261214):
         if varying and P > 3:
             Q[rng.integers(0, P)] = 0.0  # a lifted wheel: no interaction
         cx = rng.uniform(0.002, 0.08, P) if varying else float(rng.uniform(0.002, 0.08))
+        extra = {}
+        if k % 3 == 0:  # measured per-pass masses and a consumption law of the extensions
+            extra = dict(applied=np.where(rng.random(P) < 0.4, rng.uniform(1e-5, 4e-4, P), 0.0),
+                         consumption_exponents=(float(rng.uniform(0.3, 3)),
+                                                float(rng.uniform(0.2, 1.5))),
+                         consumption_multiplier=rng.uniform(0.5, 2.0, P))
         out.append(FieldScenario(
             torcreep.get_product(names[k % len(names)]),
             Applicator(float(rng.uniform(1e-5, 5e-4)), every, first, last,
                        float(rng.uniform(0.3, 1.0))),
             Traffic(P, Q=Q, v=float(rng.uniform(1, 40)), cx=cx, cy=float(rng.uniform(0, 0.01)),
-                    spin=float(rng.uniform(-1, 1))), length))
+                    spin=float(rng.uniform(-1, 1))), length, **extra))
     return out
 
 

@@ -64,7 +64,7 @@ def _loop_source(j0, j1, n, apply, band, m0, f_p, f_c, loaded, p, mu_clean, rail
     consumed, c_comp, carried, w_comp = acc[0], acc[1], acc[2], acc[3]
     for j in range(j0, j1):
         if apply[j]:
-            rail[0] += band
+            rail[0] += band[j]
         row = -1
         if kptr < kept.size and kept[kptr] == j:
             row = kptr

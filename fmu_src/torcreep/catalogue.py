@@ -32,7 +32,11 @@ PRODUCT_KEYS: dict[str, tuple[str, float | None, bool, float | None, str]] = {
     "kx0": ("kg", 0.0, True, math.inf, "cap of the applied mass m0 (Eq. 4)"),
     "k_mass_scale": ("kg", 0.0, True, None, "mass constant of k(m, N) (Table 8, R1)"),
     "k_cycle_scale": ("1", 0.0, True, None, "cycle constant of k(m, N) (Table 8)"),
+    "k_transfer": ("1", 0.0, False, 0.5, "share of the mass difference that can move, 0.5 in "
+                   "Table 8 (optional)"),
 }
+#: Keys a catalogue may leave out, with their defaults.
+OPTIONAL_KEYS = {"k_transfer": 0.5}
 _UNIT_FACTORS = {"kg": {"kg": 1.0, "g": 1e-3}, "1": {"1": 1.0, "-": 1.0, "": 1.0}}
 
 
@@ -53,6 +57,7 @@ class ProductParams(NamedTuple):
     kx0: float
     k_mass_scale: float
     k_cycle_scale: float
+    k_transfer: float
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,10 @@ class Product:
         Mass constant of the distribution function k(m, N), Table 8. [kg]
     k_cycle_scale : float
         Cycle constant of k(m, N), Table 8. [-]
+    k_transfer : float
+        Largest share of the mass difference that moves in one interaction:
+        0.5 in every Table 8 function (the surfaces end equal); a lateral
+        wander share w makes it 0.5 w (``lateral_wander``). [-]
     description, type, k_source : str
         Free text; ``k_source`` says whether k(m, N) was measured (R3).
     """
@@ -107,6 +116,7 @@ class Product:
     kx0: float
     k_mass_scale: float
     k_cycle_scale: float
+    k_transfer: float = 0.5
     description: str = ""
     type: str = ""
     k_source: str = ""
@@ -168,6 +178,9 @@ def _parse_text(text: str, path) -> dict[str, Product]:
             raise ValueError(f"{path}: products.'{name}' must be a table")
         values = {}
         for key, (si, lo, lo_open, hi, desc) in PRODUCT_KEYS.items():
+            if key not in table and key in OPTIONAL_KEYS:
+                values[key] = OPTIONAL_KEYS[key]
+                continue
             if key not in table:
                 raise ValueError(
                     f"{path}: product '{name}' is missing key '{key}' [{si}] ({desc})")

@@ -181,8 +181,7 @@ class RailCoSimulation:
             self.consumed = res.ledger["consumed_kg"]
             self.carried_off = res.ledger["carried_off_kg"]
             self.axles = p.preceding_axles
-            n_app = int(round(self.applied / self.applicator.band_mass)) if self.applied else 0
-            self.m0 = self.applicator.band_mass if n_app else 0.0
+            self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
 
     def get_state(self) -> dict:

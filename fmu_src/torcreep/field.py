@@ -20,7 +20,14 @@ from ._validation import check_range
 from .catalogue import Product
 from .creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from .polach import POLACH_REPORT, PolachParameters
-from .tor import check_calibration_range, creepage_factor, pressure_factor, wheel_rail_interaction
+from .tor import (
+    CREEPAGE_REF,
+    P_MEAN_REF,
+    check_calibration_range,
+    creepage_factor,
+    pressure_factor,
+    wheel_rail_interaction,
+)
 
 __all__ = ["Applicator", "Traffic", "FieldScenario", "FieldResult", "simulate_field",
            "simulate_field_reference", "application_passes"]
@@ -150,6 +157,14 @@ class FieldScenario:
         Wheel and rail geometry and material (sets dx = 2 pi R, R12).
     polach : PolachParameters
         Clean creep curve; ``polach.mu0`` is mu_clean.
+    applied : array_like, optional
+        Mass dispensed before each pass [kg] (measured data), instead of the
+        applicator's pattern; the pick-up efficiency still applies.
+    consumption_exponents : (float, float), optional
+        ``consumption_nonlinearity``: f_p = (p_m/1178 MPa)^a_p and
+        f_c = (c/0.01)^a_c instead of Eq. 5 and 6.
+    consumption_multiplier : float or array_like, optional
+        Factor on each pass's consumption (a covariate's effect).
     """
 
     product: Product
@@ -158,8 +173,17 @@ class FieldScenario:
     track_length: float = 300.0
     geometry: WheelRailGeometry = field(default_factory=WheelRailGeometry)
     polach: PolachParameters = POLACH_REPORT
+    applied: object = None
+    consumption_exponents: object = None
+    consumption_multiplier: object = None
 
     def __post_init__(self):
+        if self.applied is not None:
+            a = np.asarray(self.applied, dtype=float)
+            if a.shape != (self.traffic.n_passes,):
+                raise ValueError(f"applied has {a.size} values; accepted: one per pass "
+                                 f"({self.traffic.n_passes})")
+            check_range("applied", a, 0.0, unit="kg")
         dx = self.geometry.dx
         check_range("track_length", self.track_length, dx, unit="m (one wheel circumference "
                     f"2*pi*{self.geometry.wheel_radius:g} m or more)")
@@ -220,22 +244,36 @@ def _prepare(sc: FieldScenario):
     with np.errstate(divide="ignore", invalid="ignore"):
         p_mean = np.where(Q > 0, Q / (math.pi * a * np.where(Q > 0, b, 1.0)), 0.0)
     check_calibration_range(p_mean, np.hypot(cx, cy), source="field")
-    f_p = pressure_factor(p_mean, prod.kp)
-    f_c = creepage_factor(cx, cy, prod.kc)
+    if sc.consumption_exponents is not None:
+        a_p, a_c = sc.consumption_exponents
+        f_p = (p_mean / P_MEAN_REF) ** a_p
+        f_c = (np.hypot(cx, cy) / CREEPAGE_REF) ** a_c
+    else:
+        f_p = pressure_factor(p_mean, prod.kp)
+        f_c = creepage_factor(cx, cy, prod.kc)
+    if sc.consumption_multiplier is not None:
+        f_c = f_c * np.asarray(sc.consumption_multiplier, dtype=float)
     safe_a = np.where(Q > 0, a, 1.0)
     safe_b = np.where(Q > 0, b, 1.0)
     Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, sc.polach.mu0, safe_a, safe_b,
                                  geom.E, geom.nu, sc.polach)
     adh_clean = adhesion_coefficient(Fx, Fy, Q)
-    apply = application_passes(sc.applicator, tr.n_passes)
-    band = sc.applicator.band_mass
+    eta = sc.applicator.pickup_efficiency
+    if sc.applied is not None:
+        dispensed = np.asarray(sc.applied, dtype=float)
+        apply = dispensed > 0.0
+    else:
+        apply = application_passes(sc.applicator, tr.n_passes)
+        dispensed = np.where(apply, sc.applicator.dose, 0.0)
+    band = dispensed * eta  # mass into the running band before each pass (R13)
     # m0 of each pass: the most recent application's band mass (R7); 0 before the first
     last_app = np.maximum.accumulate(np.where(apply, np.arange(tr.n_passes), -1))
-    m0 = np.where(last_app >= 0, band, 0.0)
+    m0 = np.where(last_app >= 0, band[np.maximum(last_app, 0)], 0.0)
     # A wheel with no load does not interact (FMU behaviour): factors are irrelevant
     # then, but the interaction must not move or consume mass.
     loaded = np.broadcast_to(Q > 0, (tr.n_passes,))
-    return dict(apply=apply, band=band, m0=m0, f_p=np.broadcast_to(f_p, (tr.n_passes,)),
+    return dict(apply=apply, band=band, dispensed=dispensed, m0=m0,
+                f_p=np.broadcast_to(f_p, (tr.n_passes,)),
                 f_c=np.broadcast_to(f_c, (tr.n_passes,)),
                 adh_clean=np.broadcast_to(adh_clean, (tr.n_passes,)), loaded=loaded)
 
@@ -319,13 +357,13 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         bar.close()
     adh = np.asarray(pre["adh_clean"])[np.array(kept, dtype=np.int64) - 1]
     out["adhesion"] = adh[:, None] * out["mu"] / sc.polach.mu0
-    n_app = int(np.count_nonzero(pre["apply"]))
-    ledger = _ledger(n_app * pre["band"], n_app * sc.applicator.dose, rail, 0.0, consumed, carried)
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0, consumed,
+                     carried)
     summary = None
     if summaries:
         summary = dict(mu_mean=summ["mu_sum"] / n, mu_min=summ["mu_min"], mu_end=summ["mu_end"],
                        consumed_kg=summ["consumed_kg"], carried_off_kg=summ["carried_off_kg"],
-                       applied_kg=np.where(pre["apply"], pre["band"], 0.0))
+                       applied_kg=np.array(pre["band"]))
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=summary,
                        ledger=ledger, **out)
 
@@ -363,7 +401,7 @@ def _run_diagonals(sc, pre, kept0, out, summ, summaries, bar):
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
         j_lo, j_hi = d - i_hi, d - i_lo  # pass indices (0-based); j decreases as i grows
         if i_lo == 0 and apply[d]:
-            rail[0] += band
+            rail[0] += band[d]
         sl, js = slice(i_lo, i_hi + 1), slice(j_lo, j_hi + 1)
         L = i_hi - i_lo + 1
         if i_lo == 0:  # w_in[k]: wheel mass leaving point i_lo + k - 1 on diagonal d - 1
@@ -416,7 +454,7 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
     consumed, carried = [], []
     for j in range(P):
         if pre["apply"][j]:
-            rail[0] += pre["band"]
+            rail[0] += pre["band"][j]
         wheel = 0.0  # every wheel arrives clean (R12)
         for i in range(n):
             if pre["loaded"][j]:
@@ -434,7 +472,6 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
                 out["m_rail"][kk, i] = rail[i]
                 out["m_wheel"][kk, i] = wheel
         carried.append(wheel)
-    n_app = int(np.count_nonzero(pre["apply"]))
-    ledger = _ledger(n_app * pre["band"], n_app * sc.applicator.dose, rail, 0.0,
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0,
                      math.fsum(consumed), math.fsum(carried))
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=None, ledger=ledger, **out)

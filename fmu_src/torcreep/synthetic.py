@@ -100,3 +100,51 @@ def write_experiment(exp: Experiment, csv_path, meta_path) -> None:
     with open(meta_path, "wb") as fh:
         tomli_w.dump(meta, fh)
     Path(csv_path)
+
+
+def field_protocol(passes: int = 60, seed: int = 0, covariates=(), every: int = 2,
+                   dose: float = 2e-4, spacing_points: int = 3, length: float = 150.0) -> dict:
+    """A field survey: every pass measured at every ``spacing_points``-th track point.
+
+    Load 60-120 kN, speed 5-25 m/s and creepage 0.5-5 % vary from pass to pass
+    (seeded); ``dose`` is applied before every ``every``-th pass.
+    """
+    rng = np.random.default_rng(seed)
+    dx = 2 * np.pi * 0.46
+    xs = np.arange(0, int(length / dx) + 1, spacing_points) * dx
+    Q = rng.choice([60e3, 80e3, 100e3, 120e3], passes)
+    v = rng.choice([5.0, 10.0, 18.0, 25.0], passes)
+    cx = rng.choice([0.005, 0.01, 0.02, 0.05], passes)
+    applied = np.where(np.arange(passes) % every == 0, dose, 0.0)
+    cols = {"pass": [], "x": [], "mu": [], "Q": [], "speed": [], "creepage": [], "applied_mass": []}
+    temp = 12.0 + 8.0 * np.sin(np.arange(passes) / passes * 2 * np.pi)
+    for j in range(passes):
+        for x in xs:
+            cols["pass"].append(j + 1.0)
+            cols["x"].append(x)
+            cols["mu"].append(0.0)
+            cols["Q"].append(Q[j])
+            cols["speed"].append(v[j])
+            cols["creepage"].append(cx[j])
+            cols["applied_mass"].append(applied[j])
+    data = {k: np.array(v_) for k, v_ in cols.items()}
+    if "temperature" in covariates:
+        data["temperature"] = temp[data["pass"].astype(int) - 1]
+    if "humidity" in covariates:
+        data["humidity"] = 60.0 + 25.0 * np.sin(data["pass"] * 1.7) + rng.normal(0, 3.0, data["x"].size)
+    return data
+
+
+def make_field_experiment(knobs=None, noise=0.005, seed=1, passes=60, covariates=(),
+                          product="FM-A", meta=None) -> Experiment:
+    """A field survey whose ``mu`` is the model with ``knobs`` plus seeded noise."""
+    from .diagnose_field import FieldPredictor
+
+    data = field_protocol(passes, seed, covariates)
+    m = dict(META_DEFAULTS)
+    m.update(kind="field", product=product, **(meta or {}))
+    exp = Experiment("field", m, data, [c for c in data if c in covariates])
+    truth = FieldPredictor(exp).predict(knobs or {})
+    rng = np.random.default_rng(seed + 1000)
+    data["mu"] = truth + rng.normal(0.0, noise, truth.size)
+    return exp

@@ -236,22 +236,25 @@ def distribution_ratio(m, N, product: Product):
         Interactions of the wheel's surface point since the applicator,
         N = 1 at the application site (R11.5). [-]
     product : Product
-        ``k_mass_scale`` [kg] and ``k_cycle_scale`` [-] of Table 8.
+        ``k_mass_scale`` [kg], ``k_cycle_scale`` [-] and ``k_transfer`` [-]
+        (0.5 in Table 8) of Table 8.
 
     Returns
     -------
     float or ndarray
-        k = 1 - 0.5 exp(-(N - 1)/Nk) (1 - exp(-m/mk)), in [0.5, 1]. [-]
+        k = 1 - k_t exp(-(N - 1)/Nk) (1 - exp(-m/mk)), in [1 - k_t, 1]
+        (in [0.5, 1] for Table 8's k_t = 0.5). [-]
 
     Notes
     -----
     Report Table 8: k = 0.5 + 0.5 e_m + 0.5 (1 - e_N) - 0.5 e_m (1 - e_N) with
     e_m = exp(-m/mk), e_N = exp(-(N-1)/Nk), which simplifies to the form
-    above. mk is printed in grams (0.0582 g for FM-A, R1).
+    above with k_t = 0.5. mk is printed in grams (0.0582 g for FM-A, R1).
+    k_t < 0.5 is the ``lateral_wander`` extension (docs/model.md).
     """
     e_m = np.exp(-m / product.k_mass_scale)
     e_n = np.exp(-(N - 1.0) / product.k_cycle_scale)
-    return 1.0 - 0.5 * e_n * (1.0 - e_m)
+    return 1.0 - product.k_transfer * e_n * (1.0 - e_m)
 
 
 def wheel_rail_interaction(m_rail, m_wheel, N, m0, product: Product, mu_clean, f_p, f_c,
