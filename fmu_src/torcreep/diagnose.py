@@ -8,7 +8,8 @@ on held-out blocks. Candidates are ranked by the
 Bayesian information criterion on the training data; one is accepted when
 it lowers BIC by more than :data:`BIC_THRESHOLD` (Kass and Raftery 1995:
 "very strong" evidence) and lowers the held-out RMSE. Accepted extensions
-are added one at a time while each still pays its way.
+are added one at a time while each still pays its way; every round refits
+the extensions accepted before together with the new candidate.
 
 Candidates (``twin-disc`` and ``full-scale`` repeated-contact rigs):
 
@@ -235,6 +236,7 @@ class FitResult:
     spec: CandidateSpec | None = None
     values: tuple = ()
     round: int = 1  # 1: on the baseline; 2: on the first accepted extension; ...
+    joint: list = field(default_factory=list)  # earlier extensions refitted with this one
 
     def as_dict(self) -> dict:
         return {"name": self.name, "form": self.form, "round": self.round,
@@ -250,27 +252,40 @@ def _bic(rss: float, n: int, k: int) -> float:
 
 
 def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -> FitResult:
-    fixed = [(s, v) for s, v in accepted]
+    """Fit ``spec`` together with the accepted extensions (all refitted jointly)."""
+    chain = list(accepted) + [(spec, None)]
+    sizes = [len(s.params) for s, _ in chain]
     n_tr = int(train.sum())
-    k_total = sum(len(s.params) for s, _ in accepted) + len(spec.params)
+    k_total = sum(sizes)
+    lo_b = np.concatenate([np.array(s.lower, dtype=float) for s, _ in chain])
+    hi_b = np.concatenate([np.array(s.upper, dtype=float) for s, _ in chain])
+    prior = np.concatenate([np.array(v, dtype=float) for _, v in accepted]) if accepted \
+        else np.zeros(0)
+
+    def split(x):
+        out, i = [], 0
+        for (s, _), k in zip(chain, sizes):
+            out.append((s, tuple(x[i:i + k])))
+            i += k
+        return out
 
     def resid(x):
         with np.errstate(all="ignore"):
-            r = pred.predict(_knobs(fixed + [(spec, x)]))[train] - y[train]
+            r = pred.predict(_knobs(split(x)))[train] - y[train]
         return np.where(np.isfinite(r), r, 1e3)
 
-    lo_b, hi_b = np.array(spec.lower, dtype=float), np.array(spec.upper, dtype=float)
-
-    def local(start):
-        x0 = np.clip(np.array(start, dtype=float), lo_b + 1e-12, hi_b - 1e-12)
+    def local(start_new):
+        x0 = np.clip(np.concatenate([prior, np.array(start_new, dtype=float)]), lo_b + 1e-12,
+                     hi_b - 1e-12)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return least_squares(resid, x0, bounds=(spec.lower, spec.upper), x_scale="jac",
-                                 method="trf", max_nfev=400)
+            return least_squares(resid, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
+                                 max_nfev=400)
 
     runs, starts = [], {}
     try:
-        for label, start in (("near", spec.near), ("far", spec.far), ("grid", _grid_start(resid, spec))):
+        grid = _grid_start(lambda xn: resid(np.concatenate([prior, xn])), spec)
+        for label, start in (("near", spec.near), ("far", spec.far), ("grid", grid)):
             if start is None:
                 continue
             r = local(start)
@@ -287,28 +302,39 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
     best = min(ok, key=lambda r: r.cost)
     rss = 2.0 * best.cost
     bic = _bic(rss, n_tr, k_total)
-    full = pred.predict(_knobs(fixed + [(spec, best.x)]))
+    full = pred.predict(_knobs(split(best.x)))
     held_rmse = float(np.sqrt(np.mean((full[held] - y[held]) ** 2)))
     J = best.jac
-    dof = max(n_tr - len(spec.params), 1)
+    dof = max(n_tr - k_total, 1)
     try:
         cov = np.linalg.inv(J.T @ J) * rss / dof
-        se = np.sqrt(np.clip(np.diag(cov), 0, None))
+        se_all = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
-        se = np.full(len(spec.params), math.inf)
-    lo, hi = np.array(spec.lower), np.array(spec.upper)
-    at_bound = [p for p, x, a, b in zip(spec.params, best.x, lo, hi)
+        se_all = np.full(k_total, math.inf)
+    k_new = len(spec.params)
+    x_new, se = best.x[-k_new:], se_all[-k_new:]
+    lo, hi = lo_b[-k_new:], hi_b[-k_new:]
+    at_bound = [p for p, x, a, b in zip(spec.params, x_new, lo, hi)
                 if abs(x - a) <= 1e-6 * max(1, abs(a)) or abs(x - b) <= 1e-6 * max(1, abs(b))]
+
     def reached(label):
         r = starts.get(label)
         return bool(r is not None and r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
 
     flags = {"at_bound": at_bound, "near_start_reached_optimum": reached("near"),
              "far_start_reached_optimum": reached("far")}
-    return FitResult(spec.name, spec.form, spec.description,
-                     {p: (float(x), float(e)) for p, x, e in zip(spec.params, best.x, se)},
-                     bic, bic - base_bic, float(np.sqrt(rss / n_tr)), held_rmse, True,
-                     best.message, flags, spec=spec, values=tuple(float(v) for v in best.x))
+    f = FitResult(spec.name, spec.form, spec.description,
+                  {p: (float(x), float(e)) for p, x, e in zip(spec.params, x_new, se)},
+                  bic, bic - base_bic, float(np.sqrt(rss / n_tr)), held_rmse, True,
+                  best.message, flags, spec=spec, values=tuple(float(v) for v in x_new))
+    # the refitted values and standard errors of the extensions accepted before
+    f.joint = []
+    i = 0
+    for (s, _), k in zip(chain[:-1], sizes[:-1]):
+        f.joint.append((s, tuple(float(v) for v in best.x[i:i + k]),
+                        tuple(float(e) for e in se_all[i:i + k])))
+        i += k
+    return f
 
 
 def _grid_start(resid, spec: CandidateSpec, points: int = 5):
@@ -426,6 +452,9 @@ def diagnose(exp: Experiment, progress=None) -> Diagnosis:
         if not good:
             break
         best = min(good, key=lambda f: f.bic)
+        for earlier, (_, values, errors) in zip(accepted, best.joint):
+            earlier.values = values  # refitted jointly with the new extension
+            earlier.params = {p: (v, e) for p, v, e in zip(earlier.spec.params, values, errors)}
         accepted.append(best)
         current_bic, current_held = best.bic, best.heldout_rmse
     if not accepted:

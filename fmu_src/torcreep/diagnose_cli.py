@@ -88,8 +88,9 @@ def _report(exp, d: Diagnosis, figures) -> str:
     for c, v in mf["covariate_correlation"].items():
         lines.append(f"- residual against `{c}`: Spearman {v['spearman']:+.2f} (p = {v['p_value']:.1e})")
     lines += ["", "## Candidates", "",
-              f"Fitted on the training blocks (scipy least_squares from a near and a far start). "
-              f"Accepted when ΔBIC < −{BIC_THRESHOLD:g} and the held-out RMSE falls.", "",
+              f"Fitted on the training blocks (scipy least_squares from a near start, a far start "
+              f"and the best point of a coarse grid; each round refits the extensions accepted "
+              f"before). Accepted when ΔBIC < −{BIC_THRESHOLD:g} and the held-out RMSE falls.", "",
               "| round | candidate | form | ΔBIC | held-out RMSE | parameters (± standard error) | flags |",
               "|---|---|---|---|---|---|---|"]
     for c in d.candidates:
@@ -99,8 +100,10 @@ def _report(exp, d: Diagnosis, figures) -> str:
             flags.append(c.message)
         if c.flags.get("at_bound"):
             flags.append("at bound: " + ", ".join(c.flags["at_bound"]))
-        if c.success and not c.flags.get("near_and_far_starts_agree"):
-            flags.append("near and far starts disagree")
+        if c.success and not (c.flags.get("near_start_reached_optimum")
+                              and c.flags.get("far_start_reached_optimum")):
+            missed = [w for w in ("near", "far") if not c.flags.get(f"{w}_start_reached_optimum")]
+            flags.append(f"{' and '.join(missed)} start alone did not reach it (grid start did)")
         mark = " **accepted**" if any(c is a for a in d.accepted) else ""
         lines.append(f"| {c.round} | {c.name}{mark} | {c.form or '-'} | {c.delta_bic:.1f} | "
                      f"{c.heldout_rmse:.5f} | {params} | {'; '.join(flags)} |")
