@@ -20,11 +20,14 @@ import numpy as np
 from .catalogue import get_product
 from .contact import shear_modulus
 from .creep import WheelRailGeometry, _kalker
+from .extensions import apply_to_scenario
 from .field import Applicator, FieldScenario, Traffic, simulate_field
 from .polach import PolachParameters, polach_creep_force
 from .tor import (
     CREEPAGE_CALIBRATED,
+    CREEPAGE_REF,
     P_MEAN_CALIBRATED,
+    P_MEAN_REF,
     creepage_factor,
     pressure_factor,
     scale_creep_curve,
@@ -87,6 +90,13 @@ class RailParameters:
         Axles that passed before t = 0 (pre-conditioning). [-]
     preceding_Q, preceding_v, preceding_cx : float
         Their load [N], speed [m/s] and creepage [-].
+    ext_mass_scale, ext_wander, ext_exp_pressure, ext_exp_creepage, ext_drift : float
+        Extensions from a diagnosis (torcreep.extensions); exponents < 0 keep
+        Eq. 5 and 6. [-]
+    ext_drift_axles : float
+        Axles over which the clean friction drifts. [-]
+    model_file : str
+        A diagnosis's model.toml; when given it replaces the ext_* values.
     """
 
     product: str = "FM-A"
@@ -110,6 +120,25 @@ class RailParameters:
     preceding_Q: float = 80e3
     preceding_v: float = 10.0
     preceding_cx: float = 0.05
+    ext_mass_scale: float = 1.0
+    ext_wander: float = 1.0
+    ext_exp_pressure: float = -1.0
+    ext_exp_creepage: float = -1.0
+    ext_drift: float = 0.0
+    ext_drift_axles: float = 1000.0
+    model_file: str = ""
+
+    def extensions(self):
+        """The model extensions: from ``model_file`` if given, else the ext_* parameters."""
+        from .extensions import Extensions, read_model_file
+
+        if self.model_file:
+            return read_model_file(self.model_file)
+        exps = (None, None) if self.ext_exp_pressure < 0 else (self.ext_exp_pressure,
+                                                              self.ext_exp_creepage)
+        return Extensions(mass_scale=self.ext_mass_scale, wander=self.ext_wander,
+                          exp_pressure=exps[0], exp_creepage=exps[1], drift=self.ext_drift,
+                          drift_cycles=self.ext_drift_axles)
 
     @classmethod
     def names(cls) -> list[str]:
@@ -126,6 +155,7 @@ class _Wheel:
     m: float = 0.0  # product on the wheel surface point [kg]
     mu: float = 0.0
     m_rail: float = 0.0
+    axle: int = 0  # its axle number at the applicator (0: none)
 
 
 class RailCoSimulation:
@@ -149,9 +179,15 @@ class RailCoSimulation:
                                        params.polach_A, params.polach_B)
         self.applicator = Applicator(params.dose, params.apply_every, params.apply_first_axle,
                                      params.apply_last_axle, params.pickup_efficiency)
-        # a scenario object validates the track length against dx and mu_clean > mu_TOR
-        self._scenario = FieldScenario(self.product, self.applicator, Traffic(1),
-                                       params.track_length, self.geometry, self.polach)
+        # a scenario object validates the track length against dx and mu_clean > mu_TOR;
+        # the extensions act through it exactly as in the field simulator
+        self.ext = params.extensions()
+        self._scenario = apply_to_scenario(
+            FieldScenario(self.product, self.applicator, Traffic(1), params.track_length,
+                          self.geometry, self.polach), self.ext)
+        self.product, self.applicator = self._scenario.product, self._scenario.applicator
+        self.polach = self._scenario.polach
+        self._exps = self._scenario.consumption_exponents
         self.dx = self.geometry.dx
         self.n_points = self._scenario.n_points
         ca, cb = self.geometry.semi_axes(1.0)
@@ -174,7 +210,8 @@ class RailCoSimulation:
         if p.preceding_axles > 0:
             sc = FieldScenario(self.product, self.applicator,
                                Traffic(p.preceding_axles, p.preceding_Q, p.preceding_v,
-                                       p.preceding_cx), p.track_length, self.geometry, self.polach)
+                                       p.preceding_cx), p.track_length, self.geometry, self.polach,
+                               consumption_exponents=self._exps)
             res = simulate_field(sc, keep=[], summaries=False, engine="diagonal")
             self.rail = res.rail_final.copy()
             self.applied = res.ledger["applied_kg"]
@@ -188,7 +225,7 @@ class RailCoSimulation:
         """The whole state as JSON-serialisable values."""
         return {"rail": self.rail.tolist(), "applied": self.applied, "consumed": self.consumed,
                 "carried_off": self.carried_off, "axles": self.axles, "m0": self.m0,
-                "wheels": [[w.point, w.x, w.m, w.mu, w.m_rail] for w in self.wheels],
+                "wheels": [[w.point, w.x, w.m, w.mu, w.m_rail, w.axle] for w in self.wheels],
                 "out": self.out.tolist(), "warned": sorted(self._warned)}
 
     def set_state(self, s: dict) -> None:
@@ -196,7 +233,8 @@ class RailCoSimulation:
         self.rail = np.array(s["rail"], dtype=float)
         self.applied, self.consumed = float(s["applied"]), float(s["consumed"])
         self.carried_off, self.axles, self.m0 = float(s["carried_off"]), int(s["axles"]), float(s["m0"])
-        self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e)) for a, b, c, d, e in s["wheels"]]
+        self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
+                       for a, b, c, d, e, f in s["wheels"]]
         self.out = np.array(s["out"], dtype=float)
         self._warned = set(s["warned"])
 
@@ -295,7 +333,7 @@ class RailCoSimulation:
             return
         if i == 0 and w.point == -1:  # passes the applicator: one axle
             self.axles += 1
-            a = self.axles
+            a = w.axle = self.axles
             ap = self.applicator
             last = ap.last_pass or a
             if a >= ap.first_pass and a <= last and (a - ap.first_pass) % ap.every == 0:
@@ -305,19 +343,29 @@ class RailCoSimulation:
         w.point = i
         Q, cx, cy = float(u[0, k]), float(u[2, k]), float(u[3, k])
         if Q <= 0.0:  # wheel lift: no interaction
-            w.mu, w.m_rail = self.p.mu_clean, float(self.rail[i])
+            w.mu, w.m_rail = self._mu_clean(w), float(self.rail[i])
             return
         q3 = Q ** (1.0 / 3.0)
         p_mean = Q / (math.pi * self._ca * self._cb * q3 * q3)
         self._calibration(p_mean, math.hypot(cx, cy))
-        f_p = float(pressure_factor(p_mean, self.product.kp))
-        f_c = float(creepage_factor(cx, cy, self.product.kc))
+        if self._exps is None:
+            f_p = float(pressure_factor(p_mean, self.product.kp))
+            f_c = float(creepage_factor(cx, cy, self.product.kc))
+        else:  # consumption_nonlinearity
+            f_p = (p_mean / P_MEAN_REF) ** self._exps[0]
+            f_c = (math.hypot(cx, cy) / CREEPAGE_REF) ** self._exps[1]
         r, m_w, dm, mu = wheel_rail_interaction(float(self.rail[i]), w.m, i + 1.0, self.m0,
-                                                self.product, self.p.mu_clean, f_p, f_c,
+                                                self.product, self._mu_clean(w), f_p, f_c,
                                                 check=False)
         self.rail[i] = r
         self.consumed += float(dm)
         w.m, w.mu, w.m_rail = float(m_w), float(mu), float(r)
+
+    def _mu_clean(self, w) -> float:
+        """Clean friction this wheel sees (clean_friction_drift: by its axle number)."""
+        if self.ext.drift == 0.0:
+            return self.p.mu_clean
+        return float(self.ext.mu_clean_at(self.p.mu_clean, w.axle or self.axles))
 
     def _calibration(self, p_mean: float, c: float) -> None:
         lo, hi = P_MEAN_CALIBRATED
@@ -337,16 +385,21 @@ class RailCoSimulation:
         c11, c22, c23 = self._kalker
         Qs, vs, cxs, cys, spins, _ = u.tolist()  # Python floats: fast scalar arithmetic
         n = self.n_points
+        drift = self.ext.drift != 0.0
         for k, w in enumerate(self.wheels):
             Q = Qs[k]
             on_track = 0 <= w.point < n
-            mu = w.mu if on_track else mu_clean
+            mu_c, polach = mu_clean, self.polach
+            if drift:  # the clean curve at this wheel's clean friction
+                mu_c = self._mu_clean(w)
+                polach = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
+            mu = w.mu if on_track else mu_c
             if Q > 0.0:
                 q3 = Q ** (1.0 / 3.0)
                 Fx, Fy = polach_creep_force(Q, vs[k], cxs[k], cys[k], spins[k], self._ca * q3,
-                                            self._cb * q3, c11, c22, c23, self._G, self.polach,
+                                            self._cb * q3, c11, c22, c23, self._G, polach,
                                             check=False)
-                Fx, Fy = scale_creep_curve(Fx, mu, mu_clean), scale_creep_curve(Fy, mu, mu_clean)
+                Fx, Fy = scale_creep_curve(Fx, mu, mu_c), scale_creep_curve(Fy, mu, mu_c)
                 adh = math.hypot(Fx, Fy) / Q
             else:
                 Fx = Fy = adh = 0.0

@@ -122,9 +122,16 @@ def write_report(exp, d: Diagnosis, out: Path) -> list:
         figures = _figures(exp, d, tmp)
         (tmp / "report.md").write_text(_report(exp, d, figures))
         (tmp / "diagnosis.json").write_text(json.dumps(d.as_dict(), indent=2, default=float) + "\n")
+        from .extensions import simulation_table
+
+        carried, skipped = simulation_table(d.accepted)
         model = {"product": exp.meta["product"], "kind": exp.kind, "cause": d.cause,
+                 "causes": d.causes,
+                 # what torcreep field (--model) and the FMU (model_file) apply
+                 "simulation": carried, "not_carried": skipped,
                  "extensions": {a.name.replace(":", "_") + (f"_{a.form}" if a.form else ""):
-                                {k: v for k, (v, _) in a.params.items()} for a in d.accepted}}
+                                {k: v for k, (v, _) in a.params.items() if not k.startswith("spline")}
+                                for a in d.accepted}}
         with open(tmp / "model.toml", "wb") as fh:
             tomli_w.dump(model, fh)
         out.mkdir(parents=True, exist_ok=True)

@@ -22,6 +22,7 @@ from .diagnose import CandidateSpec
 from .field import Applicator, FieldScenario, Traffic, simulate_field
 from .measured import Experiment
 from .polach import PolachParameters
+from .tor import rescale_friction
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER"]
 
@@ -109,7 +110,7 @@ class FieldPredictor:
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
-        mu = p.mu_TOR + (mu_clean - p.mu_TOR) * (mu - p.mu_TOR) / (pol.mu0 - p.mu_TOR)
+        mu = rescale_friction(mu, pol.mu0, mu_clean, p.mu_TOR)
         clean = PolachParameters(mu_clean, pol.kA, pol.kS, knobs.get("polach_A", pol.A),
                                  knobs.get("polach_B", pol.B))
         Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,

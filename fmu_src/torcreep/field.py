@@ -26,6 +26,7 @@ from .tor import (
     check_calibration_range,
     creepage_factor,
     pressure_factor,
+    rescale_friction,
     wheel_rail_interaction,
 )
 
@@ -165,6 +166,9 @@ class FieldScenario:
         f_c = (c/0.01)^a_c instead of Eq. 5 and 6.
     consumption_multiplier : float or array_like, optional
         Factor on each pass's consumption (a covariate's effect).
+    mu_clean_drift : (float, float), optional
+        ``clean_friction_drift`` (drift, drift_cycles): pass j sees mu_clean +
+        drift (1 - exp(-j / drift_cycles)).
     """
 
     product: Product
@@ -176,6 +180,7 @@ class FieldScenario:
     applied: object = None
     consumption_exponents: object = None
     consumption_multiplier: object = None
+    mu_clean_drift: object = None
 
     def __post_init__(self):
         if self.applied is not None:
@@ -253,11 +258,7 @@ def _prepare(sc: FieldScenario):
         f_c = creepage_factor(cx, cy, prod.kc)
     if sc.consumption_multiplier is not None:
         f_c = f_c * np.asarray(sc.consumption_multiplier, dtype=float)
-    safe_a = np.where(Q > 0, a, 1.0)
-    safe_b = np.where(Q > 0, b, 1.0)
-    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, sc.polach.mu0, safe_a, safe_b,
-                                 geom.E, geom.nu, sc.polach)
-    adh_clean = adhesion_coefficient(Fx, Fy, Q)
+    adh_clean = _clean_adhesion(sc, sc.polach.mu0)
     eta = sc.applicator.pickup_efficiency
     if sc.applied is not None:
         dispensed = np.asarray(sc.applied, dtype=float)
@@ -276,6 +277,35 @@ def _prepare(sc: FieldScenario):
                 f_p=np.broadcast_to(f_p, (tr.n_passes,)),
                 f_c=np.broadcast_to(f_c, (tr.n_passes,)),
                 adh_clean=np.broadcast_to(adh_clean, (tr.n_passes,)), loaded=loaded)
+
+
+def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
+    """Adhesion of the clean Polach curve at each pass's load, speed and creepages."""
+    tr, geom = sc.traffic, sc.geometry
+    Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
+    if passes is not None:
+        Q, v, cx, cy, spin = (np.broadcast_to(x, (tr.n_passes,))[passes] for x in (Q, v, cx, cy, spin))
+    a, b = geom.semi_axes(Q)
+    a, b = np.where(Q > 0, a, 1.0), np.where(Q > 0, b, 1.0)
+    polach = PolachParameters(mu_clean, sc.polach.kA, sc.polach.kS, sc.polach.A, sc.polach.B)
+    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach)
+    return adhesion_coefficient(Fx, Fy, Q)
+
+
+def _apply_drift(sc: FieldScenario, pre, kept, out, summary) -> None:
+    """clean_friction_drift on the results: the masses do not depend on friction (Eq. 8 linear)."""
+    drift, cycles = sc.mu_clean_drift
+    mu0, mu_tor = sc.polach.mu0, sc.product.mu_TOR
+    P = sc.traffic.n_passes
+    mu_c = mu0 + drift * (1.0 - np.exp(-np.arange(1, P + 1) / cycles))
+    rows = np.array(kept, dtype=np.int64) - 1
+    if rows.size:
+        out["mu"] = rescale_friction(out["mu"], mu0, mu_c[rows, None], mu_tor)
+        out["adhesion"] = (_clean_adhesion(sc, mu_c[rows], rows)[:, None] * out["mu"]
+                           / mu_c[rows, None])
+    if summary is not None:
+        for key in ("mu_mean", "mu_min", "mu_end"):
+            summary[key] = rescale_friction(summary[key], mu0, mu_c, mu_tor)
 
 
 def _keep_list(keep, n_passes):
@@ -364,6 +394,8 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         summary = dict(mu_mean=summ["mu_sum"] / n, mu_min=summ["mu_min"], mu_end=summ["mu_end"],
                        consumed_kg=summ["consumed_kg"], carried_off_kg=summ["carried_off_kg"],
                        applied_kg=np.array(pre["band"]))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summary)
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=summary,
                        ledger=ledger, **out)
 
@@ -474,4 +506,6 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
         carried.append(wheel)
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0,
                      math.fsum(consumed), math.fsum(carried))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, None)
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=None, ledger=ledger, **out)

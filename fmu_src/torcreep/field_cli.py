@@ -91,6 +91,8 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
     g.add_argument("--wheel-radius", type=float, help="wheel rolling radius [m] (default 0.46)")
     g.add_argument("--rail-radius", type=float, help="rail head profile radius [m] (default 0.30)")
     g.add_argument("--mu-clean", type=float, help="clean-rail friction coefficient (default 0.58)")
+    g.add_argument("--model", metavar="MODEL.toml",
+                   help="apply the extensions a diagnosis found (its model.toml, [simulation])")
     g = p.add_argument_group("output")
     g.add_argument("--keep", type=lambda t: _csv_ints(t, "--keep"),
                    help="passes whose profiles are written and plotted, e.g. 1,10,100 "
@@ -142,6 +144,11 @@ def _overrides(args) -> dict:
             raise ValueError(f"compare-creepages = {args.compare_creepages!r}: expected numbers "
                              "such as 0.01,0.05") from None
     put("compare", "patterns", args.compare_patterns)
+    if args.model:
+        from .extensions import read_model_file
+
+        ext = read_model_file(args.model)
+        o["extensions"] = {k: v for k, v in vars(ext).items() if v is not None}
     return o
 
 

@@ -60,6 +60,19 @@ _PARAM_META = {
     "preceding_Q": ("N", 0.0, None, "wheel load of the pre-conditioning axles"),
     "preceding_v": ("m/s", 0.0, None, "speed of the pre-conditioning axles"),
     "preceding_cx": ("1", -1.0, 1.0, "longitudinal creepage of the pre-conditioning axles"),
+    "ext_mass_scale": ("1", 0.0, None, "extension applied_mass_scale: mass reaching the contact "
+                       "= ext_mass_scale x dose (1 = the report's model)"),
+    "ext_wander": ("1", 0.0, 1.0, "extension lateral_wander: share of each pass meeting the "
+                   "product band; pick-up and transfer scale by it (1 = none)"),
+    "ext_exp_pressure": ("1", -1.0, 20.0, "extension consumption_nonlinearity: f_p = "
+                         "(p_m/1178 MPa)^a; negative keeps Eq. 5"),
+    "ext_exp_creepage": ("1", -1.0, 20.0, "extension consumption_nonlinearity: f_c = (c/0.01)^a; "
+                         "negative keeps Eq. 6"),
+    "ext_drift": ("1", -1.0, 1.0, "extension clean_friction_drift: mu_clean rises by "
+                  "ext_drift (1 - exp(-axle/ext_drift_axles)) (0 = none)"),
+    "ext_drift_axles": ("1", 0.0, None, "extension clean_friction_drift: axles of the drift"),
+    "model_file": ("", None, None, "a diagnosis's model.toml ([simulation]); replaces the ext_* "
+                   "values when given"),
 }
 _INPUT_BOUNDS = {"Q": (0.0, None), "v": (0.0, None), "cx": (-1.0, 1.0), "cy": (-1.0, 1.0),
                  "spin": (None, None), "x": (None, None)}

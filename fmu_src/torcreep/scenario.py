@@ -19,6 +19,9 @@ Layout (every section and key optional; defaults in brackets, R21)::
     [compare]       products [list of names], creepages [list],
                     patterns [list of {dose, every, first_pass, last_pass, label}],
                     keep [passes shown in comparison figures; default: output.keep]
+    [extensions]    mass_scale, wander, exp_pressure, exp_creepage, drift, drift_cycles,
+                    polach_A, polach_B: a diagnosis's fitted extensions
+                    (torcreep.extensions; ``--model model.toml`` fills this section)
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from pathlib import Path
 
 from .catalogue import get_product
 from .creep import WheelRailGeometry
+from .extensions import Extensions, apply_to_scenario
 from .field import Applicator, FieldScenario, Traffic
 from .polach import PolachParameters
 
@@ -58,6 +62,7 @@ DEFAULTS: dict = {
               "polach_B": 1.0},
     "output": {"keep": []},
     "compare": {"products": [], "creepages": [], "patterns": [], "keep": []},
+    "extensions": {},
 }
 _PATTERN_KEYS = {"dose", "every", "first_pass", "last_pass", "pickup_efficiency", "label"}
 _MASS = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(kg|g|mg)?\s*$")
@@ -115,6 +120,9 @@ def _merge(doc: dict, where: str) -> dict:
             raise ValueError(f"{where}: unknown section [{section}]; known: {', '.join(DEFAULTS)}")
         if not isinstance(table, dict):
             raise ValueError(f"{where}: [{section}] must be a table")
+        if section == "extensions":  # checked by Extensions.from_dict
+            out[section] = dict(table)
+            continue
         for key, value in table.items():
             if key not in DEFAULTS[section]:
                 raise ValueError(f"{where}: unknown key '{section}.{key}'; known: "
@@ -179,6 +187,9 @@ def study_from_dict(doc: dict, where: str = "scenario") -> Study:
     scenario = FieldScenario(product=product, applicator=_applicator(d["application"], ""),
                              traffic=traffic, track_length=_num(d["track"]["length"], "length"),
                              geometry=geometry, polach=polach)
+    ext = Extensions.from_dict(d["extensions"], where=f"{where}: [extensions]")
+    if ext.active:
+        scenario = apply_to_scenario(scenario, ext)
     P = traffic.n_passes
     keep = [_int(k, "keep") for k in d["output"]["keep"]] or [P]
     for k in keep:

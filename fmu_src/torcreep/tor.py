@@ -16,6 +16,7 @@ __all__ = [
     "capped_mass",
     "tor_friction_coefficient",
     "scale_creep_curve",
+    "rescale_friction",
     "pressure_factor",
     "creepage_factor",
     "interaction_factor",
@@ -87,6 +88,32 @@ def tor_friction_coefficient(m_c, mu_clean, mu_TOR, km):
     """
     mu = mu_TOR + (mu_clean - mu_TOR) * np.exp(-m_c / km)
     return np.minimum(np.maximum(mu, mu_TOR), mu_clean)
+
+
+def rescale_friction(mu, mu_clean_from, mu_clean_to, mu_TOR):
+    """Eq. 8 friction for another clean friction at the same product mass.
+
+    Parameters
+    ----------
+    mu : float or ndarray
+        Friction from Eq. 8 with ``mu_clean_from``. [-]
+    mu_clean_from, mu_clean_to : float or ndarray
+        The clean friction used, and the one wanted. [-]
+    mu_TOR : float
+        The product's limit friction (Table 7). [-]
+
+    Returns
+    -------
+    float or ndarray
+        mu_TOR + (mu_clean_to - mu_TOR) (mu - mu_TOR) / (mu_clean_from - mu_TOR). [-]
+
+    Notes
+    -----
+    Exact: Eq. 8 is linear in (mu_clean - mu_TOR) at a given mass, and the
+    masses do not depend on friction (Eq. 3, 9). Used where mu_clean changes
+    with accumulated passes (``clean_friction_drift``).
+    """
+    return mu_TOR + (mu_clean_to - mu_TOR) * (mu - mu_TOR) / (mu_clean_from - mu_TOR)
 
 
 def scale_creep_curve(force_clean, mu, mu_clean):
