@@ -69,12 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     from .diagnose_cli import add_diagnose_parser
+    from .explore import add_explore_parser
     from .field_cli import add_field_parser
     from .fmu_cli import add_fmu_parser
 
     add_field_parser(sub)
     add_fmu_parser(sub)
     add_diagnose_parser(sub)
+    add_explore_parser(sub)
     return parser
 
 
