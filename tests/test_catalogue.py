@@ -113,7 +113,7 @@ def test_bad_unit_and_bad_toml(tmp_path):
         torcreep.load_catalogue(p)
     bad = tmp_path / "bad.toml"
     bad.write_text("[products\n")
-    with pytest.raises(ValueError, match=re.escape(f"catalogue_file = '{bad}' is not valid TOML")):
+    with pytest.raises(ValueError, match=re.escape(f"catalogue_file '{bad}' is not valid TOML: ")):
         torcreep.load_catalogue(bad)
 
 

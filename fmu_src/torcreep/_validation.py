@@ -13,7 +13,26 @@ import warnings
 
 import numpy as np
 
-__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings"]
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml"]
+
+
+def read_toml(path, what: str) -> dict:
+    """Read a TOML file; a missing or malformed file is a one-line ValueError naming ``what``."""
+    import sys
+    from pathlib import Path
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValueError(f"{what} = '{p}' does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{what} '{p}' is not valid TOML: {exc}") from None
 
 
 class CalibrationRangeWarning(UserWarning):

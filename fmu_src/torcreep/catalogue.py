@@ -10,6 +10,8 @@ from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
 
+from ._validation import read_toml
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -40,24 +42,9 @@ OPTIONAL_KEYS = {"k_transfer": 0.5}
 _UNIT_FACTORS = {"kg": {"kg": 1.0, "g": 1e-3}, "1": {"1": 1.0, "-": 1.0, "": 1.0}}
 
 
-class ProductParams(NamedTuple):
-    """The numeric parameters of a :class:`Product` (same names and units),
-    as a plain tuple of floats that compiled code (numba) accepts."""
-
-    k0: float
-    km1: float
-    km2: float
-    kp: float
-    kc: float
-    ki1: float
-    ki2: float
-    mu_TOR: float
-    km: float
-    kx: float
-    kx0: float
-    k_mass_scale: float
-    k_cycle_scale: float
-    k_transfer: float
+#: The numeric parameters of a :class:`Product` (same names and units, in
+#: PRODUCT_KEYS order) as a plain tuple of floats that compiled code (numba) accepts.
+ProductParams = NamedTuple("ProductParams", [(k, float) for k in PRODUCT_KEYS])
 
 
 @dataclass(frozen=True)
@@ -142,11 +129,7 @@ def _bound_text(lo, lo_open, hi, unit):
 
 
 def _parse_file(path: Path) -> dict[str, Product]:
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise ValueError(f"catalogue_file = '{path}' does not exist") from None
-    return _parse_text(text, path)
+    return _parse_doc(read_toml(path, "catalogue_file"), path)
 
 
 # Read once at import: inside an FMU the package folder may be deleted by the
@@ -155,10 +138,10 @@ _BUILTIN_TEXT = builtin_catalogue_path().read_text()
 
 
 def _parse_text(text: str, path) -> dict[str, Product]:
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"catalogue_file = '{path}' is not valid TOML: {exc}") from None
+    return _parse_doc(tomllib.loads(text), path)
+
+
+def _parse_doc(doc: dict, path) -> dict[str, Product]:
     units = doc.get("units", {})
     products = doc.get("products")
     if not isinstance(products, dict) or not products:

@@ -180,12 +180,17 @@ class RepeatedContactPredictor:
         mass, _ = mass_history(p, applied, f_p, f_c)
         _, y = contact_adhesion(p, mass[self.obs], self.cx, self.Q, self.a, self.b, self.v,
                                 mu_clean, polach, self.exp.meta["E"], self.exp.meta["nu"])
-        if "gain" in knobs:
-            y = knobs["gain"] * y + knobs["offset"]
-        for col, knots, coef in knobs.get("smooth", []):
-            z = np.clip(self.cov_rows[col], knots[0], knots[-1])
-            y = y + BSpline(knots, coef, 3, extrapolate=False)(z)
-        return y
+        return measured_from_true(y, knobs, self.cov_rows)
+
+
+def measured_from_true(y, knobs: dict, cov_rows: dict):
+    """What the instrument reads: measurement_gain and the smooth fallback, on top of the model."""
+    if "gain" in knobs:
+        y = knobs["gain"] * y + knobs["offset"]
+    for col, knots, coef in knobs.get("smooth", []):
+        z = np.clip(cov_rows[col], knots[0], knots[-1])
+        y = y + BSpline(knots, coef, 3, extrapolate=False)(z)
+    return y
 
 
 def block_split(n: int, blocks: int = 10, held_out=(2, 5, 8)) -> np.ndarray:

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from ._files import atomic_output
 from .diagnose import BIC_THRESHOLD, Diagnosis, diagnose
 from .measured import load_experiment
 
@@ -115,10 +113,7 @@ def _report(exp, d: Diagnosis, figures) -> str:
 
 def write_report(exp, d: Diagnosis, out: Path) -> list:
     """Write report.md, diagnosis.json, model.toml and figures into ``out`` (all or nothing)."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
-    try:
+    with atomic_output(out) as tmp:
         figures = _figures(exp, d, tmp)
         (tmp / "report.md").write_text(_report(exp, d, figures))
         (tmp / "diagnosis.json").write_text(json.dumps(d.as_dict(), indent=2, default=float) + "\n")
@@ -134,14 +129,7 @@ def write_report(exp, d: Diagnosis, out: Path) -> list:
                                 for a in d.accepted}}
         with open(tmp / "model.toml", "wb") as fh:
             tomli_w.dump(model, fh)
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
-            written.append(out / f.name)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    return tmp.written
 
 
 def _cmd(args) -> int:

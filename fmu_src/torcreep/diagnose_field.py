@@ -18,7 +18,7 @@ import numpy as np
 
 from .catalogue import get_product
 from .creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
-from .diagnose import CandidateSpec
+from .diagnose import CandidateSpec, measured_from_true
 from .field import Applicator, FieldScenario, Traffic, simulate_field
 from .measured import Experiment
 from .polach import PolachParameters
@@ -116,11 +116,4 @@ class FieldPredictor:
         Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,
                                      self.a, self.b, self.geometry.E, self.geometry.nu, clean)
         y = adhesion_coefficient(Fx, Fy, self.row_Q) * mu / mu_clean
-        if "gain" in knobs:
-            y = knobs["gain"] * y + knobs["offset"]
-        from scipy.interpolate import BSpline
-
-        for col, knots, coef in knobs.get("smooth", []):
-            z = np.clip(self.cov_rows[col], knots[0], knots[-1])
-            y = y + BSpline(knots, coef, 3, extrapolate=False)(z)
-        return y
+        return measured_from_true(y, knobs, self.cov_rows)

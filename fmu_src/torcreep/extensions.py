@@ -21,16 +21,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-from ._validation import check_range
+from ._validation import check_range, read_toml
 
 __all__ = ["Extensions", "EXTENSION_KEYS", "read_model_file", "simulation_table",
            "apply_to_scenario"]
@@ -108,13 +102,7 @@ def simulation_table(accepted) -> tuple[dict, list]:
 def read_model_file(path) -> Extensions:
     """Extensions from a diagnosis's model.toml (its ``[simulation]`` table)."""
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"model = '{p}' does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"model '{p}' is not valid TOML: {exc}") from None
+    doc = read_toml(p, "model")
     return Extensions.from_dict(doc.get("simulation", {}), where=f"{p} [simulation]")
 
 

@@ -5,14 +5,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from ._files import atomic_output
 from .field import FieldResult, simulate_field
 from .scenario import Study, builtin_scenarios, load_study, parse_mass, study_from_dict, study_to_dict
 
@@ -220,16 +218,12 @@ def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Pat
     """
     from .figures import plot_curves, plot_passes, plot_track
 
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     mu_clean = study.scenario.polach.mu0
     name = study.name or study.scenario.product.name
-    try:
+    with atomic_output(out) as tmp:
         _write_profiles(tmp / "profiles.csv", result)
         _write_summary(tmp / "summary.csv", result)
-        ledger = {k: v for k, v in result.ledger.items()}
-        (tmp / "ledger.json").write_text(json.dumps(ledger, indent=2) + "\n")
+        (tmp / "ledger.json").write_text(json.dumps(dict(result.ledger), indent=2) + "\n")
         with open(tmp / "scenario.toml", "wb") as fh:
             tomli_w.dump(study_to_dict(study), fh)
         plot_track(result, tmp / "track.png", mu_clean=mu_clean,
@@ -244,14 +238,7 @@ def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Pat
             curves = [(f"{label}, pass {p}", r.x, r.mu[row]) for label, r in runs
                       for row, p in enumerate(r.kept_passes)]
             plot_curves(curves, tmp / f"{kind}.png", f"{name}: {titles[kind]}", mu_clean=mu_clean)
-        written = []
-        out.mkdir(parents=True, exist_ok=True)
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
-            written.append(out / f.name)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    return tmp.written
 
 
 def transfer_end(result: FieldResult, row: int = -1, share: float = 0.1) -> float:

@@ -21,16 +21,12 @@ from __future__ import annotations
 import csv
 import difflib
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ._validation import read_toml
 
 __all__ = ["KINDS", "META_DEFAULTS", "Experiment", "load_experiment", "read_meta"]
 
@@ -93,13 +89,7 @@ class Experiment:
 def read_meta(path) -> dict:
     """Read and check the experiment's TOML file."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"meta = '{path}' does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"meta '{path}' is not valid TOML: {exc}") from None
+    doc = read_toml(path, "meta")
     unknown = sorted(set(doc) - set(META_DEFAULTS))
     if unknown:
         guess = difflib.get_close_matches(unknown[0], META_DEFAULTS, n=1)

@@ -29,21 +29,16 @@ from __future__ import annotations
 import copy
 import math
 import re
-import sys
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
+from ._validation import read_toml
 from .catalogue import get_product
 from .creep import WheelRailGeometry
 from .extensions import Extensions, apply_to_scenario
 from .field import Applicator, FieldScenario, Traffic
 from .polach import PolachParameters
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["parse_mass", "Study", "load_study", "study_from_dict", "study_to_dict",
            "builtin_scenarios", "DEFAULTS"]
@@ -234,14 +229,10 @@ def load_study(path, overrides: dict | None = None) -> Study:
     p = Path(path)
     if not p.exists() and str(path) in builtin_scenarios():
         p = builtin_scenarios()[str(path)]
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
+    if not p.exists():
         raise ValueError(f"scenario = '{path}' does not exist (built-in: "
-                         f"{', '.join(builtin_scenarios())})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"scenario '{path}' is not valid TOML: {exc}") from None
+                         f"{', '.join(builtin_scenarios())})")
+    doc = read_toml(p, "scenario")
     for section, table in (overrides or {}).items():
         doc.setdefault(section, {})
         if not isinstance(doc[section], dict):
