@@ -47,7 +47,8 @@ from .creep import WheelRailGeometry
 from .measured import Experiment
 from .polach import PolachParameters
 from .tor import P_MEAN_REF, creepage_factor, pressure_factor
-from .twindisc import contact_adhesion, mass_history
+from .tor import capped_mass, tor_friction_coefficient
+from .twindisc import clean_adhesion, mass_history
 
 __all__ = ["BIC_THRESHOLD", "CandidateSpec", "CANDIDATES", "RepeatedContactPredictor",
            "FitResult", "Diagnosis", "diagnose", "block_split"]
@@ -153,6 +154,7 @@ class RepeatedContactPredictor:
         self.polach = PolachParameters(m["mu_clean"], m["polach_kA"], m["polach_kS"],
                                        m["polach_A"], m["polach_B"])
         self.max_slip_velocity = float(np.max(np.abs(self.v * self.cx)))
+        self._clean_cache: dict = {}
 
     def predict(self, knobs: dict) -> np.ndarray:
         """Measured adhesion at every row for a set of extension knobs."""
@@ -178,9 +180,17 @@ class RepeatedContactPredictor:
         polach = PolachParameters(pol.mu0, pol.kA, pol.kS, knobs.get("polach_A", pol.A),
                                   knobs.get("polach_B", pol.B))
         mass, _ = mass_history(p, applied, f_p, f_c)
-        _, y = contact_adhesion(p, mass[self.obs], self.cx, self.Q, self.a, self.b, self.v,
-                                mu_clean, polach, self.exp.meta["E"], self.exp.meta["nu"])
-        return measured_from_true(y, knobs, self.cov_rows)
+        key = (knobs.get("drift"), knobs.get("drift_cycles"), repr(knobs.get("cov_mu_clean")),
+               polach.A, polach.B)
+        adh_clean = self._clean_cache.get(key)
+        if adh_clean is None:  # the clean curve does not depend on the product mass
+            adh_clean = clean_adhesion(self.cx, self.Q, self.a, self.b, self.v, mu_clean, polach,
+                                       self.exp.meta["E"], self.exp.meta["nu"])
+            if len(self._clean_cache) > 256:
+                self._clean_cache.clear()
+            self._clean_cache[key] = adh_clean
+        mu = tor_friction_coefficient(capped_mass(mass[self.obs], p.kx), mu_clean, p.mu_TOR, p.km)
+        return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
 
 
 def measured_from_true(y, knobs: dict, cov_rows: dict):

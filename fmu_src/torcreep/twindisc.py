@@ -217,11 +217,21 @@ def contact_adhesion(product: Product, mass, cx, Q, a, b, v, mu_clean, polach: P
     """
     n = np.size(mass)
     mu_c = np.broadcast_to(np.asarray(mu_clean, dtype=float), (n,))
-    clean = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
-    Fx, Fy = tor_creep_force_vec(Q, v, cx, 0.0, 0.0, mu_c, a, b, E, nu, clean)
-    adh_clean = adhesion_coefficient(Fx, Fy, Q)
+    adh_clean = clean_adhesion(cx, Q, a, b, v, mu_c, polach, E, nu)
     mu = tor_friction_coefficient(capped_mass(mass, product.kx), mu_c, product.mu_TOR, product.km)
     return mu, adh_clean * mu / mu_c
+
+
+def clean_adhesion(cx, Q, a, b, v, mu_clean, polach: PolachParameters, E=210e9, nu=0.3):
+    """Adhesion T/N of the clean Polach curve (R19, R20) at mu_clean, per contact. [-]
+
+    Parameters as :func:`contact_adhesion`; it does not depend on the product
+    mass, so callers that vary only the mass can reuse it.
+    """
+    mu_c = np.asarray(mu_clean, dtype=float)
+    clean = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
+    Fx, Fy = tor_creep_force_vec(Q, v, cx, 0.0, 0.0, mu_c, a, b, E, nu, clean)
+    return adhesion_coefficient(Fx, Fy, Q)
 
 
 def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6, *,
