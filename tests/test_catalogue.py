@@ -1,7 +1,6 @@
 """The product catalogue: Tables 7 and 8 as a validated data file (R2, R3)."""
 
 import re
-from pathlib import Path
 
 import pytest
 

@@ -168,7 +168,7 @@ def test_keep_out_of_range_is_an_error():
 def test_C6_figure47_lowest_at_applicator_transfer_stops_then_slow_rise():
     # C6, Figure 47: FM-A, 0.2 g before every pass, 100 passes, 5 % creepage.
     r = run([100])
-    mu, rail, x = r.mu[0], r.m_rail[0], r.x
+    mu, x = r.mu[0], r.x
     assert mu[0] <= mu.min() + 1e-12  # lowest at the applicator
     # transfer from wheel to rail stops some way down the track: the report says
     # about 125 m; we measure where the rail holds < 10 % of its product at x = 0

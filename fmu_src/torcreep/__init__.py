@@ -46,4 +46,4 @@ from .twindisc import TwinDiscResult, TwinDiscRig, simulate_twin_disc
 
 __version__ = "0.1.0"
 
-__all__ = [name for name in dir() if not name.startswith("_")]
+__all__ = [name for name in dir() if not name.startswith("_")]  # noqa: F822 (the public API)

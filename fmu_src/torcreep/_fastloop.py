@@ -72,8 +72,8 @@ def _loop_source(j0, j1, n, apply, band, m0, f_p, f_c, loaded, p, mu_clean, rail
         w = 0.0  # every wheel arrives clean at the applicator (R12)
         for i in range(n):
             if loaded[j]:
-                r, w, dm, mu = _interaction(rail[i], w, i + 1.0, m0[j], p, mu_clean,
-                                            f_p[j], f_c[j])
+                r, w, dm, mu = _interaction(rail[i], w, i + 1.0, m0[j], p, mu_clean,  # noqa: F821
+                                            f_p[j], f_c[j])  # (bound by _jit_rebound)
                 rail[i] = r
             else:  # an unloaded wheel passes without interacting
                 dm = 0.0
@@ -111,7 +111,7 @@ def _mass_history_source(applied, f_p, f_c, p, m_init, mass, consumed):
             m += applied[j]
             m0 = applied[j]
         mass[j] = m
-        dm = _consumption_rate(m, m0, p, f_p[j], f_c[j])
+        dm = _consumption_rate(m, m0, p, f_p[j], f_c[j])  # noqa: F821 (bound by _jit_rebound)
         consumed[j] = dm
         m -= dm
 

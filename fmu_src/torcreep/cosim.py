@@ -13,7 +13,7 @@ reproduces :func:`torcreep.field.simulate_field` for the same passes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 

@@ -42,7 +42,7 @@ from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
 
 from .catalogue import get_product
-from .contact import contact_modulus, line_contact_half_width, line_contact_load
+from .contact import line_contact_half_width, line_contact_load
 from .creep import WheelRailGeometry
 from .measured import Experiment
 from .polach import PolachParameters

@@ -171,7 +171,6 @@ def repeated_contact(product: Product, applied_eff, cx, Q, a, b, p_mean, v, mu_c
     Eq. 10 (:func:`mass_history`); Eq. 4 and 8 with the cycle's mu_clean;
     Eq. 2 on the clean Polach curve at that mu_clean (R5, R20).
     """
-    n = np.size(applied_eff)
     if f_p is None:
         f_p = pressure_factor(p_mean, product.kp)
     if f_c is None:
