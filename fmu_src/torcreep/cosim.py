@@ -24,12 +24,12 @@ from .extensions import apply_to_scenario
 from .field import Applicator, FieldScenario, Traffic, simulate_field
 from .polach import PolachParameters, polach_creep_force
 from .tor import (
-    CREEPAGE_CALIBRATED,
-    CREEPAGE_REF,
-    P_MEAN_CALIBRATED,
-    P_MEAN_REF,
+    calibration_problems,
+    clean_friction_drift,
     creepage_factor,
+    creepage_factor_power,
     pressure_factor,
+    pressure_factor_power,
     scale_creep_curve,
     wheel_rail_interaction,
 )
@@ -352,8 +352,8 @@ class RailCoSimulation:
             f_p = float(pressure_factor(p_mean, self.product.kp))
             f_c = float(creepage_factor(cx, cy, self.product.kc))
         else:  # consumption_nonlinearity
-            f_p = (p_mean / P_MEAN_REF) ** self._exps[0]
-            f_c = (math.hypot(cx, cy) / CREEPAGE_REF) ** self._exps[1]
+            f_p = float(pressure_factor_power(p_mean, self._exps[0]))
+            f_c = float(creepage_factor_power(cx, cy, self._exps[1]))
         r, m_w, dm, mu = wheel_rail_interaction(float(self.rail[i]), w.m, i + 1.0, self.m0,
                                                 self.product, self._mu_clean(w), f_p, f_c,
                                                 check=False)
@@ -365,20 +365,16 @@ class RailCoSimulation:
         """Clean friction this wheel sees (clean_friction_drift: by its axle number)."""
         if self.ext.drift == 0.0:
             return self.p.mu_clean
-        return float(self.ext.mu_clean_at(self.p.mu_clean, w.axle or self.axles))
+        return float(clean_friction_drift(self.p.mu_clean, w.axle or self.axles, self.ext.drift,
+                                          self.ext.drift_cycles))
 
     def _calibration(self, p_mean: float, c: float) -> None:
-        lo, hi = P_MEAN_CALIBRATED
-        clo, chi = CREEPAGE_CALIBRATED
-        for cause, bad, text in (
-                ("p_mean", not lo <= p_mean <= hi,
-                 f"mean contact pressure {p_mean / 1e6:.0f} MPa outside the calibrated "
-                 f"{lo / 1e6:.0f}-{hi / 1e6:.0f} MPa"),
-                ("creepage", c > 0 and not clo <= c <= chi,
-                 f"creepage {c:.4g} outside the calibrated {clo}-{chi}")):
-            if bad and cause not in self._warned:
+        if len(self._warned) == 2:  # both causes already reported
+            return
+        for cause, text in calibration_problems(p_mean, c, source="TorCreep FMU"):
+            if cause not in self._warned:
                 self._warned.add(cause)
-                self.messages.append(text + " (consumption model extrapolated; warned once)")
+                self.messages.append(text + " (warned once)")
 
     def _forces(self, u: np.ndarray) -> None:
         out, mu_clean = self.out, self.p.mu_clean

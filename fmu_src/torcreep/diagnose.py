@@ -46,7 +46,13 @@ from .contact import line_contact_half_width, line_contact_load
 from .creep import WheelRailGeometry
 from .measured import Experiment
 from .polach import PolachParameters
-from .tor import P_MEAN_REF, creepage_factor, pressure_factor
+from .tor import (
+    clean_friction_drift,
+    creepage_factor,
+    creepage_factor_power,
+    pressure_factor,
+    pressure_factor_power,
+)
 from .tor import capped_mass, tor_friction_coefficient
 from .twindisc import clean_adhesion, mass_history
 
@@ -162,8 +168,8 @@ class RepeatedContactPredictor:
         scale = knobs.get("mass_scale", 1.0)
         applied = self.weighed * self.rig_factor * scale
         if "exp_pressure" in knobs:
-            f_p = (self.p_grid / P_MEAN_REF) ** knobs["exp_pressure"]
-            f_c = (np.abs(self.cx_grid) / 0.01) ** knobs["exp_creepage"]
+            f_p = pressure_factor_power(self.p_grid, knobs["exp_pressure"])
+            f_c = creepage_factor_power(self.cx_grid, 0.0, knobs["exp_creepage"])
         else:
             f_p = pressure_factor(self.p_grid, p.kp)
             f_c = creepage_factor(self.cx_grid, 0.0, p.kc)
@@ -172,7 +178,7 @@ class RepeatedContactPredictor:
             f_c = f_c * np.exp(beta * (z - z.mean()))
         mu_clean = np.full(len(self.obs), pol.mu0)
         if "drift" in knobs:
-            mu_clean = mu_clean + knobs["drift"] * (1.0 - np.exp(-self.N / knobs["drift_cycles"]))
+            mu_clean = clean_friction_drift(mu_clean, self.N, knobs["drift"], knobs["drift_cycles"])
         for col, beta in knobs.get("cov_mu_clean", []):
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))

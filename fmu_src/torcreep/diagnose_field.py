@@ -22,7 +22,7 @@ from .diagnose import CandidateSpec, measured_from_true
 from .field import Applicator, FieldScenario, Traffic, simulate_field
 from .measured import Experiment
 from .polach import PolachParameters
-from .tor import rescale_friction
+from .tor import clean_friction_drift, rescale_friction
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER"]
 
@@ -104,8 +104,8 @@ class FieldPredictor:
         mu = self._mu_base(knobs)
         mu_clean = np.full(mu.size, pol.mu0)
         if "drift" in knobs:
-            mu_clean = mu_clean + knobs["drift"] * (
-                1.0 - np.exp(-(self.row_pass + 1.0) / knobs["drift_cycles"]))
+            mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs["drift"],
+                                            knobs["drift_cycles"])
         for col, beta in knobs.get("cov_mu_clean", []):
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))

@@ -75,14 +75,6 @@ class Extensions:
                 raise ValueError(f"{where}: {k} = {v!r} is not a number")
         return cls(**{k: float(v) for k, v in d.items()})
 
-    def mu_clean_at(self, mu_clean: float, count) -> float:
-        """mu_clean after ``count`` accumulated axles or cycles (clean_friction_drift)."""
-        if self.drift == 0.0:
-            return mu_clean
-        import numpy as np
-
-        return mu_clean + self.drift * (1.0 - np.exp(-np.asarray(count, dtype=float) / self.drift_cycles))
-
 
 def simulation_table(accepted) -> tuple[dict, list]:
     """The ``[simulation]`` table of model.toml from accepted diagnosis fits, and what is not carried."""

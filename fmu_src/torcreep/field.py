@@ -21,11 +21,12 @@ from .catalogue import Product
 from .creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from .polach import POLACH_REPORT, PolachParameters
 from .tor import (
-    CREEPAGE_REF,
-    P_MEAN_REF,
     check_calibration_range,
+    clean_friction_drift,
     creepage_factor,
+    creepage_factor_power,
     pressure_factor,
+    pressure_factor_power,
     rescale_friction,
     wheel_rail_interaction,
 )
@@ -251,8 +252,8 @@ def _prepare(sc: FieldScenario):
     check_calibration_range(p_mean, np.hypot(cx, cy), source="field")
     if sc.consumption_exponents is not None:
         a_p, a_c = sc.consumption_exponents
-        f_p = (p_mean / P_MEAN_REF) ** a_p
-        f_c = (np.hypot(cx, cy) / CREEPAGE_REF) ** a_c
+        f_p = pressure_factor_power(p_mean, a_p)
+        f_c = creepage_factor_power(cx, cy, a_c)
     else:
         f_p = pressure_factor(p_mean, prod.kp)
         f_c = creepage_factor(cx, cy, prod.kc)
@@ -297,7 +298,7 @@ def _apply_drift(sc: FieldScenario, pre, kept, out, summary) -> None:
     drift, cycles = sc.mu_clean_drift
     mu0, mu_tor = sc.polach.mu0, sc.product.mu_TOR
     P = sc.traffic.n_passes
-    mu_c = mu0 + drift * (1.0 - np.exp(-np.arange(1, P + 1) / cycles))
+    mu_c = clean_friction_drift(mu0, np.arange(1, P + 1), drift, cycles)
     rows = np.array(kept, dtype=np.int64) - 1
     if rows.size:
         out["mu"] = rescale_friction(out["mu"], mu0, mu_c[rows, None], mu_tor)

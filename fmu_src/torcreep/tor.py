@@ -19,6 +19,10 @@ __all__ = [
     "rescale_friction",
     "pressure_factor",
     "creepage_factor",
+    "pressure_factor_power",
+    "creepage_factor_power",
+    "clean_friction_drift",
+    "calibration_problems",
     "interaction_factor",
     "consumption_rate",
     "distribution_ratio",
@@ -185,6 +189,64 @@ def creepage_factor(cx, cy, kc):
     return np.maximum(0.0, 1.0 + kc * (np.sqrt(cx * cx + cy * cy) / CREEPAGE_REF - 1.0))
 
 
+def pressure_factor_power(p_mean, exponent):
+    """Pressure factor as a power law (the ``consumption_nonlinearity`` extension).
+
+    Parameters
+    ----------
+    p_mean : float or ndarray
+        Mean contact pressure. [Pa]
+    exponent : float
+        a_p. [-]
+
+    Returns
+    -------
+    float or ndarray
+        f_p = (p_mean / 1178 MPa)^a_p, instead of the linear Eq. 5. [-]
+    """
+    return (p_mean / P_MEAN_REF) ** exponent
+
+
+def creepage_factor_power(cx, cy, exponent):
+    """Creepage factor as a power law (the ``consumption_nonlinearity`` extension).
+
+    Parameters
+    ----------
+    cx, cy : float or ndarray
+        Longitudinal and lateral creepage. [-]
+    exponent : float
+        a_c. [-]
+
+    Returns
+    -------
+    float or ndarray
+        f_c = (sqrt(cx^2 + cy^2) / 0.01)^a_c, instead of the linear Eq. 6. [-]
+    """
+    return (np.sqrt(cx * cx + cy * cy) / CREEPAGE_REF) ** exponent
+
+
+def clean_friction_drift(mu_clean, count, drift, drift_cycles):
+    """Clean friction after ``count`` accumulated cycles or axles (``clean_friction_drift``).
+
+    Parameters
+    ----------
+    mu_clean : float or ndarray
+        Clean friction at the start. [-]
+    count : float or ndarray
+        Accumulated load cycles (rig) or axles/passes (track). [-]
+    drift : float
+        Rise of mu_clean at many cycles (wear debris). [-]
+    drift_cycles : float
+        Cycles of the rise. [-]
+
+    Returns
+    -------
+    float or ndarray
+        mu_clean + drift (1 - exp(-count / drift_cycles)). [-]
+    """
+    return mu_clean + drift * (1.0 - np.exp(-np.asarray(count, dtype=float) / drift_cycles))
+
+
 def interaction_factor(m_c, ki1, ki2):
     """Reduced consumption with little product (Eq. 7, R10).
 
@@ -344,8 +406,8 @@ def _interaction(m_rail, m_wheel, N, m0, product, mu_clean, f_p, f_c):
     return r - move, w + move, dm, mu
 
 
-def check_calibration_range(p_mean=None, creepage=None, source: str = "") -> None:
-    """Warn once per cause where p_mean or creepage lie outside the calibrated range (R8).
+def calibration_problems(p_mean=None, creepage=None, source: str = "") -> list:
+    """Where p_mean or creepage lie outside the range the model was calibrated on (R8).
 
     Parameters
     ----------
@@ -355,29 +417,46 @@ def check_calibration_range(p_mean=None, creepage=None, source: str = "") -> Non
         Creepage magnitude sqrt(cx^2 + cy^2). [-]
     source : str
         Where the value came from, for the message.
+
+    Returns
+    -------
+    list of (cause, message)
+        ``cause`` is ``"p_mean"`` or ``"creepage"``; empty inside the range.
     """
+    out = []
+    where = f" ({source})" if source else ""
     lo, hi = P_MEAN_CALIBRATED
     if p_mean is not None:
         p = np.asarray(p_mean, dtype=float)
         p = p[p > 0] if p.ndim else (p if p > 0 else np.array([]))
         if np.size(p) and (np.min(p) < lo * (1 - 1e-9) or np.max(p) > hi * (1 + 1e-9)):
-            warn_once(
+            out.append((
                 "p_mean",
                 f"mean contact pressure {float(np.min(p)) / 1e6:.0f}-{float(np.max(p)) / 1e6:.0f} MPa"
-                f"{' (' + source + ')' if source else ''} lies outside the range the consumption "
+                f"{where} lies outside the range the consumption "
                 f"model was calibrated on ({lo / 1e6:.0f}-{hi / 1e6:.0f} MPa, p0 900-1800 MPa; "
-                "Eq. 5 is linear through two levels)")
+                "Eq. 5 is linear through two levels)"))
     if creepage is not None:
         c = np.abs(np.asarray(creepage, dtype=float))
         c = c[c > 0] if c.ndim else (c if c > 0 else np.array([]))
         lo_c, hi_c = CREEPAGE_CALIBRATED
         if np.size(c) and (np.min(c) < lo_c * (1 - 1e-9) or np.max(c) > hi_c * (1 + 1e-9)):
-            warn_once(
+            out.append((
                 "creepage",
                 f"creepage {float(np.min(c)):.4g}-{float(np.max(c)):.4g}"
-                f"{' (' + source + ')' if source else ''} lies outside the range the consumption "
-                "model was calibrated on (0.005-0.05; Eq. 6 is linear through two levels)")
-    return None
+                f"{where} lies outside the range the consumption "
+                "model was calibrated on (0.005-0.05; Eq. 6 is linear through two levels)"))
+    return out
+
+
+def check_calibration_range(p_mean=None, creepage=None, source: str = "") -> None:
+    """Warn once per cause where p_mean or creepage lie outside the calibrated range (R8).
+
+    Same parameters as :func:`calibration_problems`; each problem becomes a
+    :class:`CalibrationRangeWarning`, once per cause.
+    """
+    for cause, message in calibration_problems(p_mean, creepage, source):
+        warn_once(cause, message)
 
 
 def _check_masses(**masses):
