@@ -196,6 +196,7 @@ class RailCoSimulation:
         self._G = shear_modulus(params.E, params.nu)
         self.messages: list[str] = []
         self._warned: set[str] = set()
+        self._drift_polach: dict = {}
         self.out = np.zeros((len(OUTPUTS), n_wheels))
         self.reset_track()
 
@@ -386,9 +387,15 @@ class RailCoSimulation:
             Q = Qs[k]
             on_track = 0 <= w.point < n
             mu_c, polach = mu_clean, self.polach
-            if drift:  # the clean curve at this wheel's clean friction
+            if drift:  # the clean curve at this wheel's clean friction (changes per axle only)
                 mu_c = self._mu_clean(w)
-                polach = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
+                polach = self._drift_polach.get(mu_c)
+                if polach is None:
+                    if len(self._drift_polach) > 64:
+                        self._drift_polach.clear()
+                    p0 = self.polach
+                    polach = self._drift_polach[mu_c] = PolachParameters(mu_c, p0.kA, p0.kS,
+                                                                         p0.A, p0.B)
             mu = w.mu if on_track else mu_c
             if Q > 0.0:
                 q3 = Q ** (1.0 / 3.0)
