@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from torcreep.diagnose import diagnose
-from torcreep.synthetic import make_experiment
+from torcreep.diagnosis.diagnose import diagnose
+from torcreep.diagnosis.synthetic import make_experiment
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ import statistics
 import tempfile
 import time
 
-from torcreep.explore import TRACK_DEFAULTS, serve, track_figures
+from torcreep.viz.explore import TRACK_DEFAULTS, serve, track_figures
 
 DX = 2 * math.pi * 0.46
 VALUES = dict(TRACK_DEFAULTS, passes=100, length=99 * DX + 0.5 * DX)

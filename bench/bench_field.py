@@ -11,7 +11,7 @@ import time
 import warnings
 
 import torcreep
-from torcreep.field import Applicator, FieldScenario, Traffic, simulate_field, simulate_field_reference
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field, simulate_field_reference
 
 
 def scenario(P, n):

@@ -6,8 +6,8 @@ Its doStep does nothing; the difference to TorCreep is the cost of the model.
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from torcreep.cosim import INPUTS, OUTPUTS, RailParameters
-from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
+from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
+from torcreep.sim.rail import INPUTS, OUTPUTS, RailParameters
 
 
 class TorCreepEmpty(Fmi2Slave):

@@ -11,8 +11,8 @@ import warnings
 from pathlib import Path
 
 from torcreep import CalibrationRangeWarning
-from torcreep.field_cli import run_study, write_outputs
-from torcreep.scenario import load_study
+from torcreep.cli.field import run_study, write_outputs
+from torcreep.studies.scenario import load_study
 
 FIGURES = Path(__file__).resolve().parent / "figures"
 # (scenario, output figure, file name in docs/figures)

@@ -1,8 +1,8 @@
 """TorCreep: the FMI 2.0 co-simulation slave (PythonFMU) of torcreep.
 
 One instance is one rail with n wheels running over it. The physics and the
-track state live in :class:`torcreep.cosim.RailCoSimulation`; this class only
-registers the variables (:mod:`torcreep.fmu_interface`), forwards each step
+track state live in :class:`torcreep.sim.rail.RailCoSimulation`; this class only
+registers the variables (:mod:`torcreep.fmu.variables`), forwards each step
 and keeps the host informed. Build with ``python build_fmu.py``.
 
 The module has a name of its own (``torcreep_slave``) because inside a Python
@@ -17,8 +17,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
-from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
-from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
+from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
+from torcreep.sim.rail import INPUTS, RailCoSimulation, RailParameters
 
 
 class TorCreep(Fmi2Slave):

@@ -17,7 +17,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 import build_fmu  # noqa: E402
-from torcreep.reference import SCENARIOS, band_outside, read_csv, simulate_scenario, write_scenario  # noqa: E402
+
+from torcreep.fmu.reference import SCENARIOS, band_outside, read_csv, simulate_scenario, write_scenario  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -5,7 +5,7 @@ import re
 import pytest
 
 import torcreep
-from torcreep.catalogue import builtin_catalogue_path
+from torcreep.products.catalogue import builtin_catalogue_path
 
 # Values as printed in the report's Table 7 (kg or dimensionless) and Table 8
 # (mass constant printed in grams, R1). Exact: they are typed, not computed.

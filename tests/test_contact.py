@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad
 
 import torcreep
-from torcreep.contact import contact_modulus, hertz_shape
+from torcreep.physics.contact import contact_modulus, hertz_shape
 
 E, NU = 210e9, 0.3
 ESTAR = E / (2 * (1 - NU**2))
@@ -92,7 +92,7 @@ def test_twin_disc_equivalent_ellipse_matches_report():
 # --- Kalker ---------------------------------------------------------------------------
 
 def _table_rows():
-    path = Path(torcreep.__file__).parent / "data" / "kalker_creep_coefficients.csv"
+    path = Path(torcreep.__file__).parent / "physics" / "data" / "kalker_creep_coefficients.csv"
     with open(path) as fh:
         return list(csv.DictReader(fh))
 
@@ -101,7 +101,7 @@ def test_package_copy_of_kalker_table_equals_the_shared_one():
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "kalker_creep_coefficients.csv"
     if not shared.exists():
         pytest.skip(f"shared data not beside the checkout ({shared})")
-    ours = Path(torcreep.__file__).parent / "data" / "kalker_creep_coefficients.csv"
+    ours = Path(torcreep.__file__).parent / "physics" / "data" / "kalker_creep_coefficients.csv"
     assert ours.read_text().split() == shared.read_text().split()
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from torcreep.cli import main
-from torcreep.diagnose import BIC_THRESHOLD, block_split, diagnose
-from torcreep.synthetic import make_experiment, write_experiment
+from torcreep.diagnosis.diagnose import BIC_THRESHOLD, block_split, diagnose
+from torcreep.diagnosis.synthetic import make_experiment, write_experiment
 
 NOISE = 0.005  # measurement noise of every synthetic log [-]
 N = 3000
@@ -125,7 +125,7 @@ def test_far_and_near_starts_reach_the_same_optimum(truth):
     # far values (swapped) and require the same optimum and standard errors.
     from dataclasses import replace
 
-    import torcreep.diagnose as dg
+    import torcreep.diagnosis.diagnose as dg
 
     exp = make_experiment("full-scale", truth, NOISE, seed=21, n=N)
     pred = dg.RepeatedContactPredictor(exp)
@@ -142,7 +142,7 @@ def test_far_and_near_starts_reach_the_same_optimum(truth):
 
 
 def test_optimiser_failure_is_reported_not_a_finding(monkeypatch):
-    import torcreep.diagnose as dg
+    import torcreep.diagnosis.diagnose as dg
 
     def broken(*a, **k):
         raise RuntimeError("simulated breakdown")
@@ -232,7 +232,7 @@ def test_bad_meta_files(tmp_path, capsys, toml_text, message):
 
 # --- field surveys ------------------------------------------------------------------------
 
-from torcreep.synthetic import make_field_experiment  # noqa: E402
+from torcreep.diagnosis.synthetic import make_field_experiment  # noqa: E402
 
 
 @pytest.mark.parametrize("cause,knobs,truth,rtol", [

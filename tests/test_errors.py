@@ -6,7 +6,7 @@ import re
 import pytest
 
 import torcreep
-from torcreep.tor import consumption_rate, wheel_rail_interaction
+from torcreep.physics.tor import consumption_rate, wheel_rail_interaction
 
 FM_A = torcreep.get_product("FM-A")
 ELL = torcreep.hertz_ellipse(80e3)

@@ -19,7 +19,7 @@ DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 
 @pytest.fixture(scope="module")
 def server():
-    from torcreep.explore import serve
+    from torcreep.viz.explore import serve
 
     srv = serve(block=False)
     yield srv
@@ -198,8 +198,8 @@ def test_saved_scenario_is_the_command_line_toml_and_plots_export_csv(tmp_path):
     import tomli_w
 
     from torcreep.cli import main
-    from torcreep.explore import TRACK_DEFAULTS, _study, figure_csv, track_figures
-    from torcreep.scenario import study_to_dict
+    from torcreep.studies.scenario import study_to_dict
+    from torcreep.viz.explore import TRACK_DEFAULTS, _study, figure_csv, track_figures
 
     values = dict(TRACK_DEFAULTS, passes=12, length=60, every=2)
     f1, f2, study = track_figures(values, 12, "1,12")

@@ -9,10 +9,10 @@ import pytest
 
 import torcreep
 from torcreep.cli import main
-from torcreep.diagnose_field import FieldPredictor
-from torcreep.extensions import Extensions, apply_to_scenario, read_model_file
-from torcreep.field import Applicator, FieldScenario, Traffic, simulate_field
-from torcreep.synthetic import make_field_experiment
+from torcreep.diagnosis.field import FieldPredictor
+from torcreep.diagnosis.synthetic import make_field_experiment
+from torcreep.sim.extensions import Extensions, apply_to_scenario, read_model_file
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_fmu import _drive_over_track  # noqa: E402
@@ -77,7 +77,7 @@ def test_fmu_with_extensions_reproduces_the_field_simulator(fmu_path, tmp_path, 
 
 def test_diagnosis_model_file_drives_torcreep_field(tmp_path):
     exp = make_field_experiment({"wander": 0.4, "gain": 1.1, "offset": 0.0}, 0.005, seed=8)
-    from torcreep.synthetic import write_experiment
+    from torcreep.diagnosis.synthetic import write_experiment
 
     write_experiment(exp, tmp_path / "s.csv", tmp_path / "s.toml")
     assert main(["diagnose", str(tmp_path / "s.csv"), "--meta", str(tmp_path / "s.toml"),
@@ -104,7 +104,7 @@ def test_bad_extensions_are_named(tmp_path):
     with pytest.raises(ValueError, match=re.escape(
             f"scenario '{bad}': [extensions]: unknown key 'wandr'; known: mass_scale, wander, "
             "exp_pressure, exp_creepage, drift, drift_cycles, polach_A, polach_B")):
-        from torcreep.scenario import load_study
+        from torcreep.studies.scenario import load_study
 
         load_study(bad)
     with pytest.raises(ValueError, match=re.escape("wander = 1.5 is outside the accepted range (0, 1]")):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import torcreep
-from torcreep.field import (
+from torcreep.cli.field import transfer_end
+from torcreep.sim.field import (
     Applicator,
     FieldScenario,
     Traffic,
@@ -14,7 +15,6 @@ from torcreep.field import (
     simulate_field,
     simulate_field_reference,
 )
-from torcreep.field_cli import transfer_end
 
 MU_CLEAN = 0.58
 ENGINES = ["compiled", "diagonal"]

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from torcreep.cli import main
-from torcreep.scenario import builtin_scenarios, load_study, parse_mass
+from torcreep.studies.scenario import builtin_scenarios, load_study, parse_mass
 
 BASE = ["field", "--product", "FM-A", "--dose", "0.2g", "--every", "1", "--passes", "20",
         "--length", "100", "--load", "80000", "--speed", "10", "--creepage", "0.05"]

@@ -17,10 +17,9 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import torcreep
-from torcreep.field import Applicator, FieldScenario, Traffic, simulate_field
-from torcreep.reference import SCENARIOS, band_outside, read_csv, scenario_inputs, simulate_scenario
-
 from fmu_driver import Driver
+from torcreep.fmu.reference import SCENARIOS, band_outside, read_csv, scenario_inputs, simulate_scenario
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
 ROOT = Path(__file__).resolve().parents[1]
 REFS = ROOT / "reference_results"
@@ -419,7 +418,7 @@ def test_eight_instances_in_one_process_stay_independent(fmu_path):
 def test_huge_finite_inputs_are_accepted_not_fatal():
     # The fast input screen sums the inputs; 1e308 + 1e308 overflows to inf,
     # which must send the step to the exact checks (no problem) rather than fail.
-    from torcreep.cosim import RailCoSimulation, RailParameters
+    from torcreep.sim.rail import RailCoSimulation, RailParameters
 
     m = RailCoSimulation(RailParameters(), 2)
     u = np.zeros((6, 2))

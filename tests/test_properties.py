@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import torcreep
-from torcreep.tor import consumption_rate, distribution_ratio, wheel_rail_interaction
+from torcreep.physics.tor import consumption_rate, distribution_ratio, wheel_rail_interaction
 
 PRODUCTS = list(torcreep.load_catalogue().values())
 # 0 to 2 g. Subnormal masses (< 2.2e-308 kg) are excluded: the physics floors

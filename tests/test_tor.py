@@ -10,7 +10,7 @@ import pytest
 
 import torcreep
 from torcreep import CalibrationRangeWarning, TwinDiscRig
-from torcreep.tor import consumption_rate, distribution_ratio, wheel_rail_interaction
+from torcreep.physics.tor import consumption_rate, distribution_ratio, wheel_rail_interaction
 
 FM_A = torcreep.get_product("FM-A")
 FM_B = torcreep.get_product("FM-B")

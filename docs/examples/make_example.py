@@ -10,7 +10,7 @@ plus noise 0.005), then runs `torcreep diagnose` into docs/examples/diagnosis/.
 from pathlib import Path
 
 from torcreep.cli import main
-from torcreep.synthetic import make_experiment, write_experiment
+from torcreep.diagnosis.synthetic import make_experiment, write_experiment
 
 HERE = Path(__file__).resolve().parent
 

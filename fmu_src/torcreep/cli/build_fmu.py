@@ -1,0 +1,38 @@
+"""``torcreep build-fmu``: build the TorCreep FMU (argument handling only)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_build_fmu_parser"]
+
+
+def _cmd(args) -> int:
+    from torcreep.fmu.build import build_fmu
+
+    path = build_fmu(args.wheels, Path(args.out))
+    try:
+        from fmpy.validation import validate_fmu
+    except ModuleNotFoundError:  # validation is optional: fmpy is the [fmu] extra
+        print(f"built {path} ({args.wheels} wheels); not validated (pip install 'torcreep[fmu]' "
+              "to check it with fmpy)")
+        return 0
+    problems = validate_fmu(str(path))
+    for p in problems:
+        print(f"torcreep build-fmu: validation problem: {p}", file=sys.stderr)
+    print(f"built {path} ({args.wheels} wheels)"
+          + (f", {len(problems)} validation problems" if problems else ", validated with fmpy"))
+    return 1 if problems else 0
+
+
+def add_build_fmu_parser(sub) -> None:
+    p = sub.add_parser(
+        "build-fmu", help="build the TorCreep FMU (FMI 2.0 co-simulation)",
+        description="Build dist/TorCreep.fmu: one instance is one rail with n wheels. The host's "
+                    "Python needs numpy (pythonfmu deploy -f FMU installs it). Validated with "
+                    "fmpy when fmpy is installed; exit 1 on a validation problem.")
+    p.add_argument("--wheels", type=int, default=4, help="wheels on the rail (default 4)")
+    p.add_argument("--out", default="dist/TorCreep.fmu", metavar="FILE",
+                   help="FMU file to write (default dist/TorCreep.fmu)")
+    p.set_defaults(func=_cmd)

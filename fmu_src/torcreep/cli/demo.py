@@ -1,0 +1,55 @@
+"""``torcreep demo``: creep curves for clean rail and a product."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from torcreep import __version__
+from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
+from torcreep.physics.polach import POLACH_REPORT
+from torcreep.physics.tor import capped_mass, tor_friction_coefficient
+from torcreep.products.catalogue import get_product
+
+__all__ = ["add_demo_parser"]
+
+
+def _cmd_demo(args) -> int:
+    """Print creep curves (adhesion against creepage) for clean rail and a product."""
+    product = get_product(args.product, args.catalogue)
+    geom = WheelRailGeometry()
+    Q, v = args.load, args.speed
+    a, b = geom.semi_axes(Q)
+    creepages = np.array([0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1])
+    masses_g = [0.0, 0.05, 0.1, 0.2]
+    mu_clean = POLACH_REPORT.mu0
+    print(f"torcreep {__version__}: creep curves, Polach (kA = kS = {POLACH_REPORT.kA}, "
+          f"mu_clean = {mu_clean}) scaled by Eq. 2")
+    print(f"wheel load Q = {Q:g} N, speed {v:g} m/s, contact a = {float(a) * 1e3:.2f} mm, "
+          f"b = {float(b) * 1e3:.2f} mm (Hertz, R = 0.46 m on a 0.30 m rail head)")
+    print(f"product {product.name}: mu_TOR = {product.mu_TOR}, km = {product.km:g} kg\n")
+    cols = []
+    for mg in masses_g:
+        mu = tor_friction_coefficient(capped_mass(mg * 1e-3, product.kx), mu_clean,
+                                      product.mu_TOR, product.km)
+        Fx, Fy = tor_creep_force_vec(Q, v, creepages, 0.0, 0.0, mu, a, b)
+        cols.append((mg, float(mu), adhesion_coefficient(Fx, Fy, Q)))
+    header = "creepage [-] | " + " | ".join(
+        ("clean" if mg == 0 else f"{product.name} {mg:g} g").rjust(12) for mg, _, _ in cols)
+    print(header)
+    print("             | " + " | ".join(f"mu={mu:.3f}".rjust(12) for _, mu, _ in cols))
+    print("-" * len(header))
+    for i, c in enumerate(creepages):
+        print(f"{c:12.4f} | " + " | ".join(f"{adh[i]:12.4f}" for _, _, adh in cols))
+    print("\ncolumns: adhesion coefficient T/N [-]; mu from Eq. 8 with the product mass in the contact")
+    return 0
+
+
+def add_demo_parser(sub) -> None:
+    demo = sub.add_parser("demo", help="print creep curves for clean rail and a product",
+                          description=_cmd_demo.__doc__)
+    demo.add_argument("--product", default="FM-A", help="product name (default FM-A)")
+    demo.add_argument("--catalogue", default=None, metavar="FILE",
+                      help="your own product catalogue (TOML), added to the built-in one")
+    demo.add_argument("--load", type=float, default=80e3, help="wheel load Q [N] (default 80000)")
+    demo.add_argument("--speed", type=float, default=10.0, help="speed [m/s] (default 10)")
+    demo.set_defaults(func=_cmd_demo)

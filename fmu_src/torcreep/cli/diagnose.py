@@ -1,0 +1,42 @@
+"""``torcreep diagnose``: find what the simulation gets wrong on measured data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from torcreep.diagnosis.diagnose import diagnose
+from torcreep.diagnosis.measured import load_experiment
+from torcreep.diagnosis.report import write_report
+
+__all__ = ["add_diagnose_parser"]
+
+
+
+
+
+def _cmd(args) -> int:
+    exp = load_experiment(args.data, args.meta)
+    d = diagnose(exp, progress=(lambda name: print(f"  fitting {name} ...", flush=True))
+                 if args.verbose else None)
+    written = write_report(exp, d, Path(args.out))
+    print(f"{exp.path.name}: cause {d.cause}" + (f" ({', '.join(d.causes)})" if len(d.causes) > 1 else ""))
+    print(f"  held-out RMSE {d.baseline_heldout_rmse:.5f} (baseline) -> {d.extended_heldout_rmse:.5f}")
+    for a in d.accepted:
+        print(f"  {a.name}{' (' + a.form + ')' if a.form else ''}: " +
+              ", ".join(f"{k} = {v:.4g} +- {e:.2g}" for k, (v, e) in a.params.items()))
+    print(f"  wrote {', '.join(p.name for p in written)} to {args.out}")
+    return 0
+
+
+def add_diagnose_parser(sub) -> None:
+    p = sub.add_parser(
+        "diagnose", help="find what the simulation gets wrong on measured data",
+        description="Simulate a measured experiment (twin-disc, full-scale rig or field survey) "
+                    "with the baseline model, try every candidate extension on training blocks, "
+                    "score it on held-out blocks, and name the cause (or none).")
+    p.add_argument("data", help="the measurements (CSV, SI units)")
+    p.add_argument("--meta", required=True, help="what is fixed: kind, product, geometry (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for report.md, "
+                   "diagnosis.json, model.toml and figures")
+    p.add_argument("--verbose", action="store_true", help="say which candidate is being fitted")
+    p.set_defaults(func=_cmd)

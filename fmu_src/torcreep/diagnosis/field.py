@@ -1,0 +1,119 @@
+"""Field surveys: predict the measured adhesion of wheel passes behind an applicator.
+
+A survey lists every pass from 1 on, with rows at the positions measured
+(``x`` from the applicator). Each pass's load, speed, creepage and applied
+mass are taken from its first row. The field simulator gives the product
+masses; friction-level extensions (mu_clean drift or covariate, Polach's A and
+B, measurement gain) act on Eq. 8 and Eq. 2 afterwards, because the masses do
+not depend on friction: Eq. 8 is linear in (mu_clean - mu_TOR), so
+mu' = mu_TOR + (mu_clean' - mu_TOR)(mu - mu_TOR)/(mu_clean - mu_TOR) exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from torcreep.diagnosis.diagnose import CandidateSpec, measured_from_true
+from torcreep.diagnosis.measured import Experiment
+from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
+from torcreep.physics.polach import PolachParameters
+from torcreep.physics.tor import clean_friction_drift, rescale_friction
+from torcreep.products.catalogue import get_product
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
+
+__all__ = ["FieldPredictor", "LATERAL_WANDER"]
+
+LATERAL_WANDER = CandidateSpec(
+    "lateral_wander", ("wander",), (0.7,), (0.15,), (0.01,), (1.0,),
+    "only the share 'wander' of each pass meets the product band: pick-up at the applicator "
+    "and transfer between wheel and rail scale by it (Table 8's 0.5 becomes 0.5 x wander)")
+
+
+class FieldPredictor:
+    """Predicts the measured adhesion of a field survey (see module docstring)."""
+
+    extra_candidates = [LATERAL_WANDER]
+
+    def __init__(self, exp: Experiment):
+        m, d = exp.meta, exp.data
+        self.exp = exp
+        self.product = get_product(m["product"], m["catalogue"] or None)
+        self.geometry = WheelRailGeometry(m["wheel_radius"], m["rail_profile_radius"], math.inf,
+                                          m["E"], m["nu"])
+        passes = d["pass"].astype(np.int64)
+        P = int(passes.max())
+        first = np.searchsorted(passes, np.arange(1, P + 1))
+        present = np.isin(np.arange(1, P + 1), passes)
+        if not present.all():
+            missing = int(np.arange(1, P + 1)[~present][0])
+            raise ValueError(f"{exp.path}: column 'pass': pass {missing} has no rows (a survey "
+                             "lists every pass from 1 on, at the positions measured)")
+        self.P = P
+        self.Q, self.v, self.cx = d["Q"][first], d["speed"][first], d["creepage"][first]
+        self.applied = d["applied_mass"][first]
+        dx = self.geometry.dx
+        length = m["track_length"] or float(d["x"].max()) + 0.5 * dx
+        self.scenario = FieldScenario(
+            self.product, Applicator(1e-9, pickup_efficiency=m["pickup_efficiency"]),
+            Traffic(P, Q=self.Q, v=self.v, cx=self.cx), length, self.geometry,
+            PolachParameters(m["mu_clean"], m["polach_kA"], m["polach_kS"], m["polach_A"],
+                             m["polach_B"]), applied=self.applied)
+        n = self.scenario.n_points
+        self.row_pass = passes - 1
+        self.row_point = np.minimum(np.rint(d["x"] / dx).astype(np.int64), n - 1)
+        self.row_Q, self.row_v, self.row_cx = d["Q"], d["speed"], d["creepage"]
+        self.a, self.b = self.geometry.semi_axes(self.row_Q)
+        self.cov_rows = {c: d[c] for c in exp.covariates}
+        self.cov_pass = {c: d[c][first] for c in exp.covariates}
+        self.max_slip_velocity = float(np.max(np.abs(self.row_v * self.row_cx)))
+        self._cache = {}
+
+    def _mu_base(self, knobs) -> np.ndarray:
+        key = tuple((k, tuple(map(tuple, v)) if isinstance(v, list) else v)
+                    for k, v in sorted(knobs.items())
+                    if k in ("mass_scale", "wander", "exp_pressure", "exp_creepage",
+                             "cov_consumption"))
+        if key in self._cache:
+            return self._cache[key]
+        sc = self.scenario
+        w = knobs.get("wander", 1.0)
+        product = dataclasses.replace(self.product, k_transfer=self.product.k_transfer * w)
+        mult = None
+        for col, beta in knobs.get("cov_consumption", []):
+            z = self.cov_pass[col]
+            mult = (1.0 if mult is None else mult) * np.exp(beta * (z - z.mean()))
+        exps = (knobs["exp_pressure"], knobs["exp_creepage"]) if "exp_pressure" in knobs else None
+        sc = dataclasses.replace(
+            sc, product=product,
+            applicator=dataclasses.replace(sc.applicator,
+                                           pickup_efficiency=sc.applicator.pickup_efficiency * w),
+            applied=self.applied * knobs.get("mass_scale", 1.0),
+            consumption_exponents=exps, consumption_multiplier=mult)
+        res = simulate_field(sc, keep="all", summaries=False)
+        mu = res.mu[self.row_pass, self.row_point]
+        if len(self._cache) > 64:
+            self._cache.clear()
+        self._cache[key] = mu
+        return mu
+
+    def predict(self, knobs: dict) -> np.ndarray:
+        p, pol = self.product, self.scenario.polach
+        mu = self._mu_base(knobs)
+        mu_clean = np.full(mu.size, pol.mu0)
+        if "drift" in knobs:
+            mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs["drift"],
+                                            knobs["drift_cycles"])
+        for col, beta in knobs.get("cov_mu_clean", []):
+            z = self.cov_rows[col]
+            mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
+        mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
+        mu = rescale_friction(mu, pol.mu0, mu_clean, p.mu_TOR)
+        clean = PolachParameters(mu_clean, pol.kA, pol.kS, knobs.get("polach_A", pol.A),
+                                 knobs.get("polach_B", pol.B))
+        Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,
+                                     self.a, self.b, self.geometry.E, self.geometry.nu, clean)
+        y = adhesion_coefficient(Fx, Fy, self.row_Q) * mu / mu_clean
+        return measured_from_true(y, knobs, self.cov_rows)

@@ -1,0 +1,83 @@
+"""Build the TorCreep FMU (FMI 2.0 co-simulation) with PythonFMU.
+
+Works from a source checkout and from an installed (non-editable) wheel: the
+slave script ``torcreep_slave`` is installed beside the package, and the FMU
+carries only the subpackages its slave imports (:data:`FMU_SUBPACKAGES`), so
+no plotting, explorer or diagnosis code ends up inside it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+__all__ = ["FMU_SUBPACKAGES", "FMU_REQUIREMENTS", "build_fmu", "slave_script"]
+
+#: subpackages of torcreep that the FMU's slave imports (and so the FMU carries)
+FMU_SUBPACKAGES = ("physics", "products", "sim", "fmu")
+#: what the host's Python needs for the FMU (``pythonfmu deploy`` installs it)
+FMU_REQUIREMENTS = ("numpy>=1.24",)
+
+
+def slave_script() -> Path:
+    """Path of the PythonFMU slave script ``torcreep_slave.py``."""
+    spec = importlib.util.find_spec("torcreep_slave")
+    if spec is None or spec.origin is None:
+        raise FileNotFoundError("the FMU slave script torcreep_slave.py is not installed "
+                                "beside the torcreep package")
+    return Path(spec.origin)
+
+
+def _stage_package(dest: Path) -> Path:
+    """Copy the parts of torcreep that the FMU needs into ``dest/torcreep``."""
+    src = Path(__file__).resolve().parents[1]
+    pkg = dest / "torcreep"
+    pkg.mkdir(parents=True)
+    for item in src.iterdir():
+        if item.is_file() and item.suffix == ".py":
+            shutil.copy2(item, pkg / item.name)
+    for sub in FMU_SUBPACKAGES:
+        shutil.copytree(src / sub, pkg / sub,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py"))
+    return pkg
+
+
+def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
+    """Build the FMU and return its path.
+
+    Parameters
+    ----------
+    wheels : int
+        Wheels on the rail (one instance is one rail). [-]
+    out : path
+        The FMU file to write (its folder is created).
+
+    Returns
+    -------
+    Path
+        The written FMU.
+    """
+    from pythonfmu import FmuBuilder
+
+    if int(wheels) != wheels or wheels < 1:
+        raise ValueError(f"wheels = {wheels!r} is outside the accepted range: whole number >= 1")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    script = slave_script()
+    with tempfile.TemporaryDirectory(prefix="torcreep-fmu-") as tmp:
+        tmp = Path(tmp)
+        pkg = _stage_package(tmp / "stage")
+        req = tmp / "stage" / "requirements.txt"
+        req.write_text("\n".join(FMU_REQUIREMENTS) + "\n")
+        sys.path.insert(0, str(script.parent))
+        try:
+            path = FmuBuilder.build_FMU(
+                script, dest=out, project_files=[pkg, req],
+                newargs={"n_wheels": int(wheels)} if wheels != 4 else None,
+                canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        finally:
+            sys.path.remove(str(script.parent))
+    return Path(path)

@@ -1,0 +1,174 @@
+"""Creep forces with a TOR product: the clean Polach curve scaled by mu/mu_clean (Eq. 2).
+
+This module only composes the contact (:mod:`torcreep.physics.contact`), Polach
+(:mod:`torcreep.physics.polach`) and the Eq. 2 scaling (:mod:`torcreep.physics.tor`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from torcreep._validation import check_range
+from torcreep.physics.contact import (
+    ContactEllipse,
+    hertz_ellipse,
+    hertz_shape,
+    kalker_coefficients,
+    shear_modulus,
+)
+from torcreep.physics.polach import (
+    POLACH_REPORT,
+    PolachParameters,
+    polach_creep_force,
+    polach_creep_force_vec,
+)
+from torcreep.physics.tor import scale_creep_curve
+
+__all__ = ["WheelRailGeometry", "tor_creep_force", "tor_creep_force_vec", "adhesion_coefficient"]
+
+
+@dataclass(frozen=True)
+class WheelRailGeometry:
+    """Wheel and rail geometry and material (defaults R21).
+
+    Attributes
+    ----------
+    wheel_radius : float
+        Wheel rolling radius; also sets the track spacing dx = 2 pi R (R12). [m]
+    rail_profile_radius : float
+        Rail head transverse profile radius. [m]
+    wheel_transverse_radius : float
+        Wheel tread transverse radius, ``inf`` for a flat tread. [m]
+    E : float
+        Young's modulus of wheel and rail. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+    """
+
+    wheel_radius: float = 0.46
+    rail_profile_radius: float = 0.30
+    wheel_transverse_radius: float = math.inf
+    E: float = 210e9
+    nu: float = 0.3
+
+    def __post_init__(self):
+        hertz_shape(self.wheel_radius, self.rail_profile_radius,
+                    self.wheel_transverse_radius, self.E, self.nu)  # validates
+
+    @property
+    def dx(self) -> float:
+        """Track point spacing: the wheel circumference 2 pi R (R12). [m]"""
+        return 2.0 * math.pi * self.wheel_radius
+
+    def ellipse(self, Q: float) -> ContactEllipse:
+        """Hertz contact ellipse for a wheel load Q [N] (R16)."""
+        return hertz_ellipse(Q, self.wheel_radius, self.rail_profile_radius,
+                             self.wheel_transverse_radius, self.E, self.nu)
+
+    def semi_axes(self, Q):
+        """Semi-axes (a, b) [m] for a load or an array of loads Q [N]."""
+        ca, cb = hertz_shape(self.wheel_radius, self.rail_profile_radius,
+                             self.wheel_transverse_radius, self.E, self.nu)
+        q3 = np.cbrt(np.asarray(Q, dtype=float))
+        return ca * q3, cb * q3
+
+
+@functools.lru_cache(maxsize=1024)
+def _kalker(a_over_b: float, nu: float):
+    return kalker_coefficients(a_over_b, nu)
+
+
+def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
+                    params: PolachParameters = POLACH_REPORT, *, check=True):
+    """Creep forces on the wheel with a product in the contact, one contact.
+
+    Parameters
+    ----------
+    Q : float
+        Normal load. [N]
+    v : float
+        Rolling speed. [m/s]
+    cx, cy : float
+        Longitudinal and lateral creepage. [-]
+    spin : float
+        Spin creepage. [1/m]
+    mu : float
+        Friction coefficient with product, from Eq. 8 (``params.mu0`` when clean). [-]
+    a, b : float
+        Contact semi-axes, longitudinal and lateral. [m]
+    E : float
+        Young's modulus. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+    params : PolachParameters
+        Clean-curve parameters; ``params.mu0`` is mu_clean.
+    check : bool
+        Validate the inputs.
+
+    Returns
+    -------
+    (Fx, Fy) : tuple of float
+        Force of the rail on the wheel, opposing the creepage. [N]
+
+    Notes
+    -----
+    R5: the clean Polach curve (R19, R20) at mu_clean = params.mu0, scaled
+    by mu / mu_clean (report Equation 2).
+    """
+    if check:
+        check_range("mu", mu, 0.0, 2.0)
+    c11, c22, c23 = _kalker(float(a) / float(b), float(nu))
+    Fx, Fy = polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23,
+                                shear_modulus(E, nu), params, check=check)
+    return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
+
+
+def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
+                        params: PolachParameters = POLACH_REPORT, *, check=True):
+    """Creep forces on the wheel with a product, arrays of contacts.
+
+    Same parameters, units and Notes as :func:`tor_creep_force`; arrays
+    broadcast. Returns arrays ``(Fx, Fy)`` [N].
+    """
+    if check:
+        check_range("mu", mu, 0.0, 2.0)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    check_range("a", a, 0.0, lo_open=True, unit="m")
+    check_range("b", b, 0.0, lo_open=True, unit="m")
+    ratio = a / b
+    flat = np.atleast_1d(ratio).ravel()
+    if np.all(flat == flat[0]):
+        c11, c22, c23 = _kalker(float(flat[0]), float(nu))
+    else:
+        cs = np.array([_kalker(float(r), float(nu)) for r in flat]).T
+        c11, c22, c23 = (c.reshape(np.shape(ratio)) for c in cs)
+    Fx, Fy = polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23,
+                                    shear_modulus(E, nu), params, check=check)
+    return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
+
+
+def adhesion_coefficient(Fx, Fy, Q):
+    """Adhesion coefficient T/N = |F_t| / Q (R5).
+
+    Parameters
+    ----------
+    Fx, Fy : float or ndarray
+        Tangential force components. [N]
+    Q : float or ndarray
+        Normal load; zero load gives zero adhesion. [N]
+
+    Returns
+    -------
+    float or ndarray
+        hypot(Fx, Fy) / Q. [-]
+    """
+    if np.ndim(Q) == 0 and np.ndim(Fx) == 0:
+        return math.hypot(Fx, Fy) / Q if Q > 0 else 0.0
+    Q = np.asarray(Q, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(Q > 0, np.hypot(Fx, Fy) / np.where(Q > 0, Q, 1.0), 0.0)
