@@ -126,12 +126,13 @@ def test_far_and_near_starts_reach_the_same_optimum(truth):
     from dataclasses import replace
 
     import torcreep.diagnosis.diagnose as dg
+    from torcreep.diagnosis.candidates import named_candidates
 
     exp = make_experiment("full-scale", truth, NOISE, seed=21, n=N)
     pred = dg.RepeatedContactPredictor(exp)
     y = exp.data["mu"]
     held = block_split(len(y))
-    spec = next(s for s in dg._named_candidates() if set(truth) <= set(s.params))
+    spec = next(s for s in named_candidates() if set(truth) <= set(s.params))
     base_bic = dg._bic(float(np.sum((pred.predict({}) - y)[~held] ** 2)), int((~held).sum()), 0)
     a = dg._fit(pred, y, ~held, held, [], spec, base_bic)
     b = dg._fit(pred, y, ~held, held, [], replace(spec, near=spec.far, far=spec.near), base_bic)

@@ -38,9 +38,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
-from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
 
+from torcreep.diagnosis.candidates import (
+    CANDIDATES,
+    CandidateSpec,
+    Knobs,
+    covariate_candidates,
+    knobs_from_fits,
+    measured_from_true,
+    named_candidates,
+)
+from torcreep.diagnosis.field import FieldPredictor
 from torcreep.diagnosis.measured import Experiment
 from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import WheelRailGeometry
@@ -57,61 +66,13 @@ from torcreep.physics.tor import (
 from torcreep.products.catalogue import get_product
 from torcreep.sim.twindisc import clean_adhesion, mass_history
 
-__all__ = ["BIC_THRESHOLD", "CandidateSpec", "CANDIDATES", "RepeatedContactPredictor",
+__all__ = ["BIC_THRESHOLD", "CandidateSpec", "CANDIDATES", "RepeatedContactPredictor", "predictor_for",
            "FitResult", "Diagnosis", "diagnose", "block_split"]
 
 #: Accept an extension when it lowers BIC by more than this (Kass & Raftery 1995).
 BIC_THRESHOLD = 10.0
 #: Slip velocity below which Polach's A, B cannot be told from the data. [m/s]
 SLIP_VELOCITY_IDENTIFIABLE = 0.05
-
-
-@dataclass(frozen=True)
-class CandidateSpec:
-    """A candidate extension: parameters with near and far starts and bounds."""
-
-    name: str
-    params: tuple
-    near: tuple
-    far: tuple
-    lower: tuple
-    upper: tuple
-    description: str
-    covariate: str = ""
-    form: str = ""
-    knots: tuple = ()  # B-spline knots of the smooth fallback
-
-
-def _named_candidates() -> list[CandidateSpec]:
-    return [
-        CandidateSpec("clean_friction_drift", ("drift", "drift_cycles"), (0.02, 2000.0),
-                      (0.2, 50000.0), (-0.3, 10.0), (0.5, 1e7),
-                      "mu_clean + drift (1 - exp(-N / drift_cycles)): wear debris"),
-        CandidateSpec("measurement_gain", ("gain", "offset"), (1.05, 0.0), (1.6, 0.1),
-                      (0.3, -0.3), (3.0, 0.3), "measured = gain x true + offset"),
-        CandidateSpec("applied_mass_scale", ("mass_scale",), (1.5,), (0.1,), (0.01,), (100.0,),
-                      "mass in the contact = mass_scale x weighed mass"),
-        CandidateSpec("falling_friction", ("polach_A", "polach_B"), (0.8, 0.5), (0.3, 3.0),
-                      (0.05, 0.0), (1.0, 50.0), "Polach: mu(w) = mu0 [(1-A) exp(-B w) + A]"),
-        CandidateSpec("consumption_nonlinearity", ("exp_pressure", "exp_creepage"), (1.5, 0.8),
-                      (4.0, 0.1), (0.0, 0.0), (8.0, 4.0),
-                      "f_p = (p_m / 1178 MPa)^exp_pressure, f_c = (c / 0.01)^exp_creepage"),
-    ]
-
-
-def _covariate_candidates(columns) -> list[CandidateSpec]:
-    out = []
-    for col in columns:
-        out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
-                                 (10.0,), f"mu_clean (1 + beta (z - mean z)), z = {col}",
-                                 covariate=col, form="mu_clean"))
-        out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
-                                 (10.0,), f"consumption x exp(beta (z - mean z)), z = {col}",
-                                 covariate=col, form="consumption"))
-    return out
-
-
-CANDIDATES = [c.name for c in _named_candidates()] + ["lateral_wander", "covariate:<column>"]
 
 
 class RepeatedContactPredictor:
@@ -163,31 +124,32 @@ class RepeatedContactPredictor:
         self.max_slip_velocity = float(np.max(np.abs(self.v * self.cx)))
         self._clean_cache: dict = {}
 
-    def predict(self, knobs: dict) -> np.ndarray:
-        """Measured adhesion at every row for a set of extension knobs."""
+    def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
+        """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
+        knobs = Knobs.of(knobs)
         p, pol = self.product, self.polach
-        scale = knobs.get("mass_scale", 1.0)
+        scale = knobs.mass_scale
         applied = self.weighed * self.rig_factor * scale
-        if "exp_pressure" in knobs:
-            f_p = pressure_factor_power(self.p_grid, knobs["exp_pressure"])
-            f_c = creepage_factor_power(self.cx_grid, 0.0, knobs["exp_creepage"])
+        if knobs.exp_pressure is not None:
+            f_p = pressure_factor_power(self.p_grid, knobs.exp_pressure)
+            f_c = creepage_factor_power(self.cx_grid, 0.0, knobs.exp_creepage)
         else:
             f_p = pressure_factor(self.p_grid, p.kp)
             f_c = creepage_factor(self.cx_grid, 0.0, p.kc)
-        for col, beta in knobs.get("cov_consumption", []):
+        for col, beta in knobs.cov_consumption:
             z = self.cov_grid[col]
             f_c = f_c * np.exp(beta * (z - z.mean()))
         mu_clean = np.full(len(self.obs), pol.mu0)
-        if "drift" in knobs:
-            mu_clean = clean_friction_drift(mu_clean, self.N, knobs["drift"], knobs["drift_cycles"])
-        for col, beta in knobs.get("cov_mu_clean", []):
+        if knobs.drift is not None:
+            mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift, knobs.drift_cycles)
+        for col, beta in knobs.cov_mu_clean:
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
-        polach = PolachParameters(pol.mu0, pol.kA, pol.kS, knobs.get("polach_A", pol.A),
-                                  knobs.get("polach_B", pol.B))
+        polach = PolachParameters(pol.mu0, pol.kA, pol.kS, pol.A if knobs.polach_A is None else knobs.polach_A,
+                                  pol.B if knobs.polach_B is None else knobs.polach_B)
         mass, _ = mass_history(p, applied, f_p, f_c)
-        key = (knobs.get("drift"), knobs.get("drift_cycles"), repr(knobs.get("cov_mu_clean")),
+        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean,
                polach.A, polach.B)
         adh_clean = self._clean_cache.get(key)
         if adh_clean is None:  # the clean curve does not depend on the product mass
@@ -200,14 +162,9 @@ class RepeatedContactPredictor:
         return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
 
 
-def measured_from_true(y, knobs: dict, cov_rows: dict):
-    """What the instrument reads: measurement_gain and the smooth fallback, on top of the model."""
-    if "gain" in knobs:
-        y = knobs["gain"] * y + knobs["offset"]
-    for col, knots, coef in knobs.get("smooth", []):
-        z = np.clip(cov_rows[col], knots[0], knots[-1])
-        y = y + BSpline(knots, coef, 3, extrapolate=False)(z)
-    return y
+def predictor_for(exp: Experiment):
+    """The predictor for the experiment's data kind (rig logs or field surveys)."""
+    return FieldPredictor(exp) if exp.kind == "field" else RepeatedContactPredictor(exp)
 
 
 def block_split(n: int, blocks: int = 10, held_out=(2, 5, 8)) -> np.ndarray:
@@ -221,23 +178,6 @@ def block_split(n: int, blocks: int = 10, held_out=(2, 5, 8)) -> np.ndarray:
     for b in held_out:
         mask[edges[b]:edges[b + 1]] = True
     return mask
-
-
-def _knobs(specs_values) -> dict:
-    """Merge (spec, values) pairs into predictor knobs."""
-    k: dict = {}
-    for spec, values in specs_values:
-        vals = dict(zip(spec.params, values))
-        if spec.covariate and spec.form == "mu_clean":
-            k.setdefault("cov_mu_clean", []).append((spec.covariate, vals["beta"]))
-        elif spec.covariate and spec.form == "consumption":
-            k.setdefault("cov_consumption", []).append((spec.covariate, vals["beta"]))
-        elif spec.covariate and spec.form == "smooth":
-            k.setdefault("smooth", []).append((spec.covariate, np.array(spec.knots),
-                                               np.array(values)))
-        else:
-            k.update(vals)
-    return k
 
 
 @dataclass
@@ -293,7 +233,7 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
 
     def resid(x):
         with np.errstate(all="ignore"):
-            r = pred.predict(_knobs(split(x)))[train] - y[train]
+            r = pred.predict(knobs_from_fits(split(x)))[train] - y[train]
         return np.where(np.isfinite(r), r, 1e3)
 
     def local(start_new):
@@ -324,7 +264,7 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
     best = min(ok, key=lambda r: r.cost)
     rss = 2.0 * best.cost
     bic = _bic(rss, n_tr, k_total)
-    full = pred.predict(_knobs(split(best.x)))
+    full = pred.predict(knobs_from_fits(split(best.x)))
     held_rmse = float(np.sqrt(np.mean((full[held] - y[held]) ** 2)))
     J = best.jac
     dof = max(n_tr - k_total, 1)
@@ -431,24 +371,19 @@ def _describe_misfit(exp, y, base, train) -> dict:
 
 def diagnose(exp: Experiment, progress=None) -> Diagnosis:
     """Diagnose a measured experiment (see module docstring)."""
-    if exp.kind == "field":
-        from torcreep.diagnosis.field import FieldPredictor
-
-        pred = FieldPredictor(exp)
-    else:
-        pred = RepeatedContactPredictor(exp)
+    pred = predictor_for(exp)
     y = exp.data["mu"]
     n = len(y)
     held = block_split(n)
     train = ~held
     notes = []
-    base = pred.predict({})
+    base = pred.predict()
     if not np.all(np.isfinite(base)):
         raise ValueError("the baseline simulation gave non-finite values; check the meta file")
     r0 = base - y
     base_bic = _bic(float(np.sum(r0[train] ** 2)), int(train.sum()), 0)
     base_held = float(np.sqrt(np.mean(r0[held] ** 2)))
-    specs = _named_candidates() + _covariate_candidates(exp.covariates)
+    specs = named_candidates() + covariate_candidates(exp.covariates)
     specs += getattr(pred, "extra_candidates", [])
     if getattr(pred, "max_slip_velocity", 1.0) < SLIP_VELOCITY_IDENTIFIABLE:
         specs = [s for s in specs if s.name != "falling_friction"]
@@ -484,7 +419,7 @@ def diagnose(exp: Experiment, progress=None) -> Diagnosis:
         if smooth is not None:
             accepted.append(smooth)
             current_held = smooth.heldout_rmse
-    extended = pred.predict(_knobs([(a.spec, a.values) for a in accepted])) if accepted else base
+    extended = pred.predict(knobs_from_fits([(a.spec, a.values) for a in accepted])) if accepted else base
     causes = [a.name for a in accepted]
     return Diagnosis(cause=causes[0] if causes else "none", causes=causes, candidates=all_fits,
                      accepted=accepted,
@@ -500,7 +435,7 @@ def _fallback(exp, pred, y, train, held, base_bic, base_held, notes, all_fits):
     The covariate is chosen by the residual's rank correlation or, for a
     non-monotone dependence, by the variance a binned mean of the residual
     explains (p < 1e-3 either way)."""
-    r = y - pred.predict({})
+    r = y - pred.predict()
     best_col, best_rho, best_score = None, 0.0, 0.0
     for c in exp.covariates:
         z, rr = exp.data[c][train], r[train]

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from torcreep.diagnosis.diagnose import CandidateSpec, measured_from_true
+from torcreep.diagnosis.candidates import LATERAL_WANDER, Knobs, measured_from_true
 from torcreep.diagnosis.measured import Experiment
 from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import PolachParameters
@@ -25,12 +25,6 @@ from torcreep.products.catalogue import get_product
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER"]
-
-LATERAL_WANDER = CandidateSpec(
-    "lateral_wander", ("wander",), (0.7,), (0.15,), (0.01,), (1.0,),
-    "only the share 'wander' of each pass meets the product band: pick-up at the applicator "
-    "and transfer between wheel and rail scale by it (Table 8's 0.5 becomes 0.5 x wander)")
-
 
 class FieldPredictor:
     """Predicts the measured adhesion of a field survey (see module docstring)."""
@@ -72,25 +66,23 @@ class FieldPredictor:
         self._cache = {}
 
     def _mu_base(self, knobs) -> np.ndarray:
-        key = tuple((k, tuple(map(tuple, v)) if isinstance(v, list) else v)
-                    for k, v in sorted(knobs.items())
-                    if k in ("mass_scale", "wander", "exp_pressure", "exp_creepage",
-                             "cov_consumption"))
+        key = (knobs.mass_scale, knobs.wander, knobs.exp_pressure, knobs.exp_creepage,
+               knobs.cov_consumption)
         if key in self._cache:
             return self._cache[key]
         sc = self.scenario
-        w = knobs.get("wander", 1.0)
+        w = knobs.wander
         product = dataclasses.replace(self.product, k_transfer=self.product.k_transfer * w)
         mult = None
-        for col, beta in knobs.get("cov_consumption", []):
+        for col, beta in knobs.cov_consumption:
             z = self.cov_pass[col]
             mult = (1.0 if mult is None else mult) * np.exp(beta * (z - z.mean()))
-        exps = (knobs["exp_pressure"], knobs["exp_creepage"]) if "exp_pressure" in knobs else None
+        exps = knobs.consumption_exponents
         sc = dataclasses.replace(
             sc, product=product,
             applicator=dataclasses.replace(sc.applicator,
                                            pickup_efficiency=sc.applicator.pickup_efficiency * w),
-            applied=self.applied * knobs.get("mass_scale", 1.0),
+            applied=self.applied * knobs.mass_scale,
             consumption_exponents=exps, consumption_multiplier=mult)
         res = simulate_field(sc, keep="all", summaries=False)
         mu = res.mu[self.row_pass, self.row_point]
@@ -99,20 +91,22 @@ class FieldPredictor:
         self._cache[key] = mu
         return mu
 
-    def predict(self, knobs: dict) -> np.ndarray:
+    def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
+        """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
+        knobs = Knobs.of(knobs)
         p, pol = self.product, self.scenario.polach
         mu = self._mu_base(knobs)
         mu_clean = np.full(mu.size, pol.mu0)
-        if "drift" in knobs:
-            mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs["drift"],
-                                            knobs["drift_cycles"])
-        for col, beta in knobs.get("cov_mu_clean", []):
+        if knobs.drift is not None:
+            mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs.drift,
+                                            knobs.drift_cycles)
+        for col, beta in knobs.cov_mu_clean:
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         mu = rescale_friction(mu, pol.mu0, mu_clean, p.mu_TOR)
-        clean = PolachParameters(mu_clean, pol.kA, pol.kS, knobs.get("polach_A", pol.A),
-                                 knobs.get("polach_B", pol.B))
+        clean = PolachParameters(mu_clean, pol.kA, pol.kS, pol.A if knobs.polach_A is None else knobs.polach_A,
+                                 pol.B if knobs.polach_B is None else knobs.polach_B)
         Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,
                                      self.a, self.b, self.geometry.E, self.geometry.nu, clean)
         y = adhesion_coefficient(Fx, Fy, self.row_Q) * mu / mu_clean

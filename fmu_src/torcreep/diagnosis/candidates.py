@@ -1,0 +1,176 @@
+"""Candidate extensions of the diagnosis and the typed knobs that switch them on.
+
+A predictor (one per data kind: :class:`~torcreep.diagnosis.diagnose.RepeatedContactPredictor`
+for rigs, :class:`~torcreep.diagnosis.field.FieldPredictor` for surveys) takes a
+:class:`Knobs`: every extension's parameters, ``None`` where it is off. Knobs
+given as a mapping are checked by name, so a misspelt knob is an error, never
+silently the baseline.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+__all__ = ["CandidateSpec", "Knobs", "knobs_from_fits", "measured_from_true",
+           "named_candidates", "covariate_candidates", "LATERAL_WANDER", "CANDIDATES"]
+
+
+@dataclass(frozen=True)
+class CandidateSpec:
+    """A candidate extension: parameters with near and far starts and bounds."""
+
+    name: str
+    params: tuple
+    near: tuple
+    far: tuple
+    lower: tuple
+    upper: tuple
+    description: str
+    covariate: str = ""
+    form: str = ""
+    knots: tuple = ()  # B-spline knots of the smooth fallback
+
+
+@dataclass(frozen=True)
+class Knobs:
+    """The extension knobs of a prediction; the defaults are the report's model.
+
+    Attributes
+    ----------
+    mass_scale : float
+        Mass in the contact = mass_scale x weighed mass (applied_mass_scale). [-]
+    wander : float
+        Share of each pass that meets the product band (lateral_wander). [-]
+    exp_pressure, exp_creepage : float or None
+        Power-law consumption factors (consumption_nonlinearity); None: Eq. 5, 6. [-]
+    drift, drift_cycles : float or None
+        Clean-friction drift and its cycles (clean_friction_drift); None: off. [-], [-]
+    polach_A, polach_B : float or None
+        Polach's falling-friction parameters (falling_friction); None: the meta file's. [-], [s/m]
+    gain, offset : float or None
+        measured = gain x true + offset (measurement_gain); None: off. [-]
+    cov_mu_clean, cov_consumption : tuple of (column, beta)
+        Covariate effects on mu_clean and on consumption.
+    smooth : tuple of (column, knots, coefficients)
+        The B-spline fallback on the measured adhesion.
+    """
+
+    mass_scale: float = 1.0
+    wander: float = 1.0
+    exp_pressure: float | None = None
+    exp_creepage: float | None = None
+    drift: float | None = None
+    drift_cycles: float | None = None
+    polach_A: float | None = None
+    polach_B: float | None = None
+    gain: float | None = None
+    offset: float | None = None
+    cov_mu_clean: tuple = ()
+    cov_consumption: tuple = ()
+    smooth: tuple = ()
+
+    @classmethod
+    def of(cls, knobs: Knobs | Mapping | None) -> Knobs:
+        """Knobs from a Knobs, a mapping of knob names (checked) or None (the baseline)."""
+        if knobs is None:
+            return cls()
+        if isinstance(knobs, cls):
+            return knobs
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in knobs:
+            if key not in names:
+                near = difflib.get_close_matches(str(key), names, n=1)
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise ValueError(f"knob {key!r} is not one of {', '.join(names)}{hint}")
+        values = {k: (tuple(tuple(x) for x in v) if k in ("cov_mu_clean", "cov_consumption")
+                      else tuple(v) if k == "smooth" else v) for k, v in knobs.items()}
+        if (values.get("exp_pressure") is None) != (values.get("exp_creepage") is None):
+            raise ValueError("knobs exp_pressure and exp_creepage go together: give both or neither")
+        if (values.get("drift") is None) != (values.get("drift_cycles") is None):
+            raise ValueError("knobs drift and drift_cycles go together: give both or neither")
+        return cls(**values)
+
+    def merged(self, **changes) -> Knobs:
+        """A copy with ``changes`` (names checked like :meth:`of`)."""
+        return Knobs.of({**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
+                         **changes})
+
+    @property
+    def consumption_exponents(self) -> tuple | None:
+        """(exp_pressure, exp_creepage), or None for Eq. 5 and 6."""
+        return None if self.exp_pressure is None else (self.exp_pressure, self.exp_creepage)
+
+
+def knobs_from_fits(specs_values) -> Knobs:
+    """Merge (spec, values) pairs of fitted candidates into one :class:`Knobs`."""
+    k: dict = {}
+    for spec, values in specs_values:
+        vals = dict(zip(spec.params, values))
+        if spec.covariate and spec.form == "mu_clean":
+            k["cov_mu_clean"] = k.get("cov_mu_clean", ()) + ((spec.covariate, vals["beta"]),)
+        elif spec.covariate and spec.form == "consumption":
+            k["cov_consumption"] = k.get("cov_consumption", ()) + ((spec.covariate, vals["beta"]),)
+        elif spec.covariate and spec.form == "smooth":
+            k["smooth"] = k.get("smooth", ()) + ((spec.covariate, np.array(spec.knots),
+                                                  np.array(values)),)
+        else:
+            k.update(vals)
+    return Knobs.of(k)
+
+
+def measured_from_true(y, knobs: Knobs, cov_rows: dict):
+    """What the instrument reads: measurement_gain and the smooth fallback, on top of the model."""
+    if knobs.gain is not None:
+        y = knobs.gain * y + (knobs.offset or 0.0)
+    if knobs.smooth:
+        from scipy.interpolate import BSpline
+
+        for col, knots, coef in knobs.smooth:
+            z = np.clip(cov_rows[col], knots[0], knots[-1])
+            y = y + BSpline(knots, coef, 3, extrapolate=False)(z)
+    return y
+
+
+def named_candidates() -> list[CandidateSpec]:
+    """The named candidate extensions of every data kind."""
+    return [
+        CandidateSpec("clean_friction_drift", ("drift", "drift_cycles"), (0.02, 2000.0),
+                      (0.2, 50000.0), (-0.3, 10.0), (0.5, 1e7),
+                      "mu_clean + drift (1 - exp(-N / drift_cycles)): wear debris"),
+        CandidateSpec("measurement_gain", ("gain", "offset"), (1.05, 0.0), (1.6, 0.1),
+                      (0.3, -0.3), (3.0, 0.3), "measured = gain x true + offset"),
+        CandidateSpec("applied_mass_scale", ("mass_scale",), (1.5,), (0.1,), (0.01,), (100.0,),
+                      "mass in the contact = mass_scale x weighed mass"),
+        CandidateSpec("falling_friction", ("polach_A", "polach_B"), (0.8, 0.5), (0.3, 3.0),
+                      (0.05, 0.0), (1.0, 50.0), "Polach: mu(w) = mu0 [(1-A) exp(-B w) + A]"),
+        CandidateSpec("consumption_nonlinearity", ("exp_pressure", "exp_creepage"), (1.5, 0.8),
+                      (4.0, 0.1), (0.0, 0.0), (8.0, 4.0),
+                      "f_p = (p_m / 1178 MPa)^exp_pressure, f_c = (c / 0.01)^exp_creepage"),
+    ]
+
+
+def covariate_candidates(columns) -> list[CandidateSpec]:
+    """A covariate effect on mu_clean and one on consumption for each column."""
+    out = []
+    for col in columns:
+        out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
+                                 (10.0,), f"mu_clean (1 + beta (z - mean z)), z = {col}",
+                                 covariate=col, form="mu_clean"))
+        out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
+                                 (10.0,), f"consumption x exp(beta (z - mean z)), z = {col}",
+                                 covariate=col, form="consumption"))
+    return out
+
+
+#: Field surveys only: the share of each pass that meets the product band.
+LATERAL_WANDER = CandidateSpec(
+    "lateral_wander", ("wander",), (0.7,), (0.15,), (0.01,), (1.0,),
+    "only the share 'wander' of each pass meets the product band: pick-up at the applicator "
+    "and transfer between wheel and rail scale by it (Table 8's 0.5 becomes 0.5 x wander)")
+
+CANDIDATES = [c.name for c in named_candidates()] + ["lateral_wander", "covariate:<column>"]
