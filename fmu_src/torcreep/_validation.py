@@ -13,18 +13,25 @@ import warnings
 
 import numpy as np
 
-__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml"]
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module"]
 
 
-def read_toml(path, what: str) -> dict:
-    """Read a TOML file; a missing or malformed file is a one-line ValueError naming ``what``."""
+def toml_module():
+    """The TOML reader: the standard library's tomllib (3.11+) or tomli."""
     import sys
-    from pathlib import Path
 
     if sys.version_info >= (3, 11):
         import tomllib
     else:  # pragma: no cover
         import tomli as tomllib
+    return tomllib
+
+
+def read_toml(path, what: str) -> dict:
+    """Read a TOML file; a missing or malformed file is a one-line ValueError naming ``what``."""
+    from pathlib import Path
+
+    tomllib = toml_module()
     p = Path(path)
     try:
         with open(p, "rb") as fh:

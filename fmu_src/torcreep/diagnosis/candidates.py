@@ -100,6 +100,11 @@ class Knobs:
         return Knobs.of({**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
                          **changes})
 
+    def polach(self, base):
+        """``base`` (PolachParameters) with this prediction's falling-friction A and B."""
+        return dataclasses.replace(base, A=base.A if self.polach_A is None else self.polach_A,
+                                   B=base.B if self.polach_B is None else self.polach_B)
+
     @property
     def consumption_exponents(self) -> tuple | None:
         """(exp_pressure, exp_creepage), or None for Eq. 5 and 6."""

@@ -119,8 +119,7 @@ class RepeatedContactPredictor:
         self.p_grid = self.p_mean[hold]
         self.cov_grid = {c: d[c][hold] for c in exp.covariates}
         self.cov_rows = {c: d[c] for c in exp.covariates}
-        self.polach = PolachParameters(m["mu_clean"], m["polach_kA"], m["polach_kS"],
-                                       m["polach_A"], m["polach_B"])
+        self.polach = PolachParameters.from_settings(m)
         self.max_slip_velocity = float(np.max(np.abs(self.v * self.cx)))
         self._clean_cache: dict = {}
 
@@ -146,8 +145,7 @@ class RepeatedContactPredictor:
             z = self.cov_rows[col]
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
-        polach = PolachParameters(pol.mu0, pol.kA, pol.kS, pol.A if knobs.polach_A is None else knobs.polach_A,
-                                  pol.B if knobs.polach_B is None else knobs.polach_B)
+        polach = knobs.polach(pol)
         mass, _ = mass_history(p, applied, f_p, f_c)
         key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean,
                polach.A, polach.B)

@@ -53,8 +53,7 @@ class FieldPredictor:
         self.scenario = FieldScenario(
             self.product, Applicator(1e-9, pickup_efficiency=m["pickup_efficiency"]),
             Traffic(P, Q=self.Q, v=self.v, cx=self.cx), length, self.geometry,
-            PolachParameters(m["mu_clean"], m["polach_kA"], m["polach_kS"], m["polach_A"],
-                             m["polach_B"]), applied=self.applied)
+            PolachParameters.from_settings(m), applied=self.applied)
         n = self.scenario.n_points
         self.row_pass = passes - 1
         self.row_point = np.minimum(np.rint(d["x"] / dx).astype(np.int64), n - 1)
@@ -105,8 +104,7 @@ class FieldPredictor:
             mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         mu = rescale_friction(mu, pol.mu0, mu_clean, p.mu_TOR)
-        clean = PolachParameters(mu_clean, pol.kA, pol.kS, pol.A if knobs.polach_A is None else knobs.polach_A,
-                                 pol.B if knobs.polach_B is None else knobs.polach_B)
+        clean = dataclasses.replace(knobs.polach(pol), mu0=mu_clean)
         Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,
                                      self.a, self.b, self.geometry.E, self.geometry.nu, clean)
         y = adhesion_coefficient(Fx, Fy, self.row_Q) * mu / mu_clean

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from torcreep._validation import read_toml
+from torcreep.defaults import DEFAULTS
 
 __all__ = ["KINDS", "META_DEFAULTS", "Experiment", "load_experiment", "read_meta"]
 
@@ -37,9 +38,10 @@ KINDS = {
 }
 META_DEFAULTS = {
     "kind": None, "product": None, "catalogue": "",
-    "wheel_radius": 0.46, "rail_profile_radius": 0.30, "E": 210e9, "nu": 0.3,
-    "mu_clean": 0.58, "polach_kA": 0.85, "polach_kS": 0.85, "polach_A": 1.0, "polach_B": 1.0,
-    "disc_radius": 0.0235, "disc_width": 0.010, "rig_factor": 5.0,
+    **{k: getattr(DEFAULTS, k) for k in ("wheel_radius", "rail_profile_radius", "E", "nu",
+                                         "mu_clean", "polach_kA", "polach_kS", "polach_A",
+                                         "polach_B", "rig_factor")},
+    "disc_radius": 0.0235, "disc_width": 0.010,
     "pickup_efficiency": 1.0, "track_length": 0.0, "description": "",
 }
 # (lowest plausible, highest plausible, hint when outside) per column in SI units

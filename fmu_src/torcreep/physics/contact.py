@@ -18,6 +18,7 @@ from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
 from torcreep._validation import check_range
+from torcreep.defaults import DEFAULTS
 
 __all__ = [
     "ContactEllipse",
@@ -117,8 +118,8 @@ def hertz_shape(
     wheel_radius: float,
     rail_profile_radius: float,
     wheel_transverse_radius: float = math.inf,
-    E: float = 210e9,
-    nu: float = 0.3,
+    E: float = DEFAULTS.E,
+    nu: float = DEFAULTS.nu,
 ) -> tuple[float, float]:
     """Load-independent Hertz coefficients: a = ca * Q**(1/3), b = cb * Q**(1/3).
 
@@ -203,11 +204,11 @@ def hertz_shape(
 
 def hertz_ellipse(
     Q: float,
-    wheel_radius: float = 0.46,
+    wheel_radius: float = DEFAULTS.wheel_radius,
     rail_profile_radius: float = 0.30,
     wheel_transverse_radius: float = math.inf,
-    E: float = 210e9,
-    nu: float = 0.3,
+    E: float = DEFAULTS.E,
+    nu: float = DEFAULTS.nu,
 ) -> ContactEllipse:
     """Hertz contact ellipse of a wheel on a rail.
 
@@ -245,7 +246,7 @@ def hertz_ellipse(
 
 def line_contact_half_width(
     p0: float, disc_radius_1: float = 0.0235, disc_radius_2: float = 0.0235,
-    E: float = 210e9, nu: float = 0.3,
+    E: float = DEFAULTS.E, nu: float = DEFAULTS.nu,
 ) -> float:
     """Half-width of a Hertz line contact of two parallel cylinders for a peak pressure.
 

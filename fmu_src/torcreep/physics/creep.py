@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from torcreep._validation import check_range
+from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import (
     ContactEllipse,
     hertz_ellipse,
@@ -49,11 +50,11 @@ class WheelRailGeometry:
         Poisson's ratio. [-]
     """
 
-    wheel_radius: float = 0.46
-    rail_profile_radius: float = 0.30
-    wheel_transverse_radius: float = math.inf
-    E: float = 210e9
-    nu: float = 0.3
+    wheel_radius: float = DEFAULTS.wheel_radius
+    rail_profile_radius: float = DEFAULTS.rail_profile_radius
+    wheel_transverse_radius: float = DEFAULTS.wheel_transverse_radius
+    E: float = DEFAULTS.E
+    nu: float = DEFAULTS.nu
 
     def __post_init__(self):
         hertz_shape(self.wheel_radius, self.rail_profile_radius,
@@ -82,7 +83,7 @@ def _kalker(a_over_b: float, nu: float):
     return kalker_coefficients(a_over_b, nu)
 
 
-def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
+def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
                     params: PolachParameters = POLACH_REPORT, *, check=True):
     """Creep forces on the wheel with a product in the contact, one contact.
 
@@ -127,7 +128,7 @@ def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
     return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
 
 
-def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
+def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
                         params: PolachParameters = POLACH_REPORT, *, check=True):
     """Creep forces on the wheel with a product, arrays of contacts.
 

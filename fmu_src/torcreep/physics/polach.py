@@ -22,6 +22,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from torcreep._validation import check_range
+from torcreep.defaults import DEFAULTS
 
 __all__ = [
     "PolachParameters",
@@ -53,11 +54,11 @@ class PolachParameters:
         Exponential rate of friction decrease with slip velocity. [s/m]
     """
 
-    mu0: float = 0.58
-    kA: float = 0.85
-    kS: float = 0.85
-    A: float = 1.0
-    B: float = 1.0
+    mu0: float = DEFAULTS.mu_clean
+    kA: float = DEFAULTS.polach_kA
+    kS: float = DEFAULTS.polach_kS
+    A: float = DEFAULTS.polach_A
+    B: float = DEFAULTS.polach_B
 
     def __post_init__(self):
         check_range("mu0", self.mu0, 0.0, 2.0, lo_open=True)
@@ -66,15 +67,26 @@ class PolachParameters:
         check_range("A", self.A, 0.0, 1.0)
         check_range("B", self.B, 0.0, unit="s/m")
 
+    @classmethod
+    def from_settings(cls, settings) -> PolachParameters:
+        """From a mapping or an object with mu_clean, polach_kA, polach_kS, polach_A, polach_B.
+
+        The names of the scenario files, measured-data meta files and the FMU's
+        parameters; each is converted to float and validated.
+        """
+        get = settings.get if hasattr(settings, "get") else lambda k: getattr(settings, k)
+        return cls(float(get("mu_clean")), float(get("polach_kA")), float(get("polach_kS")),
+                   float(get("polach_A")), float(get("polach_B")))
+
 
 #: The report's parameterisation (section 4.3.1, R4): mu_clean 0.58, kA = kS = 0.85, A = B = 1.
-POLACH_REPORT = PolachParameters(0.58, 0.85, 0.85, 1.0, 1.0)
+POLACH_REPORT = PolachParameters()
 #: Polach (2005) recommended dry set (R20).
 POLACH_DRY = PolachParameters(0.55, 1.00, 0.40, 0.40, 0.60)
 #: Polach (2005) recommended wet set (R20).
 POLACH_WET = PolachParameters(0.30, 0.30, 0.10, 0.40, 0.20)
 #: Polach (1999): no slope reduction, no falling friction.
-POLACH_1999 = PolachParameters(0.58, 1.0, 1.0, 1.0, 1.0)
+POLACH_1999 = PolachParameters(DEFAULTS.mu_clean, 1.0, 1.0, 1.0, 1.0)
 
 
 def _where_scalar(cond, x, y):

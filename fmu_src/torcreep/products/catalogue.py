@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
 
-from torcreep._validation import read_toml
+from torcreep._validation import read_toml, toml_module
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+tomllib = toml_module()
 
 __all__ = ["Product", "ProductParams", "load_catalogue", "get_product", "builtin_catalogue_path", "PRODUCT_KEYS"]
 

@@ -11,6 +11,7 @@ is the plain double loop over the same function, kept for the tests.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -288,7 +289,7 @@ def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
         Q, v, cx, cy, spin = (np.broadcast_to(x, (tr.n_passes,))[passes] for x in (Q, v, cx, cy, spin))
     a, b = geom.semi_axes(Q)
     a, b = np.where(Q > 0, a, 1.0), np.where(Q > 0, b, 1.0)
-    polach = PolachParameters(mu_clean, sc.polach.kA, sc.polach.kS, sc.polach.A, sc.polach.B)
+    polach = dataclasses.replace(sc.polach, mu0=mu_clean)
     Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach)
     return adhesion_coefficient(Fx, Fy, Q)
 

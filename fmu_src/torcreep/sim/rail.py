@@ -13,10 +13,11 @@ reproduces :func:`torcreep.sim.field.simulate_field` for the same passes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, _kalker
 from torcreep.physics.polach import PolachParameters, polach_creep_force
@@ -107,15 +108,15 @@ class RailParameters:
     apply_last_axle: int = 0
     pickup_efficiency: float = 1.0
     track_length: float = 300.0
-    wheel_radius: float = 0.46
-    rail_profile_radius: float = 0.30
-    E: float = 210e9
-    nu: float = 0.3
-    mu_clean: float = 0.58
-    polach_kA: float = 0.85
-    polach_kS: float = 0.85
-    polach_A: float = 1.0
-    polach_B: float = 1.0
+    wheel_radius: float = DEFAULTS.wheel_radius
+    rail_profile_radius: float = DEFAULTS.rail_profile_radius
+    E: float = DEFAULTS.E
+    nu: float = DEFAULTS.nu
+    mu_clean: float = DEFAULTS.mu_clean
+    polach_kA: float = DEFAULTS.polach_kA
+    polach_kS: float = DEFAULTS.polach_kS
+    polach_A: float = DEFAULTS.polach_A
+    polach_B: float = DEFAULTS.polach_B
     preceding_axles: int = 0
     preceding_Q: float = 80e3
     preceding_v: float = 10.0
@@ -175,8 +176,7 @@ class RailCoSimulation:
         self.product = get_product(params.product, params.catalogue_file or None)
         self.geometry = WheelRailGeometry(params.wheel_radius, params.rail_profile_radius,
                                           math.inf, params.E, params.nu)
-        self.polach = PolachParameters(params.mu_clean, params.polach_kA, params.polach_kS,
-                                       params.polach_A, params.polach_B)
+        self.polach = PolachParameters.from_settings(params)
         self.applicator = Applicator(params.dose, params.apply_every, params.apply_first_axle,
                                      params.apply_last_axle, params.pickup_efficiency)
         # a scenario object validates the track length against dx and mu_clean > mu_TOR;
@@ -394,8 +394,7 @@ class RailCoSimulation:
                     if len(self._drift_polach) > 64:
                         self._drift_polach.clear()
                     p0 = self.polach
-                    polach = self._drift_polach[mu_c] = PolachParameters(mu_c, p0.kA, p0.kS,
-                                                                         p0.A, p0.B)
+                    polach = self._drift_polach[mu_c] = replace(p0, mu0=mu_c)
             mu = w.mu if on_track else mu_c
             if Q > 0.0:
                 q3 = Q ** (1.0 / 3.0)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from torcreep._validation import check_range
+from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import POLACH_REPORT, PolachParameters
@@ -48,9 +50,9 @@ class TwinDiscRig:
     disc_radius: float = 0.0235
     disc_width: float = 0.010
     speed: float = 400.0 / 60.0 * 2.0 * math.pi * 0.0235
-    E: float = 210e9
-    nu: float = 0.3
-    rig_factor: float = 5.0
+    E: float = DEFAULTS.E
+    nu: float = DEFAULTS.nu
+    rig_factor: float = DEFAULTS.rig_factor
 
     def __post_init__(self):
         check_range("disc_radius", self.disc_radius, 0.0, lo_open=True, unit="m")
@@ -129,7 +131,7 @@ def mass_history(product: Product, applied, f_p, f_c, initial_mass: float = 0.0,
 
 
 def repeated_contact(product: Product, applied_eff, cx, Q, a, b, p_mean, v, mu_clean,
-                     polach: PolachParameters, E: float = 210e9, nu: float = 0.3, *,
+                     polach: PolachParameters, E: float = DEFAULTS.E, nu: float = DEFAULTS.nu, *,
                      f_p=None, f_c=None, initial_mass: float = 0.0) -> TwinDiscResult:
     """Friction and adhesion of a repeated contact (twin-disc or full-scale rig), per cycle.
 
@@ -182,7 +184,7 @@ def repeated_contact(product: Product, applied_eff, cx, Q, a, b, p_mean, v, mu_c
 
 
 def contact_adhesion(product: Product, mass, cx, Q, a, b, v, mu_clean, polach: PolachParameters,
-                     E: float = 210e9, nu: float = 0.3):
+                     E: float = DEFAULTS.E, nu: float = DEFAULTS.nu):
     """Friction coefficient and adhesion for product masses in a contact (Eq. 4, 8, 2).
 
     Parameters
@@ -221,20 +223,20 @@ def contact_adhesion(product: Product, mass, cx, Q, a, b, v, mu_clean, polach: P
     return mu, adh_clean * mu / mu_c
 
 
-def clean_adhesion(cx, Q, a, b, v, mu_clean, polach: PolachParameters, E=210e9, nu=0.3):
+def clean_adhesion(cx, Q, a, b, v, mu_clean, polach: PolachParameters, E=DEFAULTS.E, nu=DEFAULTS.nu):
     """Adhesion T/N of the clean Polach curve (R19, R20) at mu_clean, per contact. [-]
 
     Parameters as :func:`contact_adhesion`; it does not depend on the product
     mass, so callers that vary only the mass can reuse it.
     """
     mu_c = np.asarray(mu_clean, dtype=float)
-    clean = PolachParameters(mu_c, polach.kA, polach.kS, polach.A, polach.B)
+    clean = dataclasses.replace(polach, mu0=mu_c)
     Fx, Fy = tor_creep_force_vec(Q, v, cx, 0.0, 0.0, mu_c, a, b, E, nu, clean)
     return adhesion_coefficient(Fx, Fy, Q)
 
 
 def simulate_twin_disc(product: Product, applied_mass, creepage=0.01, p0=1500e6, *,
-                       mu_clean: float = 0.58, polach: PolachParameters | None = None,
+                       mu_clean: float = DEFAULTS.mu_clean, polach: PolachParameters | None = None,
                        rig: TwinDiscRig = TwinDiscRig(), initial_mass: float = 0.0,
                        speed=None) -> TwinDiscResult:
     """Simulate a twin-disc test log of applications and load cycles (Eq. 10).

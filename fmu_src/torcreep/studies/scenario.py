@@ -34,6 +34,7 @@ from importlib import resources
 from pathlib import Path
 
 from torcreep._validation import read_toml
+from torcreep.defaults import DEFAULTS
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
 from torcreep.products.catalogue import get_product
@@ -51,10 +52,11 @@ DEFAULTS: dict = {
     "traffic": {"passes": 100, "load": 80e3, "speed": 10.0, "creepage": 0.05,
                 "lateral_creepage": 0.0, "spin": 0.0},
     "track": {"length": 300.0},
-    "geometry": {"wheel_radius": 0.46, "rail_profile_radius": 0.30,
-                 "wheel_transverse_radius": "inf", "E": 210e9, "nu": 0.3},
-    "model": {"mu_clean": 0.58, "polach_kA": 0.85, "polach_kS": 0.85, "polach_A": 1.0,
-              "polach_B": 1.0},
+    "geometry": {"wheel_radius": DEFAULTS.wheel_radius,
+                 "rail_profile_radius": DEFAULTS.rail_profile_radius,
+                 "wheel_transverse_radius": "inf", "E": DEFAULTS.E, "nu": DEFAULTS.nu},
+    "model": {k: getattr(DEFAULTS, k) for k in ("mu_clean", "polach_kA", "polach_kS",
+                                                "polach_A", "polach_B")},
     "output": {"keep": []},
     "compare": {"products": [], "creepages": [], "patterns": [], "keep": []},
     "extensions": {},

@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import io
 import socket
-import sys
 import tempfile
 import threading
 import warnings
@@ -20,10 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from torcreep._validation import toml_module
+
+tomllib = toml_module()
 
 __all__ = ["create_app", "free_port", "serve", "track_figures"]
 

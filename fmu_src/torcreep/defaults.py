@@ -1,0 +1,58 @@
+"""The model's defaults, in one place (SI units).
+
+Every module takes its defaults from :data:`DEFAULTS`; the readings they come
+from are in docs/model.md (R4: mu_clean, Polach's kA, kS, A, B; R14: the
+twin-disc rig factor; R16 and R21: the wheel-rail geometry and steel).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["Defaults", "DEFAULTS"]
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """Default values of the model's parameters.
+
+    Attributes
+    ----------
+    wheel_radius : float
+        Wheel rolling radius (R21). [m]
+    rail_profile_radius : float
+        Rail head transverse profile radius (R21). [m]
+    wheel_transverse_radius : float
+        Wheel tread transverse radius; inf for a plain (conical) tread. [m]
+    E : float
+        Young's modulus of wheel and rail steel (R16). [Pa]
+    nu : float
+        Poisson's ratio (R16). [-]
+    mu_clean : float
+        Clean-rail friction coefficient (R4). [-]
+    polach_kA, polach_kS : float
+        Polach's reductions of the initial slope in adhesion and slip (R4). [-]
+    polach_A : float
+        Polach's ratio of friction at infinite slip velocity to mu0 (R4). [-]
+    polach_B : float
+        Polach's rate of friction decrease with slip velocity (R4). [s/m]
+    rig_factor : float
+        Twin-disc applied-mass factor (Eq. 10, R14). [-]
+    """
+
+    wheel_radius: float = 0.46
+    rail_profile_radius: float = 0.30
+    wheel_transverse_radius: float = math.inf
+    E: float = 210e9
+    nu: float = 0.3
+    mu_clean: float = 0.58
+    polach_kA: float = 0.85
+    polach_kS: float = 0.85
+    polach_A: float = 1.0
+    polach_B: float = 1.0
+    rig_factor: float = 5.0
+
+
+#: The defaults used throughout torcreep.
+DEFAULTS = Defaults()
