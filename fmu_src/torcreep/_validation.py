@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module"]
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module", "check_choice"]
 
 
 def toml_module():
@@ -144,3 +144,18 @@ def check_range(
             f"{name}{where} = {float(arr[idx])!r} is outside the accepted range {rng}"
         )
     return value
+
+
+def check_choice(name: str, value, choices) -> str:
+    """Return ``value`` if it is one of ``choices``, else a ValueError naming both.
+
+    The message suggests the closest choice ("did you mean ...?") for a typo.
+    """
+    import difflib
+
+    choices = tuple(choices)
+    if value in choices:
+        return value
+    near = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    raise ValueError(f"{name} = {value!r} is not one of {', '.join(repr(c) for c in choices)}{hint}")

@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from torcreep import __version__
-from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
-from torcreep.physics.polach import POLACH_REPORT
-from torcreep.physics.tor import capped_mass, tor_friction_coefficient
-from torcreep.products.catalogue import get_product
 
 __all__ = ["add_demo_parser"]
 
 
 def _cmd_demo(args) -> int:
     """Print creep curves (adhesion against creepage) for clean rail and a product."""
+    import numpy as np
+
+    from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
+    from torcreep.physics.polach import POLACH_REPORT
+    from torcreep.physics.tor import capped_mass, tor_friction_coefficient
+    from torcreep.products.catalogue import get_product
+
     product = get_product(args.product, args.catalogue)
     geom = WheelRailGeometry()
     Q, v = args.load, args.speed

@@ -4,10 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from torcreep.diagnosis.diagnose import diagnose
-from torcreep.diagnosis.measured import load_experiment
-from torcreep.diagnosis.report import write_report
-
 __all__ = ["add_diagnose_parser"]
 
 
@@ -15,6 +11,10 @@ __all__ = ["add_diagnose_parser"]
 
 
 def _cmd(args) -> int:
+    from torcreep.diagnosis.diagnose import diagnose
+    from torcreep.diagnosis.measured import load_experiment
+    from torcreep.diagnosis.report import write_report
+
     exp = load_experiment(args.data, args.meta)
     d = diagnose(exp, progress=(lambda name: print(f"  fitting {name} ...", flush=True))
                  if args.verbose else None)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from torcreep.viz.explore import HOST, serve
-
 __all__ = ["add_explore_parser"]
 
 
@@ -19,6 +17,8 @@ def add_explore_parser(sub) -> None:
 
 def _cmd(args) -> int:
     import webbrowser
+
+    from torcreep.viz.explore import HOST, serve
 
     srv = serve(args.port, block=False)
     url = f"http://{HOST}:{srv.port}/"

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from torcreep.studies.run import run_study, transfer_end, write_outputs
 from torcreep.studies.scenario import builtin_scenarios, load_study, parse_mass, study_from_dict
 
 __all__ = ["add_field_parser"]
@@ -149,6 +148,8 @@ def _overrides(args) -> dict:
 
 
 def _cmd_field(args) -> int:
+    from torcreep.studies.run import run_study, transfer_end, write_outputs
+
     overrides = _overrides(args)
     if args.scenario:
         study = load_study(args.scenario, overrides)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from torcreep._validation import check_range
+from torcreep._validation import check_choice, check_range
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import adhesion_coefficient, tor_creep_force_vec
@@ -22,6 +22,9 @@ from torcreep.physics.tor import (
     tor_friction_coefficient,
 )
 from torcreep.products.catalogue import Product
+
+#: engines of :func:`mass_history`
+MASS_HISTORY_ENGINES = ("auto", "compiled", "python")
 
 __all__ = ["TwinDiscRig", "TwinDiscResult", "simulate_twin_disc"]
 
@@ -115,6 +118,7 @@ def mass_history(product: Product, applied, f_p, f_c, initial_mass: float = 0.0,
     f_p = np.ascontiguousarray(np.broadcast_to(f_p, (n,)), dtype=float)
     f_c = np.ascontiguousarray(np.broadcast_to(f_c, (n,)), dtype=float)
     applied = np.ascontiguousarray(applied, dtype=float)
+    check_choice("engine", engine, MASS_HISTORY_ENGINES)
     if engine == "compiled" or (engine == "auto" and _fastloop.available()):
         _fastloop.mass_history(applied, f_p, f_c, product.params, float(initial_mass), mass, consumed)
         return mass, consumed
