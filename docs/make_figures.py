@@ -11,7 +11,7 @@ import warnings
 from pathlib import Path
 
 from torcreep import CalibrationRangeWarning
-from torcreep.cli.field import run_study, write_outputs
+from torcreep.studies.run import run_study, write_outputs
 from torcreep.studies.scenario import load_study
 
 FIGURES = Path(__file__).resolve().parent / "figures"

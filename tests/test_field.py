@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import torcreep
-from torcreep.cli.field import transfer_end
 from torcreep.sim.field import (
     Applicator,
     FieldScenario,
@@ -15,6 +14,7 @@ from torcreep.sim.field import (
     simulate_field,
     simulate_field_reference,
 )
+from torcreep.studies.run import transfer_end
 
 MU_CLEAN = 0.58
 ENGINES = ["compiled", "diagonal"]

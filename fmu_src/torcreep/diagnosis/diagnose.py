@@ -55,12 +55,9 @@ from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
 from torcreep.physics.tor import (
+    ConsumptionLaw,
     capped_mass,
     clean_friction_drift,
-    creepage_factor,
-    creepage_factor_power,
-    pressure_factor,
-    pressure_factor_power,
     tor_friction_coefficient,
 )
 from torcreep.products.catalogue import get_product
@@ -129,12 +126,8 @@ class RepeatedContactPredictor:
         p, pol = self.product, self.polach
         scale = knobs.mass_scale
         applied = self.weighed * self.rig_factor * scale
-        if knobs.exp_pressure is not None:
-            f_p = pressure_factor_power(self.p_grid, knobs.exp_pressure)
-            f_c = creepage_factor_power(self.cx_grid, 0.0, knobs.exp_creepage)
-        else:
-            f_p = pressure_factor(self.p_grid, p.kp)
-            f_c = creepage_factor(self.cx_grid, 0.0, p.kc)
+        law = ConsumptionLaw.of(p, knobs.consumption_exponents)
+        f_p, f_c = law.factors(self.p_grid, self.cx_grid, 0.0)
         for col, beta in knobs.cov_consumption:
             z = self.cov_grid[col]
             f_c = f_c * np.exp(beta * (z - z.mean()))

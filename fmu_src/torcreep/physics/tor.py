@@ -7,6 +7,8 @@ the field simulator, the FMU and the tests all run the same code.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from torcreep._validation import check_range, warn_once
@@ -20,6 +22,7 @@ __all__ = [
     "pressure_factor",
     "creepage_factor",
     "pressure_factor_power",
+    "ConsumptionLaw",
     "creepage_factor_power",
     "clean_friction_drift",
     "calibration_problems",
@@ -223,6 +226,44 @@ def creepage_factor_power(cx, cy, exponent):
         f_c = (sqrt(cx^2 + cy^2) / 0.01)^a_c, instead of the linear Eq. 6. [-]
     """
     return (np.sqrt(cx * cx + cy * cy) / CREEPAGE_REF) ** exponent
+
+
+class ConsumptionLaw(NamedTuple):
+    """How pressure and creepage scale consumption: Eq. 5 and 6, or the diagnosed power law.
+
+    The one place that chooses between the two; the field simulator, the FMU's
+    rail and the diagnosis predictors all take their factors from here.
+
+    Attributes
+    ----------
+    kp, kc : float
+        The product's pressure and creepage coefficients of Eq. 5 and 6. [-]
+    exponents : tuple of float, or None
+        (a_p, a_c) of the ``consumption_nonlinearity`` extension; None for Eq. 5, 6. [-]
+    """
+
+    kp: float
+    kc: float
+    exponents: tuple | None = None
+
+    @classmethod
+    def of(cls, product, exponents=None) -> ConsumptionLaw:
+        """The law of ``product`` (Table 7's kp, kc), power-law if ``exponents`` is given."""
+        return cls(product.kp, product.kc, None if exponents is None else tuple(exponents))
+
+    def factors(self, p_mean, cx, cy):
+        """(f_p, f_c) at mean pressure ``p_mean`` [Pa] and creepages ``cx``, ``cy`` [-].
+
+        Notes
+        -----
+        Eq. 5 and 6 (R8, R9) with :func:`pressure_factor`, :func:`creepage_factor`,
+        or their power-law forms :func:`pressure_factor_power`,
+        :func:`creepage_factor_power`.
+        """
+        if self.exponents is None:
+            return pressure_factor(p_mean, self.kp), creepage_factor(cx, cy, self.kc)
+        a_p, a_c = self.exponents
+        return pressure_factor_power(p_mean, a_p), creepage_factor_power(cx, cy, a_c)
 
 
 def clean_friction_drift(mu_clean, count, drift, drift_cycles):

@@ -21,12 +21,9 @@ from torcreep._validation import check_range
 from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import POLACH_REPORT, PolachParameters
 from torcreep.physics.tor import (
+    ConsumptionLaw,
     check_calibration_range,
     clean_friction_drift,
-    creepage_factor,
-    creepage_factor_power,
-    pressure_factor,
-    pressure_factor_power,
     rescale_friction,
     wheel_rail_interaction,
 )
@@ -197,6 +194,11 @@ class FieldScenario:
         check_range("mu_clean", self.polach.mu0, self.product.mu_TOR, 2.0, lo_open=True)
 
     @property
+    def consumption_law(self) -> ConsumptionLaw:
+        """Eq. 5 and 6, or the power law of ``consumption_exponents``."""
+        return ConsumptionLaw.of(self.product, self.consumption_exponents)
+
+    @property
     def n_points(self) -> int:
         """Track points x_i = i dx, i = 0 .. n-1, with x_{n-1} <= track_length (R12, R21)."""
         return int(math.floor(self.track_length / self.geometry.dx * (1 + 1e-12))) + 1
@@ -245,19 +247,13 @@ class FieldResult:
 
 def _prepare(sc: FieldScenario):
     """Per-pass constants: m0, f_p, f_c, clean adhesion; applications."""
-    tr, prod, geom = sc.traffic, sc.product, sc.geometry
+    tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
     a, b = geom.semi_axes(Q)
     with np.errstate(divide="ignore", invalid="ignore"):
         p_mean = np.where(Q > 0, Q / (math.pi * a * np.where(Q > 0, b, 1.0)), 0.0)
     check_calibration_range(p_mean, np.hypot(cx, cy), source="field")
-    if sc.consumption_exponents is not None:
-        a_p, a_c = sc.consumption_exponents
-        f_p = pressure_factor_power(p_mean, a_p)
-        f_c = creepage_factor_power(cx, cy, a_c)
-    else:
-        f_p = pressure_factor(p_mean, prod.kp)
-        f_c = creepage_factor(cx, cy, prod.kc)
+    f_p, f_c = sc.consumption_law.factors(p_mean, cx, cy)
     if sc.consumption_multiplier is not None:
         f_c = f_c * np.asarray(sc.consumption_multiplier, dtype=float)
     adh_clean = _clean_adhesion(sc, sc.polach.mu0)
