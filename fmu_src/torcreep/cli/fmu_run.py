@@ -37,6 +37,9 @@ def _cmd(args) -> int:
         print(f"reference {ref_file}: " + ("all outputs inside the band (rtol 1e-9)" if not bad
                                            else "OUTSIDE the band: " + ", ".join(bad)))
         status = 1 if bad else 0
+    else:
+        print(f"no reference results at {ref_file} (they are in a source checkout's "
+              "reference_results/): ran the scenario without comparing it")
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
