@@ -20,14 +20,22 @@ from .contact import (
     shear_modulus,
     twin_disc_ellipse,
 )
-from .creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force, tor_creep_force_vec
+from .creep import (
+    WheelRailGeometry,
+    adhesion_coefficient,
+    tor_creep_force,
+    tor_creep_force_jacobian,
+    tor_creep_force_vec,
+)
 from .polach import (
     POLACH_1999,
     POLACH_DRY,
     POLACH_REPORT,
     POLACH_WET,
+    CreepStiffness,
     PolachParameters,
     polach_creep_force,
+    polach_creep_force_jacobian,
     polach_creep_force_vec,
     polach_friction_coefficient,
 )

@@ -14,10 +14,18 @@ import numpy as np
 
 from ._validation import check_range
 from .contact import ContactEllipse, hertz_ellipse, hertz_shape, kalker_coefficients, shear_modulus
-from .polach import POLACH_REPORT, PolachParameters, polach_creep_force, polach_creep_force_vec
+from .polach import (
+    POLACH_REPORT,
+    CreepStiffness,
+    PolachParameters,
+    polach_creep_force,
+    polach_creep_force_jacobian,
+    polach_creep_force_vec,
+)
 from .tor import scale_creep_curve
 
-__all__ = ["WheelRailGeometry", "tor_creep_force", "tor_creep_force_vec", "adhesion_coefficient"]
+__all__ = ["WheelRailGeometry", "tor_creep_force", "tor_creep_force_vec", "tor_creep_force_jacobian",
+           "adhesion_coefficient"]
 
 
 @dataclass(frozen=True)
@@ -139,6 +147,58 @@ def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
     Fx, Fy = polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23,
                                     shear_modulus(E, nu), params, check=check)
     return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
+
+
+def tor_creep_force_jacobian(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
+                             params: PolachParameters = POLACH_REPORT, *, check=True):
+    """Creep forces and creep stiffness with a product in the contact, one contact.
+
+    Parameters
+    ----------
+    Q : float
+        Normal load. [N]
+    v : float
+        Rolling speed. [m/s]
+    cx, cy : float
+        Longitudinal and lateral creepage. [-]
+    spin : float
+        Spin creepage. [1/m]
+    mu : float
+        Friction coefficient with product, from Eq. 8 (``params.mu0`` when clean). [-]
+    a, b : float
+        Contact semi-axes, longitudinal and lateral. [m]
+    E : float
+        Young's modulus. [Pa]
+    nu : float
+        Poisson's ratio. [-]
+    params : PolachParameters
+        Clean-curve parameters; ``params.mu0`` is mu_clean.
+    check : bool
+        Validate the inputs.
+
+    Returns
+    -------
+    CreepStiffness
+        ``(Fx, Fy, dFx_dcx, dFx_dcy, dFy_dcx, dFy_dcy, dFx_dspin, dFy_dspin)``:
+        the forces of the rail on the wheel, opposing the creepage [N]
+        (bit-identical to :func:`tor_creep_force`), their derivatives by the
+        creepages [N] and by the spin [N m].
+
+    Notes
+    -----
+    R5: :func:`torcreep.polach.polach_creep_force_jacobian` of the clean curve
+    at mu_clean = params.mu0, every entry scaled by mu / mu_clean (report
+    Equation 2; mu does not depend on the creepages, it comes from the
+    product mass). See that function for the points of non-differentiability.
+    """
+    if check:
+        check_range("mu", mu, 0.0, 2.0)
+    c11, c22, c23 = _kalker(float(a) / float(b), float(nu))
+    J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23,
+                                    shear_modulus(E, nu), params, check=check)
+    k = mu / params.mu0  # Eq. 2, the same product as scale_creep_curve
+    return CreepStiffness(J[0] * k, J[1] * k, J[2] * k, J[3] * k, J[4] * k, J[5] * k, J[6] * k,
+                          J[7] * k)
 
 
 def adhesion_coefficient(Fx, Fy, Q):

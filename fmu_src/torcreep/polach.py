@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,6 +33,8 @@ __all__ = [
     "polach_friction_coefficient",
     "polach_creep_force",
     "polach_creep_force_vec",
+    "CreepStiffness",
+    "polach_creep_force_jacobian",
 ]
 
 
@@ -218,3 +221,223 @@ def polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
         Fx, Fy = _polach(_NUMPY, Q, v, cx, cy, spin, np.asarray(a, dtype=float),
                          np.asarray(b, dtype=float), c11, c22, c23, G, params)
     return np.asarray(Fx, dtype=float), np.asarray(Fy, dtype=float)
+
+
+class CreepStiffness(NamedTuple):
+    """Creep forces and their derivatives (creep stiffness) at one working point.
+
+    All forces are those of the rail on the wheel, opposing the creepage
+    (Kalker's sign), so the diagonal stiffnesses are negative.
+
+    Attributes
+    ----------
+    Fx, Fy : float
+        Longitudinal and lateral creep force. [N]
+    dFx_dcx, dFx_dcy, dFy_dcx, dFy_dcy : float
+        Derivatives of the forces by the creepages cx, cy. [N] (per unit creepage)
+    dFx_dspin, dFy_dspin : float
+        Derivatives of the forces by the spin creepage. [N m]
+    """
+
+    Fx: float
+    Fy: float
+    dFx_dcx: float
+    dFx_dcy: float
+    dFy_dcx: float
+    dFy_dcy: float
+    dFx_dspin: float
+    dFy_dspin: float
+
+
+_ZERO_STIFFNESS = CreepStiffness(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def _polach_slope_terms(eps, kA, kS):
+    """h(eps)/eps, h'(eps) and h(eps)/eps - h'(eps) of Polach's F = (2 Q mu/pi) h(eps).
+
+    h(eps) = kA eps / (1 + (kA eps)^2) + atan(kS eps) (Polach 2005 eq. 8).
+    Written without 0/0 at eps = 0 and without inf/inf at huge eps.
+    """
+    x2 = (kA * eps) ** 2
+    r = 1.0 / (1.0 + x2)
+    z = kS * eps
+    z2 = z * z
+    rz = 1.0 / (1.0 + z2)
+    if z < 1e-3:  # atan(z)/z by its series: the next term z^8/9 < 1.2e-25
+        atan_z = 1.0 - z2 * (1.0 / 3.0 - z2 * (1.0 / 5.0 - z2 / 7.0))
+        atan_z_minus_rz = z2 * (2.0 / 3.0 - z2 * (4.0 / 5.0 - z2 * 6.0 / 7.0))
+    else:
+        atan_z = math.atan(z) / z
+        atan_z_minus_rz = atan_z - rz
+    h_over_eps = kA * r + kS * atan_z
+    dh = kA * r * (2.0 * r - 1.0) + kS * rz  # kA (1 - x^2)/(1 + x^2)^2 + kS/(1 + z^2)
+    return h_over_eps, dh, 2.0 * kA * x2 * r * r + kS * atan_z_minus_rz
+
+
+def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
+                                params: PolachParameters = POLACH_REPORT, *, check=True):
+    """Creep forces and creep stiffness (analytic Jacobian) of Polach's model, one contact.
+
+    Parameters
+    ----------
+    Q : float
+        Normal load. [N]
+    v : float
+        Rolling speed (for the slip velocity w = v*s). [m/s]
+    cx, cy : float
+        Longitudinal and lateral creepage, -1 to 1. [-]
+    spin : float
+        Spin creepage. [1/m]
+    a, b : float
+        Contact semi-axes, longitudinal and lateral. [m]
+    c11, c22, c23 : float
+        Kalker's coefficients for a/b (:func:`torcreep.contact.kalker_coefficients`). [-]
+    G : float
+        Shear modulus. [Pa]
+    params : PolachParameters
+        mu0, kA, kS, A, B; default the report's (R4).
+    check : bool
+        Validate the inputs and convert them to float (as in :func:`polach_creep_force`).
+
+    Returns
+    -------
+    CreepStiffness
+        ``(Fx, Fy, dFx_dcx, dFx_dcy, dFy_dcx, dFy_dcy, dFx_dspin, dFy_dspin)``:
+        the forces of the rail on the wheel [N], bit-identical to
+        :func:`polach_creep_force`, and their partial derivatives by the
+        creepages [N] and by the spin [N m].
+
+    Notes
+    -----
+    The chain rule through every piece of :func:`polach_creep_force` (R19,
+    R20; Polach 1999 eqs. 6-14, Polach 2005 eqs. 8, 12), with Fx = -P cx,
+    Fy = -(P cy + F_ys), P = F/s_c:
+
+    * F = (2 Q mu/pi) h(eps): dF/deps = (2 Q mu/pi) [kA (1 - (kA eps)^2)/(1 +
+      (kA eps)^2)^2 + kS/(1 + (kS eps)^2)]; eps = pi G a b c_jj s_c/(4 Q mu)
+      depends on the creepages through c_jj (the direction), s_c and mu.
+    * mu = mu0 [(1 - A) exp(-B v s) + A]: dmu/ds = -mu0 (1 - A) B v exp(-B v s).
+    * c_jj = sqrt(c11^2 n_x^2 + c22^2 n_y^2), n = (cx, cy)/s: dc_jj/dcx =
+      (c11^2 - c22^2) n_x n_y^2/(c_jj s), dc_jj/dcy = -(c11^2 - c22^2) n_x^2 n_y/(c_jj s).
+    * Spin: with e = eps_psi, delta = (e^2 - 1)/(e^2 + 1), dK_M/de = delta^3/3
+      - delta^2/2 + 1/6 exactly (the other terms cancel), and F_ys = -(3/2) G
+      (ab)^1.5 c23 phi (|s_yc|/s_c) K_M(e)/e, d(K_M/e)/de = (8/3) e/(1 + e^2)^3.
+
+    Points where the model is not differentiable get the mean of the two
+    one-sided derivatives (the limit of central differences):
+
+    * s = 0 (cx = cy = 0): s = |(cx, cy)| has a cone there; ds/dcx = ds/dcy
+      = 0 is taken (matters only for falling friction, A < 1, with spin).
+      The partials along cx use c_jj = c11, those of F cy/s_c along cy use c22
+      (the direction's limit along each axis).
+    * No creepage at all (cx = cy = spin = 0, no force): the exact limit,
+      Kalker's linear stiffness with Polach's slope reduction,
+      dFx/dcx = -G a b c11 (kA + kS)/2, dFy/dcy = -G a b c22 (kA + kS)/2,
+      dFy/dspin = -G (ab)^1.5 c23 (the spin term has no kA, kS), the others 0.
+      Off the axes the limit of the Jacobian as s -> 0 depends on the direction
+      (the c_jj interpolation makes F homogeneous of degree 1 in (cx, cy) but
+      not linear unless c11 = c22); the partial derivatives are returned.
+    * |s_y + phi a| = |s_y| (phi = 0, or phi a = -2 s_y): the switch of s_yc
+      (R19.1) has a kink; the two branches' derivatives of |s_yc| are averaged.
+
+    Zero load gives all zeros (no force at any creepage).
+    """
+    if check:
+        _check_contact(Q, v, cx, cy, spin, a, b)
+        Q, v, cx, cy, spin, a, b = (float(x) for x in (Q, v, cx, cy, spin, a, b))
+    p = params
+    # --- the forces: the same expressions in the same order as _polach (bit-identical)
+    s = math.sqrt(cx * cx + cy * cy)
+    sy_spin = cy + spin * a
+    asp, acy = abs(sy_spin), abs(cy)
+    syc = sy_spin if asp > acy else cy
+    sc = math.sqrt(cx * cx + syc * syc)
+    if not Q > 0.0:
+        return _ZERO_STIFFNESS
+    kred = 0.5 * (p.kA + p.kS)
+    if sc == 0.0:  # no creepage: the exact limit (Notes)
+        return CreepStiffness(0.0, 0.0, -G * a * b * c11 * kred, 0.0, 0.0, -G * a * b * c22 * kred,
+                              0.0, -G * (a * b) ** 1.5 * c23)
+    s_ = s if s > 0.0 else 1.0
+    ebvs = math.exp(-p.B * v * s)
+    mu = p.mu0 * ((1.0 - p.A) * ebvs + p.A)
+    cjj = math.sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
+    eps = (math.pi * G * a * b) * cjj * sc / (4.0 * Q * mu)
+    F = (2.0 * Q * mu / math.pi) * (p.kA * eps / (1.0 + (p.kA * eps) ** 2) + math.atan(p.kS * eps))
+    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
+    Km = 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi)
+    eps_m = Km * abs(syc) / (Q * mu)
+    e2 = eps_m * eps_m
+    d = (e2 - 1.0) / (e2 + 1.0)
+    fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    KM = abs(eps_m) * fd - math.sqrt((1.0 - d * d) ** 3) / 3.0
+    Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
+    Fx = -(F * cx / sc)
+    Fy = -(F * cy / sc + Fys)
+
+    # --- derivatives of the pieces by (cx, cy, spin)
+    m = abs(syc)
+    tx, ty, tm = cx / sc, cy / sc, m / sc  # tx^2 + tm^2 = 1, |ty| <= tm
+    if asp > acy:  # s_yc = s_y + phi a
+        sg = _sign(sy_spin)
+        m_y, m_p = sg, sg * a
+    elif asp < acy:  # s_yc = s_y
+        m_y, m_p = _sign(cy), 0.0
+    else:  # the switch itself: mean of both branches
+        m_y, m_p = 0.5 * (_sign(sy_spin) + _sign(cy)), 0.5 * _sign(sy_spin) * a
+    # s_c: dsc/dq = tx dcx/dq + tm dm/dq
+    sc_x, sc_y, sc_p = tx, tm * m_y, tm * m_p
+    # mu(s): ds/dq = n_q (0 at s = 0, the cone's mean slope)
+    nx, ny = (cx / s, cy / s) if s > 0.0 else (0.0, 0.0)
+    dmu = -p.mu0 * (1.0 - p.A) * p.B * v * ebvs
+    lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu  # d ln(mu)/dq
+    # c_jj: D = (c11^2 - c22^2) n_x n_y / c_jj^2, s dln(c_jj)/dcx = D n_y, s dln(c_jj)/dcy = -D n_x
+    D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
+
+    # --- P = F/s_c = (G a b c_jj / 2) h(eps)/eps; dP/dq = (P - Q_w)(dln mu - dsc/sc) + Q_w dln c_jj
+    # with Q_w = (G a b c_jj/2) h'(eps). Only cx dP/dq and cy dP/dq are needed: finite as s -> 0.
+    kab = 0.5 * G * a * b
+    h1, dh, h1_dh = _polach_slope_terms(eps, p.kA, p.kS)
+    c = kab * cjj
+    P, Pw, Pd = c * h1, c * dh, c * h1_dh  # Pd = P - Q_w
+    if s > 0.0:
+        Px = Py = P
+    else:  # pure spin: along cx the direction is cx (c11), along cy it is cy (c22)
+        eps1 = (math.pi * G * a * b) * sc / (4.0 * Q * mu)  # eps per unit c_jj
+        Px = kab * c11 * _polach_slope_terms(c11 * eps1, p.kA, p.kS)[0]
+        Py = kab * c22 * _polach_slope_terms(c22 * eps1, p.kA, p.kS)[0]
+    # cx * dP/dq, cy * dP/dq
+    xP_x = Pd * (cx * lmu_x - tx * sc_x) + Pw * D * nx * ny
+    xP_y = Pd * (cx * lmu_y - tx * sc_y) - Pw * D * nx * nx
+    xP_p = Pd * (-tx * sc_p)
+    yP_x = Pd * (cy * lmu_x - ty * sc_x) + Pw * D * ny * ny
+    yP_y = Pd * (cy * lmu_y - ty * sc_y) - Pw * D * nx * ny
+    yP_p = Pd * (-ty * sc_p)
+
+    # --- F_ys = -S phi tm K_M(e)/e, S = (3/2) G (ab)^1.5 c23 (Notes)
+    S = 1.5 * G * (a * b) ** 1.5 * c23
+    den = e2 + 1.0
+    KMe = fd - (8.0 / 3.0) * e2 / (den * den * den)
+    dKMe = (8.0 / 3.0) * eps_m / (den * den * den)
+    # de/dq = e (dm/dq / m - dln mu/dq) = (Km/(Q mu)) dm/dq - e dln mu/dq
+    kq = Km / (Q * mu)
+    e_x = -eps_m * lmu_x
+    e_y = kq * m_y - eps_m * lmu_y
+    e_p = kq * m_p
+    # phi dtm/dq = (phi/sc) tx (tx dm/dq - tm dcx/dq)
+    ps = spin / sc
+    tm_x = -ps * tx * tm
+    tm_y = ps * tx * tx * m_y
+    tm_p = ps * tx * tx * m_p
+    pt = spin * tm * dKMe
+    Fys_x = -S * (tm_x * KMe + pt * e_x)
+    Fys_y = -S * (tm_y * KMe + pt * e_y)
+    Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
+
+    return CreepStiffness(Fx, Fy,
+                          -(Px + xP_x), -xP_y, -(yP_x + Fys_x), -(Py + yP_y + Fys_y),
+                          -xP_p, -(yP_p + Fys_p))
