@@ -48,13 +48,24 @@ def main() -> None:
         for a in args:
             torcreep.polach_creep_force(*a, ell.a, ell.b, *c, G, check=check)
 
+    def jacobian(check=True):
+        for a in args:
+            torcreep.polach_creep_force_jacobian(*a, ell.a, ell.b, *c, G, check=check)
+
     s = rate(scalar, m)
     s_nc = rate(lambda: scalar(False), m)
+    j, j_nc = rate(jacobian, m), rate(lambda: jacobian(False), m)
     print("Polach creep force throughput (contacts per second), one core")
     print(f"{'path':<34}{'contacts/call':>14}{'checked':>14}{'unchecked':>14}")
     print(f"{'scalar (math module)':<34}{1:>14}{s:>14.3g}{s_nc:>14.3g}")
+    print(f"{'scalar forces + Jacobian':<34}{1:>14}{j:>14.3g}{j_nc:>14.3g}")
     for n, vc, vnc in rows:
         print(f"{'vectorised (numpy)':<34}{n:>14}{vc:>14.3g}{vnc:>14.3g}")
+    # creep stiffness at the defaults (WheelRailGeometry, Q 80 kN, v 10 m/s, clean rail)
+    k = -torcreep.tor_creep_force_jacobian(80e3, 10.0, 0.0, 0.0, 0.0, 0.58, ell.a, ell.b).dFx_dcx
+    print(f"creep stiffness dFx/dcx at cx -> 0: {k:.4g} N; explicit coupling to a wheel "
+          f"(J 100 kg m^2, R 0.46 m, v 10 m/s) stable for h < 2 J v/(R^2 k) = "
+          f"{2 * 100.0 * 10.0 / (0.46 ** 2 * k) * 1e3:.3g} ms")
 
 
 if __name__ == "__main__":

@@ -131,13 +131,13 @@ def linear_stiffness(a, b, c, p):
     return G * a * b * c[0] * (p.kA + p.kS) / 2, G * (a * b) ** 1.5 * c[2]
 
 
-def mismatches(Q, ratio, p, points):
+def mismatches(Q, ratio, p, points, v=V):
     a, b, c = contact(Q, ratio)
     k_c, k_spin = linear_stiffness(a, b, c, p)
     bad = []
     for cx, cy, spin in points:
-        J = polach_creep_force_jacobian(Q, V, cx, cy, spin, a, b, *c, G, p)
-        num = numeric_jacobian(Q, V, cx, cy, spin, a, b, c, p,
+        J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, *c, G, p)
+        num = numeric_jacobian(Q, v, cx, cy, spin, a, b, c, p,
                                richardson=(cx == cy == 0.0 and p.A < 1.0))
         for name, an, nu_ in zip(NAMES, J[2:], num):
             # rel 1e-6 (the issue's), plus an absolute floor of 1e-9 of the linear
@@ -163,13 +163,7 @@ def test_jacobian_matches_central_differences(pname, ratio):
 @pytest.mark.parametrize("v", [0.0, 40.0])
 def test_jacobian_matches_central_differences_other_speeds(v):
     # the slip velocity w = v s enters only through falling friction (R20)
-    global V
-    saved, V = V, v
-    try:
-        bad = mismatches(80e3, 1.3, POLACH_FALLING, POINTS)
-    finally:
-        V = saved
-    assert bad == []
+    assert mismatches(80e3, 1.3, POLACH_FALLING, POINTS, v) == []
 
 
 @pytest.mark.parametrize("pname", sorted(PARAMS))

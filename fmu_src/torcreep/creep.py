@@ -197,8 +197,7 @@ def tor_creep_force_jacobian(Q, v, cx, cy, spin, mu, a, b, E=210e9, nu=0.3,
     J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23,
                                     shear_modulus(E, nu), params, check=check)
     k = mu / params.mu0  # Eq. 2, the same product as scale_creep_curve
-    return CreepStiffness(J[0] * k, J[1] * k, J[2] * k, J[3] * k, J[4] * k, J[5] * k, J[6] * k,
-                          J[7] * k)
+    return tuple.__new__(CreepStiffness, [j * k for j in J])
 
 
 def adhesion_coefficient(Fx, Fy, Q):

@@ -250,6 +250,7 @@ class CreepStiffness(NamedTuple):
 
 
 _ZERO_STIFFNESS = CreepStiffness(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_tuple_new = tuple.__new__  # builds a CreepStiffness without NamedTuple's Python-level __new__
 
 
 def _sign(x):
@@ -340,7 +341,9 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
       dFy/dspin = -G (ab)^1.5 c23 (the spin term has no kA, kS), the others 0.
       Off the axes the limit of the Jacobian as s -> 0 depends on the direction
       (the c_jj interpolation makes F homogeneous of degree 1 in (cx, cy) but
-      not linear unless c11 = c22); the partial derivatives are returned.
+      not linear unless c11 = c22), and so does dFy/dspin (F_ys carries the
+      weight |s_yc|/s_c: -G (ab)^1.5 c23 along cy or spin, 0 along cx); the
+      partial derivatives are returned.
     * |s_y + phi a| = |s_y| (phi = 0, or phi a = -2 s_y): the switch of s_yc
       (R19.1) has a kink; the two branches' derivatives of |s_yc| are averaged.
 
@@ -360,8 +363,8 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
         return _ZERO_STIFFNESS
     kred = 0.5 * (p.kA + p.kS)
     if sc == 0.0:  # no creepage: the exact limit (Notes)
-        return CreepStiffness(0.0, 0.0, -G * a * b * c11 * kred, 0.0, 0.0, -G * a * b * c22 * kred,
-                              0.0, -G * (a * b) ** 1.5 * c23)
+        return _tuple_new(CreepStiffness, (0.0, 0.0, -G * a * b * c11 * kred, 0.0, 0.0,
+                                           -G * a * b * c22 * kred, 0.0, -G * (a * b) ** 1.5 * c23))
     s_ = s if s > 0.0 else 1.0
     ebvs = math.exp(-p.B * v * s)
     mu = p.mu0 * ((1.0 - p.A) * ebvs + p.A)
@@ -438,6 +441,5 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     Fys_y = -S * (tm_y * KMe + pt * e_y)
     Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
 
-    return CreepStiffness(Fx, Fy,
-                          -(Px + xP_x), -xP_y, -(yP_x + Fys_x), -(Py + yP_y + Fys_y),
-                          -xP_p, -(yP_p + Fys_p))
+    return _tuple_new(CreepStiffness, (Fx, Fy, -(Px + xP_x), -xP_y, -(yP_x + Fys_x),
+                                       -(Py + yP_y + Fys_y), -xP_p, -(yP_p + Fys_p)))
