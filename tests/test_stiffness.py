@@ -268,6 +268,15 @@ def test_zero_load_gives_exact_zeros(point):
     assert tuple(J) == (0.0,) * 8
 
 
+def test_bad_input_is_rejected_like_the_force_functions():
+    # the same validation as polach_creep_force / tor_creep_force (R19 ranges)
+    a, b, c = contact(80e3, 1.3)
+    with pytest.raises(ValueError, match=r"^cx = 1\.5 is outside the accepted range \[-1, 1\]$"):
+        polach_creep_force_jacobian(80e3, V, 1.5, 0.0, 0.0, a, b, *c, G)
+    with pytest.raises(ValueError, match=r"^mu = 2\.5 is outside the accepted range \[0, 2\]$"):
+        torcreep.tor_creep_force_jacobian(80e3, V, 0.1, 0.0, 0.0, 2.5, a, b)
+
+
 def test_falling_friction_gives_a_rising_force_in_saturation():
     # Polach 2005: with falling friction (A < 1) the creep curve has a maximum
     # and falls beyond it, so dFx/dcx > 0 there (the force on the wheel is
