@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from torcreep.cli import main
-from torcreep.diagnose import BIC_THRESHOLD, block_split, diagnose
-from torcreep.synthetic import make_experiment, write_experiment
+from torcreep.diagnosis.diagnose import BIC_THRESHOLD, block_split, diagnose
+from torcreep.diagnosis.synthetic import make_experiment, write_experiment
 
 NOISE = 0.005  # measurement noise of every synthetic log [-]
 N = 3000
@@ -125,13 +125,14 @@ def test_far_and_near_starts_reach_the_same_optimum(truth):
     # far values (swapped) and require the same optimum and standard errors.
     from dataclasses import replace
 
-    import torcreep.diagnose as dg
+    import torcreep.diagnosis.diagnose as dg
+    from torcreep.diagnosis.candidates import named_candidates
 
     exp = make_experiment("full-scale", truth, NOISE, seed=21, n=N)
     pred = dg.RepeatedContactPredictor(exp)
     y = exp.data["mu"]
     held = block_split(len(y))
-    spec = next(s for s in dg._named_candidates() if set(truth) <= set(s.params))
+    spec = next(s for s in named_candidates() if set(truth) <= set(s.params))
     base_bic = dg._bic(float(np.sum((pred.predict({}) - y)[~held] ** 2)), int((~held).sum()), 0)
     a = dg._fit(pred, y, ~held, held, [], spec, base_bic)
     b = dg._fit(pred, y, ~held, held, [], replace(spec, near=spec.far, far=spec.near), base_bic)
@@ -142,7 +143,7 @@ def test_far_and_near_starts_reach_the_same_optimum(truth):
 
 
 def test_optimiser_failure_is_reported_not_a_finding(monkeypatch):
-    import torcreep.diagnose as dg
+    import torcreep.diagnosis.diagnose as dg
 
     def broken(*a, **k):
         raise RuntimeError("simulated breakdown")
@@ -232,7 +233,7 @@ def test_bad_meta_files(tmp_path, capsys, toml_text, message):
 
 # --- field surveys ------------------------------------------------------------------------
 
-from torcreep.synthetic import make_field_experiment  # noqa: E402
+from torcreep.diagnosis.synthetic import make_field_experiment  # noqa: E402
 
 
 @pytest.mark.parametrize("cause,knobs,truth,rtol", [
