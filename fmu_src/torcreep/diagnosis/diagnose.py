@@ -60,7 +60,7 @@ from torcreep.physics.tor import (
     clean_friction_drift,
     tor_friction_coefficient,
 )
-from torcreep.products.catalogue import get_product
+from torcreep.products.catalogue import Product, get_product
 from torcreep.sim.twindisc import clean_adhesion, mass_history
 
 __all__ = ["BIC_THRESHOLD", "CandidateSpec", "CANDIDATES", "RepeatedContactPredictor", "predictor_for",
@@ -77,13 +77,15 @@ class RepeatedContactPredictor:
 
     The log may skip cycles: the model runs every cycle from the first to the
     last, holding each row's conditions until the next row, with each row's
-    applied mass added before its cycle.
+    applied mass added before its cycle. ``product`` overrides the meta
+    file's catalogue entry (a product being calibrated is in no catalogue yet).
     """
 
-    def __init__(self, exp: Experiment):
+    def __init__(self, exp: Experiment, product: Product | None = None):
         m = exp.meta
         self.exp = exp
-        self.product = get_product(m["product"], m["catalogue"] or None)
+        self.product = product if product is not None else get_product(m["product"],
+                                                                       m["catalogue"] or None)
         d = exp.data
         cyc = d["cycle"].astype(np.int64)
         self.c0 = int(cyc[0])
