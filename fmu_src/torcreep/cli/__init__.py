@@ -15,7 +15,9 @@ __all__ = ["main", "build_parser"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from torcreep.cli.benchmark import add_benchmark_parser
     from torcreep.cli.build_fmu import add_build_fmu_parser
+    from torcreep.cli.calibrate import add_calibrate_parser
     from torcreep.cli.demo import add_demo_parser
     from torcreep.cli.diagnose import add_diagnose_parser
     from torcreep.cli.explore import add_explore_parser
@@ -34,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_fmu_parser(sub)
     add_diagnose_parser(sub)
     add_explore_parser(sub)
+    add_calibrate_parser(sub)
+    add_benchmark_parser(sub)
     return parser
 
 

@@ -40,8 +40,9 @@ def _stage_package(dest: Path) -> Path:
         if item.is_file() and item.suffix == ".py":
             shutil.copy2(item, pkg / item.name)
     for sub in FMU_SUBPACKAGES:
-        shutil.copytree(src / sub, pkg / sub,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py"))
+        shutil.copytree(src / sub, pkg / sub,  # calibration*: products/ tools the slave never imports
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py",
+                                                      "calibration*.py"))
     return pkg
 
 

@@ -1376,9 +1376,18 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
         if _bic(model, vf, trial) <= _bic(model, values, free):
             why = (f"standard error {_se_text(specs[k], se[k])}" if se[k] > specs[k].tol
                    else f"{k} = {values[k]:.4g} {specs[k].unit}")
-            info = FixedParameter(specs[k].default,
-                                  f"not identifiable: {why}, and fixing it at "
-                                  f"{specs[k].default_text} does not raise BIC", specs[k].needs)
+            reason = (f"not identifiable: {why}, and fixing it at {specs[k].default_text} does "
+                      "not raise BIC")
+            if k in ("kx", "kx0"):  # a cap at the edge of the masses: say what the logs tell
+                m_max, dose_max = _mass_bounds(model, dict(values, kx=1.0, kx0=1.0))
+                edge = m_max if k == "kx" else dose_max
+                if values[k] >= 0.9 * edge:
+                    reason = (f"not identifiable: the cap acts at most on the largest "
+                              f"{'mass in the contact' if k == 'kx' else 'application'} "
+                              f"({edge:.3g} kg), and fixing it at {specs[k].default_text} does "
+                              f"not raise BIC: kx >= about {0.9 * edge:.3g} kg is all the logs "
+                              "tell").replace("kx >=", f"{k} >=")
+            info = FixedParameter(specs[k].default, reason, specs[k].needs)
             _fix(fixed_info, vf, trial, k, info)
             if k == "ki1":
                 _fix(fixed_info, vf, trial, "ki2", FixedParameter(
@@ -1647,8 +1656,8 @@ class BenchmarkRow:
         Cycles until 90 % of the dose is consumed. [-]
     intervals : dict
         name -> (2.5 %, 97.5 %) from the parameter covariance, where known.
-    mu : ndarray
-        Friction per cycle, for the figure. [-]
+    cycles, mu : ndarray
+        Friction after the dose at log-spaced cycles (0 = the dose), for the figure. [-]
     """
 
     name: str
@@ -1657,6 +1666,7 @@ class BenchmarkRow:
     consumption: float
     cycles_to_consume: float
     intervals: dict = field(default_factory=dict)
+    cycles: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     mu: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def as_dict(self) -> dict:
@@ -1720,14 +1730,18 @@ def benchmark_metrics(product: Product, *, p0: float = REFERENCE_CONDITION["p0"]
         rec = np.nonzero(mu[j_min:] >= target)[0]
         used = np.cumsum(consumed)
         cons = np.nonzero(used >= 0.9 * m0)[0]
-        if (rec.size and cons.size) or n >= max_cycles:
+        if (rec.size and cons.size and n >= 2 * (j_min + rec[0])) or n >= max_cycles:
             break
-        n = min(n * 4, max_cycles)
+        n = min(max(n * 4, 2 * (j_min + int(rec[0])) if rec.size else 0), max_cycles)
     first = float(consumption_rate(m0, m0, product, f_p, f_c))
-    return BenchmarkRow(product.name, mu_min,
-                        float(j_min + rec[0]) if rec.size else math.inf, first,
-                        float(cons[0] + 1) if cons.size else math.inf,
-                        mu=mu if keep_trace else np.zeros(0))
+    t_rec = float(j_min + rec[0]) if rec.size else math.inf
+    cycles = mu_s = np.zeros(0)
+    if keep_trace:
+        end = min(n - 1, int(4 * t_rec) if math.isfinite(t_rec) else n - 1)
+        cycles = np.unique(np.concatenate([[0], np.geomspace(1, max(end, 2), 800).astype(int)]))
+        mu_s = mu[cycles]
+    return BenchmarkRow(product.name, mu_min, t_rec, first,
+                        float(cons[0] + 1) if cons.size else math.inf, cycles=cycles, mu=mu_s)
 
 
 def benchmark(products, *, uncertainty: dict | None = None, samples: int = 200, seed: int = 0,
@@ -1789,28 +1803,27 @@ def _intervals(p: Product, unc, samples: int, seed: int, condition: dict) -> dic
 
 
 def catalogue_uncertainty(path) -> dict:
-    """name -> (free, scales, covariance) from a product.toml's stderr and correlation tables.
+    """name -> (free, scales, covariance) from a catalogue file's stderr and correlation tables.
 
-    The covariance is rebuilt in the fitted scale: a log-scaled parameter's
-    standard error there is stderr / value.
+    The covariance is rebuilt in the fitted scale: a log-scaled parameter's standard
+    error there is stderr / value (:func:`torcreep.products.catalogue.load_uncertainty`).
     """
-    doc = read_toml(path, "catalogue_file")
+    from torcreep.products.catalogue import load_uncertainty
+
+    cat = load_catalogue(path)
     out = {}
-    for name, table in (doc.get("products") or {}).items():
-        corr = table.get("correlation") if isinstance(table, dict) else None
-        se = table.get("stderr") if isinstance(table, dict) else None
-        if not corr or not se:
+    for name, u in load_uncertainty(path).items():
+        if "stderr" not in u or "correlation" not in u:
             continue
-        names, scales = list(corr["parameters"]), list(corr["scale"])
-        m = np.array(corr["matrix"], dtype=float)
+        corr = u["correlation"]
         e = []
-        for k, s in zip(names, scales):
-            if k not in se:
-                e.append(0.0)
-                continue
-            e.append(se[k] / table[k] if s == "log" and table.get(k) else se[k])
+        for k, sc in zip(corr["parameters"], corr["scale"]):
+            v = u["stderr"].get(k, 0.0)
+            value = float(getattr(cat[name], k)) if k in PRODUCT_KEYS else 1.0
+            e.append(v / value if sc == "log" and value > 0 else v)
         e = np.array(e)
-        out[name] = (names, scales, m * np.outer(e, e))
+        out[name] = (corr["parameters"], corr["scale"],
+                     np.array(corr["matrix"], dtype=float) * np.outer(e, e))
     return out
 
 

@@ -13,7 +13,8 @@ from torcreep._validation import read_toml, toml_module
 
 tomllib = toml_module()
 
-__all__ = ["Product", "ProductParams", "load_catalogue", "get_product", "builtin_catalogue_path", "PRODUCT_KEYS"]
+__all__ = ["Product", "ProductParams", "load_catalogue", "get_product", "builtin_catalogue_path", "PRODUCT_KEYS",
+           "UNCERTAINTY_TABLES", "load_uncertainty"]
 
 # key: (SI unit, lower bound, lower bound open, upper bound, description)
 PRODUCT_KEYS: dict[str, tuple[str, float | None, bool, float | None, str]] = {
@@ -178,13 +179,101 @@ def _parse_doc(doc: dict, path) -> dict[str, Product]:
                     f"{path}: product '{name}' key '{key}' = {raw!r} is outside the "
                     f"accepted range {_bound_text(lo, lo_open, hi, si)}")
             values[key] = v
-        extra = set(table) - set(PRODUCT_KEYS) - {"description", "type", "k_source"}
+        _check_uncertainty(path, name, table, factors)
+        extra = set(table) - set(PRODUCT_KEYS) - {"description", "type", "k_source"} \
+            - set(UNCERTAINTY_TABLES)
         if extra:
             raise ValueError(
                 f"{path}: product '{name}' has unknown key(s) {', '.join(sorted(extra))}")
         out[name] = Product(name=name, description=str(table.get("description", "")),
                             type=str(table.get("type", "")),
                             k_source=str(table.get("k_source", "")), **values)
+    return out
+
+
+#: Tables a product may carry beside its values (written by ``torcreep calibrate``):
+#: validated on load, not used by the model.
+UNCERTAINTY_TABLES = ("stderr", "correlation", "calibration")
+
+
+def _check_uncertainty(path, name: str, table: dict, factors: dict) -> dict:
+    """Validate a product's ``stderr``, ``correlation`` and ``calibration`` tables.
+
+    ``stderr``: one standard error per parameter, in that parameter's unit of
+    ``[units]``, finite and >= 0. ``correlation``: ``parameters`` (names of
+    PRODUCT_KEYS or ``rig_factor``), ``scale`` (``"log"`` or ``"linear"`` per
+    parameter) and a symmetric ``matrix`` with entries in [-1, 1] and ones on the
+    diagonal. ``calibration``: any table (provenance).
+    """
+    where = f"{path}: product '{name}'"
+    se = table.get("stderr")
+    if se is not None:
+        if not isinstance(se, dict):
+            raise ValueError(f"{where}: stderr must be a table of parameter = standard error")
+        for k, v in se.items():
+            if k not in PRODUCT_KEYS:
+                raise ValueError(f"{where}: stderr has unknown key '{k}'")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0:
+                raise ValueError(f"{where}: stderr {k} = {v!r} is not a finite number >= 0")
+    corr = table.get("correlation")
+    if corr is not None:
+        if not isinstance(corr, dict):
+            raise ValueError(f"{where}: correlation must be a table (parameters, scale, matrix)")
+        names, scale, matrix = corr.get("parameters"), corr.get("scale"), corr.get("matrix")
+        allowed = set(PRODUCT_KEYS) | {"rig_factor"}
+        if not isinstance(names, list) or any(n not in allowed for n in names):
+            raise ValueError(f"{where}: correlation.parameters must list parameter names "
+                             f"({', '.join(sorted(allowed))})")
+        if not isinstance(scale, list) or len(scale) != len(names) \
+                or any(x not in ("log", "linear") for x in scale):
+            raise ValueError(f"{where}: correlation.scale must give 'log' or 'linear' for each "
+                             "of its parameters")
+        n = len(names)
+        ok = isinstance(matrix, list) and len(matrix) == n and all(
+            isinstance(row, list) and len(row) == n and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                and -1.0 - 1e-9 <= x <= 1.0 + 1e-9 for x in row) for row in matrix)
+        if ok:
+            ok = all(abs(matrix[i][i] - 1.0) <= 1e-6 and all(
+                abs(matrix[i][j] - matrix[j][i]) <= 1e-6 for j in range(n)) for i in range(n))
+        if not ok:
+            raise ValueError(f"{where}: correlation.matrix must be a symmetric {n} x {n} matrix "
+                             "of numbers in [-1, 1] with ones on the diagonal")
+    cal = table.get("calibration")
+    if cal is not None and not isinstance(cal, dict):
+        raise ValueError(f"{where}: calibration must be a table")
+    out = {}
+    if se is not None:
+        out["stderr"] = {k: float(v) * factors[k] for k, v in se.items()}
+    if corr is not None:
+        out["correlation"] = {"parameters": list(corr["parameters"]), "scale": list(corr["scale"]),
+                              "matrix": [[float(x) for x in row] for row in corr["matrix"]]}
+    if cal is not None:
+        out["calibration"] = dict(cal)
+    return out
+
+
+def load_uncertainty(path) -> dict:
+    """The ``stderr``, ``correlation`` and ``calibration`` tables of a catalogue file.
+
+    Returns
+    -------
+    dict
+        Product name -> dict with ``stderr`` (SI units, per the file's
+        ``[units]``), ``correlation`` (``parameters``, ``scale``, ``matrix``)
+        and ``calibration``, for each product that has any of them.
+    """
+    path = Path(path)
+    doc = read_toml(path, "catalogue_file")
+    _parse_doc(doc, path)  # validates everything
+    factors = {key: _UNIT_FACTORS[si][doc.get("units", {}).get(key, si)]
+               for key, (si, *_r) in PRODUCT_KEYS.items()}
+    out = {}
+    for name, table in doc["products"].items():
+        u = _check_uncertainty(path, name, table, factors)
+        if u:
+            out[name] = u
     return out
 
 
