@@ -41,15 +41,25 @@ Method (docs/calibration.md):
 5. **A posteriori identifiability** at the optimum (:func:`_a_posteriori`): a
    parameter that moves no prediction (a cap the mass never reaches: a flat
    profile) is fixed at its default; one whose standard error is beyond
-   :attr:`ParameterSpec.tol` (a null direction of the Jacobian), and the
-   switch-off parameters k0, kx, kx0, are fixed at their defaults if that does
-   not raise BIC; otherwise they stay, flagged.
+   :attr:`ParameterSpec.tol` (a null direction of the Jacobian), or a cap within
+   three standard errors of the largest mass it could act on, is fixed at its
+   default if that does not raise AIC (fixing what the logs support would bias the
+   rest beyond their errors); otherwise it stays, flagged.
 6. **Uncertainty** (:func:`_result`): covariance (J^T W J)^-1 s^2 in the fitted
-   scale (with Eq. 7: of the staircase's envelope, widened along the Eq. 7 family
-   to its profile and by the roughness), standard errors (for log-scaled
-   parameters value x the log-scale error), the correlation matrix, chi-square,
-   reduced chi-square, AIC and BIC as lmfit reports them, flags at a bound, and
-   per-log residuals.
+   scale; parameters correlated beyond 0.9 get profile-likelihood errors (the
+   others refitted, lmfit's conf_interval idea) and every parameter is widened to
+   where chi-square alone rises by 9 on a flat side (a one-sided bound); with
+   Eq. 7 the covariance is that of the staircase's envelope, inflated by its
+   roughness. Standard errors (for log-scaled parameters value x the log-scale
+   error), the correlation matrix, chi-square, reduced chi-square, AIC and BIC as
+   lmfit reports them, flags (at a bound, poorly determined, correlated,
+   asymmetric), and per-log residuals.
+
+Limits: the search is not a global optimiser. Where Eq. 7 acts with a cap far below
+the applied mass (TOR-hybrid), a second family of minima (km and ki2 several times
+lower, km1, km2 and kx higher) fits within about 1 % in chi-square, and the fit may
+end there (the friction is still fitted at the noise); give a start near a similar
+product's values (TESTS.toml [start]) and compare.
 """
 
 from __future__ import annotations
@@ -1089,7 +1099,7 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
 _HOPS = (0.5, 0.7, 1.4, 2.0)
 
 
-def _hop(model: _Model, values: dict, cost: float, free: list, rounds: int = 2):
+def _hop(model: _Model, values: dict, cost: float, free: list, rounds: int = 1):
     """Hop between the basins of Eq. 7 that keep the friction at its step.
 
     With Eq. 7 the friction law can be matched by another friction mass scale km with the
@@ -1129,8 +1139,8 @@ def _fix(fixed_info: dict, values: dict, free: list, k: str, info: FixedParamete
 
 def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
               fit_rig_factor: bool = False, fixed: dict | None = None, starts=None,
-              search: bool = True, distribution: dict | None = None, description: str = "",
-              type: str = "", progress=None) -> CalibrationResult:
+              search: bool = True, profiles: bool = True, distribution: dict | None = None,
+              description: str = "", type: str = "", progress=None) -> CalibrationResult:
     """Fit a product's Table 7 parameters jointly to rig logs (see the module docstring).
 
     Parameters
@@ -1153,6 +1163,9 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     search : bool
         Start from the data-driven search (step 3 of the method); False uses
         only ``starts``.
+    profiles : bool
+        Profile-likelihood errors for parameters correlated beyond
+        :data:`PROFILE_CORRELATION` (step 6; a few seconds more).
     distribution : dict, optional
         Table 8's k(m, N) constants for the entry; default FM-A's (R3).
     description, type : str
@@ -1235,9 +1248,9 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         user.append((f"start {j}", "with Eq. 7" if with_i else base_label, v))
     fits = []
 
-    def fit_model(mlabel):
+    def fit_model(mlabel, force_user=False, do_search=True):
         mfree = mfree_of[mlabel]
-        if search:
+        if search and do_search:
             say(f"searching for starts ({mlabel})")
             cands = _search(model, base, mfree, ref, ref_mass, rig_factor,
                             with_f_i="ki1" in mfree and mlabel == "with Eq. 7")
@@ -1247,17 +1260,17 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
             short = [_local_fit(model, v, mfree, None, max_nfev=25)[:2] for v in cands]
             model.fast = False
             v = min(short, key=lambda t: t[1])[0]
-            fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=200)
+            fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=120)
             if "ki1" in mfree:
                 fv, cost = _hop(model, fv, cost, mfree)
             fits.append({"label": "search", "model": mlabel, "values": fv,
                          "chi2_unweighted": cost})
         for label, ml, v in user:
-            if ml == mlabel:
+            if (ml == mlabel and not force_user) or (ml == "with Eq. 7" and force_user):
+                if ml != mlabel:
+                    v = dict(v, ki1=0.0, ki2=0.0)
                 say(f"joint fit of every log ({label})")
-                fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=100)
-                if "ki1" in mfree:
-                    fv, cost = _hop(model, fv, cost, mfree)
+                fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=40)
                 fits.append({"label": label, "model": mlabel, "values": fv,
                              "chi2_unweighted": cost})
         return min((f for f in fits if f["model"] == mlabel), key=lambda f: f["chi2_unweighted"])
@@ -1276,6 +1289,8 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         limit = EXCESS_VARIANCE * math.sqrt(5.0 / n)
         f_i["excess_variance"] = excess
         if excess <= limit:
+            if any(ml == "with Eq. 7" for _, ml, _ in user):  # their starts, without Eq. 7
+                best = fit_model(base_label, force_user=True, do_search=False)
             reason = (f"not identifiable: the fit without Eq. 7 leaves no structure to explain "
                       f"(residual variance {100 * excess:+.1f} % over the noise of successive "
                       f"differences; Eq. 7 is tried above {100 * limit:.2g} %); f_i = 1 "
@@ -1317,7 +1332,8 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
                                               and c <= chi2 * (1 + 1e-3) + 1.0),
                               "values": {k: float(f["values"][k])
                                          for k in mfree_of[f["model"]]}})
-    return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic))
+    return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic),
+                   profiles)
 
 
 #: Eq. 7 is tried only where the fit without it leaves more residual variance over the noise
@@ -1361,10 +1377,15 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
         cov, _ = _covariance(model, values, free)
         se = {k: (math.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) else math.inf)
               for i, k in enumerate(free)}
-        # tested: the weak ones, and the switch-off parameters k0 and the caps, which may sit
-        # at the edge of the range where they act (a cap just below the largest dose)
+        # tested: the weak ones, and a cap within three standard errors of the largest mass
+        # it could act on (a cap there cannot be told from none)
+        edge = {}
+        if {"kx", "kx0"} & set(free):
+            m_max, dose_max = _mass_bounds(model, dict(values, kx=1.0, kx0=1.0))
+            edge = {"kx": m_max, "kx0": dose_max}
         cands = [k for k in free if specs[k].default is not None and k not in kept
-                 and (se[k] > specs[k].tol or k in ("k0", "kx", "kx0"))]
+                 and (se[k] > specs[k].tol
+                      or (k in edge and math.log(edge[k] / values[k]) < 3.0 * se[k]))]
         if not cands:
             break
         k = max(cands, key=lambda c: se[c] / specs[c].tol)
@@ -1373,11 +1394,13 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
         if k == "ki1":
             v_fix["ki2"] = 0.0
         vf, cf, _ = _local_fit(model, v_fix, trial, None, max_nfev=100)
-        if _bic(model, vf, trial) <= _bic(model, values, free):
+        # fixed only if that costs less than one parameter's worth (AIC): fixing a
+        # parameter the logs support biases the others beyond their errors
+        if _stats(model, vf, trial)[1] <= _stats(model, values, free)[1]:
             why = (f"standard error {_se_text(specs[k], se[k])}" if se[k] > specs[k].tol
                    else f"{k} = {values[k]:.4g} {specs[k].unit}")
             reason = (f"not identifiable: {why}, and fixing it at {specs[k].default_text} does "
-                      "not raise BIC")
+                      "not raise AIC")
             if k in ("kx", "kx0"):  # a cap at the edge of the masses: say what the logs tell
                 m_max, dose_max = _mass_bounds(model, dict(values, kx=1.0, kx0=1.0))
                 edge = m_max if k == "kx" else dose_max
@@ -1385,7 +1408,7 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
                     reason = (f"not identifiable: the cap acts at most on the largest "
                               f"{'mass in the contact' if k == 'kx' else 'application'} "
                               f"({edge:.3g} kg), and fixing it at {specs[k].default_text} does "
-                              f"not raise BIC: kx >= about {0.9 * edge:.3g} kg is all the logs "
+                              f"not raise AIC: kx >= about {0.9 * edge:.3g} kg is all the logs "
                               "tell").replace("kx >=", f"{k} >=")
             info = FixedParameter(specs[k].default, reason, specs[k].needs)
             _fix(fixed_info, vf, trial, k, info)
@@ -1401,13 +1424,23 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
 
 
 def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: dict, f_i: dict,
-            starts_report: list, stats: tuple) -> CalibrationResult:
+            starts_report: list, stats: tuple, profiles: bool = True) -> CalibrationResult:
     chi2, aic, bic = stats
     cov, J = _covariance(model, values, free)
     rough, inflation = 0.0, 1.0
-    if values.get("ki1", 0.0) > 0 and np.all(np.isfinite(cov)):
+    widened, intervals = {}, {}
+    staircase = values.get("ki1", 0.0) > 0
+    if staircase and np.all(np.isfinite(cov)):
         cov, rough = _envelope_covariance(model, values, free, J, cov)
-        cov = _family_profile(model, values, free, cov)
+    if np.all(np.isfinite(cov)):
+        sd = np.sqrt(np.diag(cov))
+        corr = cov / np.outer(sd, sd)
+        np.fill_diagonal(corr, 0.0)
+        which = [k for i, k in enumerate(free) if np.nanmax(np.abs(corr[i])) > PROFILE_CORRELATION]
+        if profiles and which:
+            cov, intervals, _ = _profile_intervals(model, values, free, cov, which)
+        cov, widened = _widen_flat_sides(model, values, free, cov)
+    if rough > 0:
         inflation = max(1.0, ROUGHNESS_INFLATION * rough)
         cov = cov * inflation
     se_scaled, se_si, flags = {}, {}, {}
@@ -1424,6 +1457,14 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
             fl.append("at upper bound")
         if e > s.tol:
             fl.append(f"poorly determined (standard error {_se_text(s, e)}); {s.needs} would help")
+        if k in intervals:
+            lo_e, hi_e = intervals[k]
+            if max(lo_e, hi_e) > 1.2 * min(lo_e, hi_e):
+                fl.append(f"asymmetric: profile errors -{_se_text(s, lo_e)} / +{_se_text(s, hi_e)}"
+                          " (the larger used)")
+        if k in widened:
+            fl.append(f"flatter than its standard error says ({widened[k]}): error widened to "
+                      "where chi-square rises by 9")
         if inflation > 1.0:
             fl.append(f"rough objective: standard error x {math.sqrt(inflation):.2g}")
         flags[k] = fl
@@ -1521,51 +1562,126 @@ def _envelope_covariance(model: _Model, values: dict, free: list, J, cov):
     return cov_env, rough
 
 
-#: Factors on km and ki2 of the profile of :func:`_family_profile`.
-_PROFILE = (0.6, 0.8, 1.25, 1.67)
+def _widen_flat_sides(model: _Model, values: dict, free: list, cov, reach: float = 3.0):
+    """Widen a standard error to the distance where chi-square rises by ``reach**2``.
 
+    Each parameter alone (the others held) is moved to +- ``reach`` standard errors; where
+    chi-square rises by less than ``reach**2`` on a side (a flat side: the edge of a range
+    where the parameter acts, a one-sided bound), the step is doubled until it does or a
+    bound is met, and the variance of that parameter is scaled to (distance / reach)^2,
+    its correlations kept. Holding the others makes this a lower bound of the profile's
+    width, never an overstatement.
 
-def _family_profile(model: _Model, values: dict, free: list, cov):
-    """Widen the covariance along the Eq. 7 family (km and ki2 together) to its profile.
-
-    The family that :func:`_hop` hops along is a long, shallow valley whose floor is a
-    staircase: the local curvature says little about how far it extends. Its profile:
-    km and ki2 scaled together by the factors of :data:`_PROFILE` (held), mu_TOR solved
-    anew and the rest refitted briefly; chi-square against t = ln(factor) fitted by
-    c t^2 gives the variance 1/c of t, and the refitted points the direction d of the
-    family in the fitted scale. Where 1/c exceeds what ``cov`` implies along d, the
-    difference is added along d.
+    Returns
+    -------
+    (cov, widened)
+        The covariance and, per widened parameter, which side was flat.
     """
-    if not {"km", "ki2", "mu_TOR"} <= set(free):
-        return cov
-    s2 = model.cost(values) / max(sum(lg.y.size for lg in model.logs) - len(free), 1)
-    x0 = model.to_x(values, free)
+    n = sum(lg.y.size for lg in model.logs)
     c0 = model.cost(values)
-    lo, hi = model.specs["mu_TOR"].lower, model.specs["mu_TOR"].upper
-    rest = [k for k in free if k not in ("km", "ki2")]
-    ts, es, dx = [], [], []
-    model.fast = True
-    try:
-        for f in _PROFILE:
-            h = dict(values, km=values["km"] * f, ki2=values["ki2"] * f)
-            h["mu_TOR"] = _affine_mu_tor(model, h, None, lo, hi)[0]
-            hv, hc, _ = _local_fit(model, h, rest, None, max_nfev=20)
-            ts.append(math.log(f))
-            es.append(max(hc - c0, 0.0) / s2)
-            dx.append(model.to_x(hv, free) - x0)
-    finally:
-        model.fast = False
-    t = np.array(ts)
-    c = float(np.dot(es, t * t) / np.dot(t * t, t * t))
-    if c <= 0:
-        return cov
-    d = np.array(dx).T @ t / float(t @ t)  # x(t) - x0 ~ t d
-    try:
-        v_cov = 1.0 / float(d @ np.linalg.solve(cov, d))
-    except np.linalg.LinAlgError:
-        return cov
-    extra = 1.0 / c - v_cov
-    return cov + extra * np.outer(d, d) if extra > 0 else cov
+    s2 = c0 / max(n - len(free), 1)
+    x0 = model.to_x(values, free)
+    lo, hi = model.bounds(free)
+    cov = cov.copy()
+    widened = {}
+    for i, k in enumerate(free):
+        sd = math.sqrt(cov[i, i])
+        if not (sd > 0 and math.isfinite(sd)):
+            continue
+        best = sd
+        for sign, side in ((1.0, "above"), (-1.0, "below")):
+            t = reach * sd
+            while True:
+                x = x0.copy()
+                x[i] = min(max(x0[i] + sign * t, lo[i]), hi[i])
+                d = abs(x[i] - x0[i])
+                if d == 0.0:
+                    break
+                rise = (model.cost(model.to_values(x, free, values)) - c0) / s2
+                at_bound = x[i] in (lo[i], hi[i])
+                if rise >= reach * reach or at_bound:  # steep enough, or nowhere further to go
+                    if rise < reach * reach:
+                        d = max(d, t)
+                    break
+                t *= 2.0
+            dist = d if d > 0 else reach * sd
+            if dist / reach > best * 1.05:
+                best = dist / reach
+                widened[k] = f"flat {side}"
+        if best > sd:
+            f = best / sd
+            cov[i, :] *= f
+            cov[:, i] *= f
+    return cov, widened
+
+
+#: A parameter is profiled (:func:`_profile_intervals`) when it correlates with another
+#: beyond this. [-]
+PROFILE_CORRELATION = 0.9
+
+
+def _profile_intervals(model: _Model, values: dict, free: list, cov, which, reach=3.0):
+    """Profile-likelihood errors (lmfit's conf_interval idea) for the parameters ``which``.
+
+    Each is held at +- ``reach`` local standard errors and the others refitted briefly;
+    where chi-square rises by less than ``reach**2`` the step doubles until it does (or a
+    bound is met), and the distance where it reaches ``reach**2`` is interpolated (in the
+    square root of the rise, linear for a quadratic): the side's error is that distance
+    over ``reach``. The larger side widens the parameter's variance (correlations kept),
+    never narrows it.
+
+    Returns
+    -------
+    (cov, intervals, better)
+        The covariance; per parameter (error below, error above) in the fitted scale; and
+        a point of lower chi-square met on the way (or None).
+    """
+    n = sum(lg.y.size for lg in model.logs)
+    c0 = model.cost(values)
+    s2 = c0 / max(n - len(free), 1)
+    x0 = model.to_x(values, free)
+    lo, hi = model.bounds(free)
+    cov = cov.copy()
+    out, better = {}, None
+    for k in which:
+        i = free.index(k)
+        sd = math.sqrt(cov[i, i])
+        if not (sd > 0 and math.isfinite(sd)):
+            continue
+        rest = [f for f in free if f != k]
+        sides = []
+        for sign in (-1.0, 1.0):
+            t, prev, start, dist = reach * sd, (0.0, 0.0), dict(values), None
+            for _ in range(6):
+                x = min(max(x0[i] + sign * t, lo[i]), hi[i])
+                d = abs(x - x0[i])
+                if d == 0.0:
+                    dist = reach * sd
+                    break
+                v = dict(start, **{k: model.specs[k].from_x(x)})
+                model.fast = True
+                try:
+                    hv, hc, _ = _local_fit(model, v, rest, None, max_nfev=15)
+                finally:
+                    model.fast = False
+                rise = (hc - c0) / s2
+                if rise < -1.0 and (better is None or hc < better[1]):
+                    better = (hv, hc)
+                if rise >= reach * reach or x in (lo[i], hi[i]):
+                    if rise >= reach * reach:
+                        r0, r1 = math.sqrt(max(prev[1], 0.0)), math.sqrt(rise)
+                        dist = prev[0] + (reach - r0) * (d - prev[0]) / max(r1 - r0, 1e-12)
+                    else:
+                        dist = d * reach / math.sqrt(max(rise, 1e-6)) if rise > 0 else d * 10.0
+                    break
+                prev, start, t = (d, rise), hv, t * 2.0
+            sides.append((dist if dist is not None else t) / reach)
+        out[k] = tuple(sides)
+        f = max(sides) / sd
+        if f > 1.0:
+            cov[i, :] *= f
+            cov[:, i] *= f
+    return cov, out, better
 
 
 def _se_text(spec: ParameterSpec, e: float) -> str:
