@@ -213,6 +213,22 @@ def test_fitted_rig_factor_needs_a_full_scale_log():
     assert "rig_factor" not in a_priori_fixed(list(logs) + fs, _specs(logs), free, 5.0, True)
 
 
+def test_rig_factor_fitted_with_full_scale_logs():
+    # The user's choice (section 4.3.1): twin-disc and full-scale logs together identify
+    # the rig factor, which scales only the twin-disc masses (Eq. 10, R14).
+    truth = get_product("FM-B")
+    logs = [(lb, e) for lb, e, _ in _logs(truth, conditions=table6_conditions("FM-B")[:3])]
+    for j, dose in enumerate((1e-4, 6e-4)):
+        logs.append((f"fs {dose}", full_scale_log(truth, dose, cycles=600, seed=40 + j)[0]))
+    r = calibrate(logs, "X", fit_rig_factor=True, rig_factor=3.0, profiles=False)
+    assert "rig_factor" in r.free
+    z = (math.log(r.values["rig_factor"]) - math.log(5.0)) / r.stderr_scaled["rig_factor"]
+    assert abs(z) <= 3.0, (r.values["rig_factor"], r.stderr["rig_factor"])
+    assert r.stderr["rig_factor"] < 0.5  # a real measurement of it, not a flat profile
+    for lg in r.logs:
+        assert lg.rmse <= 1.2 * NOISE, (lg.label, lg.rmse)
+
+
 def test_benchmark_by_hand_fm_a():
     # One dose of 0.05 g x 5 = 2.5e-4 kg at p0 = 1500 MPa (p_m = pi/4 1500 MPa), 1 %.
     # friction reached: the mass is capped at kx, so mu = mu_TOR + (mu_clean - mu_TOR)

@@ -541,11 +541,10 @@ def a_priori_fixed(logs, specs: dict, free: list, rig_factor: float, fit_rig_fac
 class _Model:
     """Predictions of every log for a dict of parameter values, and the fit's vector space."""
 
-    def __init__(self, logs, template: Product, specs: dict, meta_rig: float):
+    def __init__(self, logs, template: Product, specs: dict):
         self.logs = logs
         self.template = template
         self.specs = specs
-        self.meta_rig = meta_rig
         self.weights = np.ones(len(logs))
         self.evals = 0
         self.fast = False  # forward rather than central differences where Eq. 7 acts
@@ -561,7 +560,8 @@ class _Model:
         for i in (range(len(self.logs)) if which is None else which):
             lg = self.logs[i]
             lg.pred.product = p  # the predictor runs the library's Eq. 10 with this product
-            knobs = (Knobs(mass_scale=values["rig_factor"] / self.meta_rig)
+            # the predictor applies its meta's rig factor; the knob makes it the candidate's
+            knobs = (Knobs(mass_scale=values["rig_factor"] / lg.pred.rig_factor)
                      if lg.kind == "twin-disc" else None)
             with np.errstate(all="ignore"):
                 out.append(lg.pred.predict(knobs))
@@ -784,6 +784,38 @@ def _solve_kp_kc(model: _Model, values: dict, factors: dict, free) -> dict:
     return dict(values, **dict(zip(keys, (float(v) for v in res.x))))
 
 
+#: The masses of Table 7 (what scales with the rig factor on the twin-disc, Eq. 10).
+_MASSES = ("k0", "km1", "ki2", "km", "kx", "kx0")
+
+
+def _scan_rig_factor(model: _Model, values: dict, free: list) -> dict:
+    """Best rig factor for the full-scale logs, the twin-disc logs kept exactly as they are.
+
+    The twin-disc predictions do not change when the rig factor and every mass (k0, km1,
+    ki2, km, kx, kx0; not a cap at its 'none' default) are scaled by the same lambda
+    (Eq. 10: all masses relative to the applied one); the full-scale ones do. A search in
+    lambda on the full-scale logs alone finds the mass scale they want.
+    """
+    fs = [i for i, lg in enumerate(model.logs) if lg.kind == "full-scale"]
+    if not fs:
+        return values
+    s = model.specs
+
+    def scaled(lam):
+        v = dict(values, rig_factor=values["rig_factor"] * lam)
+        for k in _MASSES:
+            if k in free and not (s[k].default is not None and values[k] >= s[k].default > 0):
+                v[k] = min(max(values[k] * lam, s[k].lower), s[k].upper)
+        return v
+
+    grid = np.log(np.geomspace(0.1, 10.0, 21))
+    costs = [model.cost(scaled(math.exp(g)), fs) for g in grid]
+    j = int(np.argmin(costs))
+    lg, c = _golden(lambda x: model.cost(scaled(math.exp(x)), fs), grid[max(j - 1, 0)],
+                    grid[min(j + 1, grid.size - 1)], iters=10)
+    return scaled(math.exp(lg if c < costs[j] else grid[j]))
+
+
 def _scan_kx0(model: _Model, values: dict, rig: float, ref_mass: float) -> dict:
     """Best cap kx0 among the gaps between the applied masses, keeping km2 min(m0, kx0) of the
     reference logs (what they determined)."""
@@ -822,7 +854,9 @@ class LogFit:
     rmse, bias : float
         Root mean square and mean of model - measured. [-]
     noise : float
-        The log's noise estimate (its RMSE with the degrees of freedom shared). [-]
+        The log's white noise, sqrt(mean(diff(r)^2) / 2) of its residuals r (Rice 1984): a
+        misfit that varies slowly over the rows does not enter it, so RMSE / noise well
+        above 1 flags a condition the model does not fit. [-]
     cycle, measured, model, applied : ndarray
         For the figures.
     """
@@ -1064,8 +1098,7 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
     (:func:`_sample_starts`) on the first application of the reference logs, the best
     refined there; up to ``n_out`` distinct optima, each completed with the other logs'
     consumption factors (kp, kc) and the cap kx0."""
-    windows = _Model([_first_window(model.logs[i]) for i in ref], model.template, model.specs,
-                     model.meta_rig)
+    windows = _Model([_first_window(model.logs[i]) for i in ref], model.template, model.specs)
     shape = [k for k in ("km1", "km2", "mu_TOR", "km", "kx") if k in free]
     if with_f_i:
         shape += ["ki1", "ki2"]
@@ -1083,6 +1116,8 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
     out = []
     others = [i for i in range(len(model.logs)) if i not in ref]
     for v in picked:
+        if "rig_factor" in free:
+            v = _scan_rig_factor(model, v, free)
         if others and ({"kp", "kc"} & set(free)):
             factors = _consumption_factors(model, v, others, free)
             v = _solve_kp_kc(model, v, factors, free)
@@ -1211,7 +1246,7 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     template = Product(name=name, k0=0.0, km1=1e-6, km2=1.0, kp=0.0, kc=0.0, ki1=0.0, ki2=0.0,
                        mu_TOR=0.15, km=1e-4, kx=1.0, kx0=1.0, description=description,
                        type=type, k_source=k_source, **dist)
-    model = _Model(logs, template, specs, float(rig_factor))
+    model = _Model(logs, template, specs)
 
     # what is fixed before any fit: by the user, and what the conditions cannot identify
     fixed_info = {k: FixedParameter(float(v), "fixed by the user") for k, v in fixed.items()}
@@ -1492,12 +1527,13 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
             (f": it changes BIC by {f_i['delta_bic']:+.1f} (accepted below -{BIC_THRESHOLD:g})"
              if f_i["delta_bic"] is not None else ""))
     preds = model.predict(values)
-    noise = _log_noise(model, values, len(free))
     log_fits = []
-    for lg, pr, nz in zip(model.logs, preds, noise):
+    for lg, pr in zip(model.logs, preds):
         r = pr - lg.y
+        # the white noise, from successive differences: a slow misfit does not enter it
+        nz = math.sqrt(float(np.mean(np.diff(r) ** 2)) / 2.0) if r.size > 2 else math.nan
         log_fits.append(LogFit(lg.label, lg.kind, lg.condition_text(), int(r.size),
-                               float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), float(nz),
+                               float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), nz,
                                lg.exp.data["cycle"], lg.y, pr, lg.exp.data["applied_mass"]))
     n = sum(lg.y.size for lg in model.logs)
     return CalibrationResult(

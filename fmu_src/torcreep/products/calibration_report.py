@@ -67,8 +67,9 @@ def _log_figure(lg, product: str, path: Path) -> None:
             step = max(1, (b - a) // 400)
             color = f"C{i % 10}"
             ax.plot(since[::step], lg.measured[a:b][::step], _MARKERS[i % len(_MARKERS)], ms=3,
-                    mfc="none", color=color, alpha=0.7, label=f"application {i + 1}, measured")
-            ax.plot(since, lg.model[a:b], "-", lw=1, color=color)
+                    mfc="none", color=color, alpha=0.45, label=f"application {i + 1}, measured")
+            ax.plot(since, lg.model[a:b], "-", lw=1.3, color=color, zorder=3)
+            ax.plot(since, lg.model[a:b], "-", lw=0.4, color="k", zorder=4)
         ax.plot([], [], "-", color="k", lw=1, label="model (measured creepage as input)")
         ax.set_xlabel("revolutions since the application")
     ax.set_ylabel("adhesion coefficient [-]")
@@ -229,7 +230,9 @@ def _report(result: CalibrationResult, figures: list, bench_rows, condition, sou
               f"{result.aic:.1f} | {result.bic:.1f} |", "",
               "Chi-square is in units of each log's own noise (its residual RMS, the degrees of "
               "freedom shared by rows), so the reduced chi-square is about 1 by construction; "
-              "the per-condition table says whether a log fits worse than the others.", ""]
+              "the per-condition table compares each log's RMSE with its white noise "
+              "(successive differences of the residuals, which a slow misfit leaves alone).",
+              ""]
     fi = result.f_i
     if fi.get("tried") or fi.get("excess_variance") is not None:
         if fi.get("delta_bic") is not None:
