@@ -137,3 +137,61 @@ def test_kalker_asymptote_small_g():
     c11, c22, _ = torcreep.kalker_coefficients(0.001, 0.0)
     assert c11 == pytest.approx(math.pi**2 / 4, rel=0.02)
     assert c22 == pytest.approx(math.pi**2 / 4, rel=0.02)
+
+
+# --- identical to the former scipy-based solution (issue 9) ---------------------------
+
+def _hertz_shape_scipy(wheel_radius, rail_profile_radius, wheel_transverse_radius, E, nu):
+    """The library's former hertz_shape: brentq on Johnson's eq. 4.39 with scipy's K, E.
+
+    Re-implemented here as the independent reference for the plain-Python solve
+    (Johnson 1985, eqs. 4.39-4.41; scipy.special.ellipk/ellipe, parameter m = e^2).
+    """
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk
+
+    estar = E / (2.0 * (1.0 - nu * nu))
+    A = 0.5 / wheel_radius
+    B = 0.5 * (1.0 / rail_profile_radius
+               + (0.0 if math.isinf(wheel_transverse_radius) else 1.0 / wheel_transverse_radius))
+    small, large = min(A, B), max(A, B)
+    ratio = large / small
+
+    def residual(m):
+        K, Ee = ellipk(m), ellipe(m)
+        return ((Ee / (1.0 - m)) - K) / (K - Ee) - ratio
+
+    m = brentq(residual, min(0.5 * (ratio - 1.0) / 0.75, 1e-3), 1.0 - 1e-15,
+               xtol=1e-300, rtol=1e-15, maxiter=500)
+    K, Ee = ellipk(m), ellipe(m)
+    major = (3.0 * (K - Ee) / (2.0 * math.pi * small * estar * m)) ** (1.0 / 3.0)
+    minor = major * math.sqrt(1.0 - m)
+    return (float(major), float(minor)) if A <= B else (float(minor), float(major))
+
+
+def test_hertz_ellipse_identical_to_the_scipy_solution():
+    # 9 wheel radii x 25 rail head radii x 5 tread radii x 3 loads (3021 ellipses):
+    # curvature ratios 1.007 to 305, crowned, flat and hollow treads. Bound 1e-12
+    # relative (issue 9); measured 2.5e-14, all of it the scipy version's own error
+    # (against a 60-digit reference the plain-Python solve is within 7e-16,
+    # tests/test_elliptic.py). Left out: ratios below 1.001, where the scipy version
+    # loses eps/(ratio - 1) in K - E (and raised between 1 + 7.6e-10 and 1 + 5e-8),
+    # and above 1e4 (a hollow tread matching the rail head), beyond the end of its
+    # bracket at m = 1 - 1e-15.
+    worst, n = 0.0, 0
+    for Rw in np.geomspace(0.2, 1.5, 9):
+        for Rr in np.geomspace(0.005, 5.0, 25):
+            for Rwt in (math.inf, -0.5, -2.0, 0.3, 1.0):
+                A = 0.5 / Rw
+                B = 0.5 * (1.0 / Rr + (0.0 if math.isinf(Rwt) else 1.0 / Rwt))
+                if B <= 0.0 or not 1.001 <= max(A, B) / min(A, B) <= 1e4:
+                    continue
+                ref = _hertz_shape_scipy(float(Rw), float(Rr), Rwt, E, NU)
+                for Q in (1e3, 80e3, 300e3):
+                    e = torcreep.hertz_ellipse(Q, wheel_radius=float(Rw), rail_profile_radius=float(Rr),
+                                               wheel_transverse_radius=Rwt, E=E, nu=NU)
+                    q3 = Q ** (1.0 / 3.0)
+                    worst = max(worst, abs(e.a / (ref[0] * q3) - 1), abs(e.b / (ref[1] * q3) - 1))
+                    n += 1
+    assert n == 3021
+    assert worst <= 1e-12

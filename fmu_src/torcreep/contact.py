@@ -14,8 +14,6 @@ from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
-from scipy.optimize import brentq
-from scipy.special import ellipe, ellipk
 
 from ._validation import check_range
 
@@ -29,6 +27,10 @@ __all__ = [
     "line_contact_load",
     "twin_disc_ellipse",
     "kalker_coefficients",
+    "carlson_rf",
+    "carlson_rd",
+    "ellipk",
+    "ellipe",
 ]
 
 
@@ -108,6 +110,232 @@ def contact_modulus(E: float, nu: float) -> float:
     return E / (2.0 * (1.0 - nu * nu))
 
 
+# --- Complete elliptic integrals (plain Python: no scipy on the FMU path, issue 9) ----
+
+# Carlson's stopping tolerance r (Carlson 1995): with the series below carried to
+# seventh order (DLMF 19.36.1, 19.36.2) the truncation error is far below one ulp.
+_CARLSON_R = 2.0 ** -53
+
+
+def _check_carlson_args(x: float, y: float, z: float, zero_ok: str) -> None:
+    for name, v in (("x", x), ("y", y), ("z", z)):
+        check_range(name, v, 0.0)
+    zeros = [name for name, v in (("x", x), ("y", y), ("z", z)) if v == 0.0]
+    if len(zeros) > 1 or (zeros and zeros[0] not in zero_ok):
+        raise ValueError(
+            f"x, y, z = {x!r}, {y!r}, {z!r} are outside the accepted range: "
+            f"all >= 0 with at most one of {', '.join(zero_ok)} zero")
+
+
+def carlson_rf(x: float, y: float, z: float) -> float:
+    """Carlson's symmetric elliptic integral of the first kind R_F(x, y, z).
+
+    R_F(x, y, z) = 1/2 int_0^inf dt / sqrt((t + x)(t + y)(t + z))  (DLMF 19.16.1).
+
+    Parameters
+    ----------
+    x, y, z : float
+        Arguments, >= 0, at most one of them zero. [-]
+
+    Returns
+    -------
+    float
+        R_F(x, y, z). [-]
+
+    Notes
+    -----
+    Duplication (Carlson 1995, Numer. Algorithms 10, 13-26; DLMF 19.36.1): x <- (x + lambda)/4 with lambda = sqrt(x y) + sqrt(y z) +
+    sqrt(z x), and the same for y, z and their mean A, until 4^-n Q < |A_n|
+    with Q = (3 r)^(-1/6) max|A_0 - x_i|, then the series in the elementary
+    symmetric functions E2, E3 of X = (A_0 - x) / (4^n A_n), Y, Z = -X - Y:
+    A_n^(-1/2) (1 - E2/10 + E3/14 + E2^2/24 - 3 E2 E3/44 - 5 E2^3/208
+    + 3 E3^2/104 + E2^2 E3/16). About 3 ulp against a 60-digit reference.
+    """
+    x, y, z = float(x), float(y), float(z)
+    _check_carlson_args(x, y, z, "xyz")
+    x0, y0 = x, y
+    a0 = (x + y + z) / 3.0
+    q = (3.0 * _CARLSON_R) ** (-1.0 / 6.0) * max(abs(a0 - x), abs(a0 - y), abs(a0 - z))
+    a, f = a0, 1.0
+    while f * q >= abs(a):
+        sx, sy, sz = math.sqrt(x), math.sqrt(y), math.sqrt(z)
+        lam = sx * sy + sy * sz + sz * sx
+        a, x, y, z = 0.25 * (a + lam), 0.25 * (x + lam), 0.25 * (y + lam), 0.25 * (z + lam)
+        f *= 0.25
+    X = (a0 - x0) * f / a
+    Y = (a0 - y0) * f / a
+    Z = -(X + Y)
+    e2 = X * Y - Z * Z
+    e3 = X * Y * Z
+    s = (1.0 - e2 / 10.0 + e3 / 14.0 + e2 * e2 / 24.0 - 3.0 * e2 * e3 / 44.0
+         - 5.0 * e2 ** 3 / 208.0 + 3.0 * e3 * e3 / 104.0 + e2 * e2 * e3 / 16.0)
+    return s / math.sqrt(a)
+
+
+def carlson_rd(x: float, y: float, z: float) -> float:
+    """Carlson's symmetric elliptic integral of the second kind R_D(x, y, z).
+
+    R_D(x, y, z) = 3/2 int_0^inf dt / (sqrt((t + x)(t + y)) (t + z)^(3/2))
+    (DLMF 19.16.5).
+
+    Parameters
+    ----------
+    x, y : float
+        Arguments, >= 0, at most one of them zero. [-]
+    z : float
+        Argument, > 0. [-]
+
+    Returns
+    -------
+    float
+        R_D(x, y, z). [-]
+
+    Notes
+    -----
+    Duplication (Carlson 1995; DLMF 19.36.2) as in
+    :func:`carlson_rf`, accumulating 3 sum 4^-k / (sqrt(z_k) (z_k + lambda_k)),
+    with A_0 = (x + y + 3 z)/5, Q = (r/4)^(-1/6) max|A_0 - x_i| and the series
+    in E2..E5 of X, Y, Z = -(X + Y)/3 carried to seventh order. About 3 ulp
+    against a 60-digit reference.
+    """
+    x, y, z = float(x), float(y), float(z)
+    _check_carlson_args(x, y, z, "xy")
+    x0, y0 = x, y
+    a0 = (x + y + 3.0 * z) / 5.0
+    q = (0.25 * _CARLSON_R) ** (-1.0 / 6.0) * max(abs(a0 - x), abs(a0 - y), abs(a0 - z))
+    a, f, tail = a0, 1.0, 0.0
+    while f * q >= abs(a):
+        sx, sy, sz = math.sqrt(x), math.sqrt(y), math.sqrt(z)
+        lam = sx * sy + sy * sz + sz * sx
+        tail += f / (sz * (z + lam))
+        a, x, y, z = 0.25 * (a + lam), 0.25 * (x + lam), 0.25 * (y + lam), 0.25 * (z + lam)
+        f *= 0.25
+    X = (a0 - x0) * f / a
+    Y = (a0 - y0) * f / a
+    Z = -(X + Y) / 3.0
+    xy, z2 = X * Y, Z * Z
+    e2 = xy - 6.0 * z2
+    e3 = (3.0 * xy - 8.0 * z2) * Z
+    e4 = 3.0 * (xy - z2) * z2
+    e5 = xy * z2 * Z
+    s = (1.0 - 3.0 * e2 / 14.0 + e3 / 6.0 + 9.0 * e2 * e2 / 88.0 - 3.0 * e4 / 22.0
+         - 9.0 * e2 * e3 / 52.0 + 3.0 * e5 / 26.0 - e2 ** 3 / 16.0 + 3.0 * e3 * e3 / 40.0
+         + 3.0 * e2 * e4 / 20.0 + 45.0 * e2 * e2 * e3 / 272.0 - 9.0 * (e3 * e4 + e2 * e5) / 68.0)
+    return f * s / a / math.sqrt(a) + 3.0 * tail
+
+
+def ellipk(m: float) -> float:
+    """Complete elliptic integral of the first kind K(m), parameter m = k^2.
+
+    K(m) = int_0^(pi/2) dtheta / sqrt(1 - m sin^2 theta) = R_F(0, 1 - m, 1)
+    (DLMF 19.2(ii), 19.25.1), the convention of ``scipy.special.ellipk``.
+
+    Parameters
+    ----------
+    m : float
+        Parameter, m <= 1; K(1) = inf. [-]
+
+    Returns
+    -------
+    float
+        K(m). [-]
+    """
+    check_range("m", m, hi=1.0)
+    m = float(m)
+    if m == 1.0:
+        return math.inf
+    return carlson_rf(0.0, 1.0 - m, 1.0)
+
+
+def ellipe(m: float) -> float:
+    """Complete elliptic integral of the second kind E(m), parameter m = k^2.
+
+    E(m) = int_0^(pi/2) sqrt(1 - m sin^2 theta) dtheta (DLMF 19.2(ii)), the
+    convention of ``scipy.special.ellipe``.
+
+    Parameters
+    ----------
+    m : float
+        Parameter, m <= 1; E(1) = 1. [-]
+
+    Returns
+    -------
+    float
+        E(m). [-]
+
+    Notes
+    -----
+    DLMF 19.25.1, with k'^2 = 1 - m:
+    K - E = (m/3) R_D(0, k'^2, 1) and E - k'^2 K = (m k'^2/3) R_D(0, 1, k'^2).
+    For 0 <= m < 1 the second, E = k'^2 (R_F(0, k'^2, 1) + (m/3) R_D(0, 1, k'^2)),
+    adds positive terms (no cancellation as m -> 1, where K diverges); for
+    m < 0 the first, E = R_F(0, k'^2, 1) + (|m|/3) R_D(0, k'^2, 1).
+    """
+    check_range("m", m, hi=1.0)
+    m = float(m)
+    if m == 1.0:
+        return 1.0
+    y = 1.0 - m
+    if m < 0.0:
+        return carlson_rf(0.0, y, 1.0) - m / 3.0 * carlson_rd(0.0, y, 1.0)
+    return y * (carlson_rf(0.0, y, 1.0) + m / 3.0 * carlson_rd(0.0, 1.0, y))
+
+
+# Smallest (b/a)^2 the shape solve considers: curvature ratios up to about 3e297.
+_LOG_Y_MIN = math.log(1e-300)
+
+
+def _hertz_ratio_residual(t: float, log_ratio: float) -> tuple[float, float, float]:
+    """F(t) = ln(R_D(0,1,y) / R_D(0,y,1)) - ln(B/A), y = e^t, and F'(t); also R_D(0,y,1)."""
+    y = math.exp(t)
+    m = -math.expm1(t)
+    p = carlson_rd(0.0, y, 1.0)
+    q = carlson_rd(0.0, 1.0, y)
+    if m < 1e-4:
+        # ln(B/A) = 3m/4 + 3m^2/8 + O(m^3) (series of K, E), so F'(t) = -3/4 + O(m^2):
+        # the closed form below would lose digits to cancellation here.
+        slope = -0.75
+    else:
+        # dK/dm = R_D(0,1,y)/6, dE/dm = -R_D(0,y,1)/6 (from DLMF 19.4.1 and 19.25.1)
+        k = carlson_rf(0.0, y, 1.0)
+        slope = (-(3.0 * k - 0.5 * p - 1.5 * y * q + m * q) / (m * q)
+                 + y * (q - p) / (2.0 * m * p))
+    return math.log(q / p) - log_ratio, slope, p
+
+
+def _hertz_shape_solve(ratio: float) -> tuple[float, float]:
+    """Solve Hertz's shape equation for t = ln((b_m/a_M)^2); returns (t, R_D(0, e^t, 1)).
+
+    Newton on F(t) (see :func:`_hertz_ratio_residual`) with a bisection
+    safeguard inside the bracket [ln y_min, 0].
+    """
+    log_ratio = math.log(ratio)
+    lo, hi = _LOG_Y_MIN, 0.0  # F(hi) = -ln(ratio) < 0; F decreases in t
+    f_lo = _hertz_ratio_residual(lo, log_ratio)[0]
+    if not f_lo > 0.0:
+        raise ValueError(
+            f"curvature ratio B/A = {ratio!r} is outside the accepted range "
+            f"[1, {math.exp(log_ratio + f_lo):.3g}] (radii differing by ~300 orders of magnitude)")
+    t = max(-4.0 / 3.0 * log_ratio, lo)  # first-order series: b/a ~ (A/B)^(2/3)
+    for _ in range(100):
+        f, slope, p = _hertz_ratio_residual(t, log_ratio)
+        if f > 0.0:
+            lo = t
+        elif f < 0.0:
+            hi = t
+        else:
+            return t, p
+        step = -f / slope
+        t_new = t + step
+        if not lo <= t_new <= hi:  # safeguard: never leave the bracket
+            t_new = 0.5 * (lo + hi)
+        if abs(t_new - t) <= 1e-9 * max(1.0, abs(t)):
+            # Newton's error is now O(step^2) and O(1e-10 step) from the slope: round-off
+            return t_new, carlson_rd(0.0, math.exp(t_new), 1.0)
+        t = t_new
+    raise RuntimeError(f"Hertz shape solve did not converge for B/A = {ratio!r}")  # pragma: no cover
+
+
 def _curvature(radius: float) -> float:
     return 0.0 if math.isinf(radius) else 1.0 / radius
 
@@ -154,9 +382,25 @@ def hertz_shape(
         B_large/A_small = [(a_M/b_m)^2 E(e) - K(e)] / [K(e) - E(e)]
         a_M^3 = 3 Q (K(e) - E(e)) / (2 pi A_small E* e^2)
 
-    where K, E are complete elliptic integrals with parameter m = e^2
-    (``scipy.special.ellipk``, ``ellipe``). The major axis lies along the
-    direction of smaller relative curvature.
+    where K, E are complete elliptic integrals with parameter m = e^2 (R16
+    names scipy's ``ellipk``, ``ellipe``; the same exact integrals are
+    computed here in plain Python, :func:`ellipk`, :func:`ellipe`, so the FMU
+    imports no scipy, whose own libgfortran makes C hosts abort at exit,
+    issue 9). The major axis lies along the direction of smaller relative
+    curvature.
+
+    With y = 1 - m = (b_m/a_M)^2 and DLMF 19.25.1 (K - E = (m/3) R_D(0, y, 1),
+    E - y K = (m y/3) R_D(0, 1, y)) both relations lose their differences:
+
+        B_large/A_small = R_D(0, 1, y) / R_D(0, y, 1)
+        a_M^3 = Q R_D(0, y, 1) / (2 pi A_small E*)
+
+    so nearly circular contacts (m -> 0, where K - E cancels) are as accurate
+    as any other; ratio 1 gives R_D(0, 1, 1) = 3 pi/4, the sphere's
+    a^3 = 3 Q/(8 A E*). The first equation is solved for t = ln y by Newton
+    (F(t) is decreasing and convex, F' between -1 and -3/4, so from the
+    first-order start t = -(4/3) ln(B/A) it converges in a few steps) with a
+    bisection safeguard, for ratios up to about 3e297.
     """
     check_range("wheel_radius", wheel_radius, 0.0, lo_open=True, unit="m")
     check_range("rail_profile_radius", rail_profile_radius, 0.0, lo_open=True, unit="m")
@@ -179,22 +423,9 @@ def hertz_shape(
     if ratio == 1.0:
         major = minor = (3.0 / (8.0 * small * estar)) ** (1.0 / 3.0)
     else:
-
-        def residual(m: float) -> float:
-            K, Ee = ellipk(m), ellipe(m)
-            return ((Ee / (1.0 - m)) - K) / (K - Ee) - ratio
-
-        # For small m, ratio - 1 = 0.75 m + O(m^2) (series of K and E); bracket
-        # the root from that, away from where K - E loses all digits.
-        m_series = (ratio - 1.0) / 0.75
-        if m_series < 1e-9:
-            m = m_series  # relative error O(m) < 1e-9 in the axes
-        else:
-            m = brentq(residual, min(0.5 * m_series, 1e-3), 1.0 - 1e-15, xtol=1e-300, rtol=1e-15,
-                       maxiter=500)
-        K, Ee = ellipk(m), ellipe(m)
-        major = (3.0 * (K - Ee) / (2.0 * math.pi * small * estar * m)) ** (1.0 / 3.0)
-        minor = major * math.sqrt(1.0 - m)
+        t, rd_y1 = _hertz_shape_solve(ratio)
+        major = (rd_y1 / (2.0 * math.pi * small * estar)) ** (1.0 / 3.0)
+        minor = major * math.exp(0.5 * t)
     major, minor = float(major), float(minor)
     if A <= B:  # smaller curvature along the rolling direction: a is the major axis
         return (major, minor)
