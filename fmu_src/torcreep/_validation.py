@@ -13,18 +13,25 @@ import warnings
 
 import numpy as np
 
-__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml"]
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module", "check_choice"]
 
 
-def read_toml(path, what: str) -> dict:
-    """Read a TOML file; a missing or malformed file is a one-line ValueError naming ``what``."""
+def toml_module():
+    """The TOML reader: the standard library's tomllib (3.11+) or tomli."""
     import sys
-    from pathlib import Path
 
     if sys.version_info >= (3, 11):
         import tomllib
     else:  # pragma: no cover
         import tomli as tomllib
+    return tomllib
+
+
+def read_toml(path, what: str) -> dict:
+    """Read a TOML file; a missing or malformed file is a one-line ValueError naming ``what``."""
+    from pathlib import Path
+
+    tomllib = toml_module()
     p = Path(path)
     try:
         with open(p, "rb") as fh:
@@ -137,3 +144,18 @@ def check_range(
             f"{name}{where} = {float(arr[idx])!r} is outside the accepted range {rng}"
         )
     return value
+
+
+def check_choice(name: str, value, choices) -> str:
+    """Return ``value`` if it is one of ``choices``, else a ValueError naming both.
+
+    The message suggests the closest choice ("did you mean ...?") for a typo.
+    """
+    import difflib
+
+    choices = tuple(choices)
+    if value in choices:
+        return value
+    near = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    raise ValueError(f"{name} = {value!r} is not one of {', '.join(repr(c) for c in choices)}{hint}")
