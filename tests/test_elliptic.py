@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from torcreep.contact import (
+
+from torcreep.physics.contact import (
     carlson_rd,
     carlson_rf,
     contact_modulus,
