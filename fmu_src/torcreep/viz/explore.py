@@ -376,9 +376,9 @@ def create_app():
                   Input("m-run", "n_clicks"), State("m-csv", "contents"), State("m-csv", "filename"),
                   State("m-toml", "contents"), prevent_initial_call=True)
     def _diagnose(n, csv_b64, csv_name, toml_b64):
-        from torcreep.cli.diagnose import write_report
         from torcreep.diagnosis.diagnose import diagnose
         from torcreep.diagnosis.measured import load_experiment
+        from torcreep.diagnosis.report import write_report
 
         if not csv_b64 or not toml_b64:
             return "", "", [], "Upload both the CSV and the TOML first."
