@@ -14,6 +14,8 @@ EXTRAS = {
     "dask": ("studies", "torcreep sweep"),
     "distributed": ("studies", "torcreep sweep"),
     "pyarrow": ("studies", "Parquet output"),
+    "SALib": ("studies", "torcreep sensitivity (Sobol indices)"),
+    "pint": ("studies", "units in study files (torcreep sweep, plan, sensitivity)"),
 }
 
 

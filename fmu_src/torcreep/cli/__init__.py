@@ -21,6 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
     from torcreep.cli.explore import add_explore_parser
     from torcreep.cli.field import add_field_parser
     from torcreep.cli.fmu_run import add_fmu_parser
+    from torcreep.cli.plan import add_plan_parser
+    from torcreep.cli.sensitivity import add_sensitivity_parser
+    from torcreep.cli.sweep import add_sweep_parser
 
     parser = argparse.ArgumentParser(
         prog="torcreep",
@@ -34,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_fmu_parser(sub)
     add_diagnose_parser(sub)
     add_explore_parser(sub)
+    add_sweep_parser(sub)
+    add_plan_parser(sub)
+    add_sensitivity_parser(sub)
     return parser
 
 

@@ -1,0 +1,315 @@
+"""Summary metrics of one field scenario: friction over zones, reach, product use, Tγ.
+
+Every metric is taken over a window of passes (axles) and, where it is about
+friction, over chosen zones of the track (intervals of distance from the
+applicator). The metric columns and their units are listed in :data:`METRICS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from torcreep._validation import check_range
+
+__all__ = ["METRICS", "MetricSettings", "zone_mask", "reach", "share_in_band", "t_gamma",
+           "force_direction", "scenario_metrics"]
+
+#: metric column -> (unit, description)
+METRICS: dict[str, tuple[str, str]] = {
+    "mu_mean": ("-", "mean friction over the zones and the window's passes"),
+    "mu_min": ("-", "lowest friction over the zones and the window's passes"),
+    "mu_max": ("-", "highest friction over the zones and the window's passes"),
+    "share_in_band": ("-", "share of the window's axles whose friction stays inside the band "
+                           "at every zone point (NaN without a band)"),
+    "reach_m": ("m", "distance from the applicator beyond which the window-mean friction "
+                     "stays within reach_tolerance of mu_clean (the track end if it never does)"),
+    "reached": ("-", "whether friction returns within reach_tolerance of mu_clean on the track"),
+    "dispensed_kg": ("kg", "product dispensed by the applicator (dose x activations)"),
+    "applied_kg": ("kg", "product put into the running band (x pick-up efficiency)"),
+    "consumed_kg": ("kg", "product consumed in the contacts"),
+    "carried_off_kg": ("kg", "product carried off the end of the track by the wheels"),
+    "on_rail_kg": ("kg", "product left on the rail after the last axle"),
+    "product_g_per_1000_axles": ("g", "product dispensed per 1000 axles"),
+    "product_L_per_1000_axles": ("L", "product dispensed per 1000 axles, by volume "
+                                      "(NaN without a density)"),
+    "activations": ("-", "applicator activations"),
+    "tgamma_mean_N": ("N", "mean Tγ = |Fx cx| + |Fy cy| per contact over the zones and window"),
+    "tgamma_max_N": ("N", "highest Tγ per contact over the zones and window"),
+}
+
+
+def _pair(value, name: str) -> tuple[float, float]:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"{name} = {value!r} is not a pair of numbers [low, high]")
+    return float(value[0]), float(value[1])
+
+
+@dataclass(frozen=True)
+class MetricSettings:
+    """What the metrics are taken over.
+
+    Attributes
+    ----------
+    zones : tuple of (float, float), or None
+        Intervals [start, end] of distance from the applicator; None for the
+        whole track. [m]
+    passes : (int, int)
+        First and last pass (axle) of the window, 1-based; last 0 = the last pass. [-]
+    band : (float, float) or None
+        Target friction band [low, high] for ``share_in_band``. [-]
+    reach_tolerance : float
+        Friction within this of mu_clean counts as returned (``reach_m``). [-]
+    """
+
+    zones: tuple | None = None
+    passes: tuple = (1, 0)
+    band: tuple | None = None
+    reach_tolerance: float = 0.01
+
+    def __post_init__(self):
+        if self.zones is not None:
+            if not self.zones:
+                raise ValueError("zones = [] is empty: give at least one [start, end] in m")
+            for i, (a, b) in enumerate(self.zones):
+                if not (math.isfinite(a) and math.isfinite(b) and a < b):
+                    raise ValueError(f"zones[{i}] = [{a:g}, {b:g}] m is empty: accepted start < end")
+        first, last = self.passes
+        if first < 1 or last < 0 or (last and last < first):
+            raise ValueError(f"passes = [{first}, {last}] is not a window of passes: accepted "
+                             "1 <= first <= last, or last = 0 for the last pass")
+        if self.band is not None:
+            lo, hi = self.band
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"band = [{lo:g}, {hi:g}] is empty: accepted low < high")
+        check_range("reach_tolerance", self.reach_tolerance, 0.0, lo_open=True)
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "metrics") -> "MetricSettings":
+        """From the study file's [metrics] table (zones, passes, band, reach_tolerance)."""
+        if not isinstance(d, dict):
+            raise ValueError(f"{where} must be a table")
+        unknown = set(d) - {"zones", "passes", "band", "reach_tolerance"}
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; known: "
+                             "zones, passes, band, reach_tolerance")
+        zones = d.get("zones")
+        if zones is not None:
+            if not isinstance(zones, list):
+                raise ValueError(f"{where}.zones = {zones!r} is not a list of [start, end] in m")
+            if zones and isinstance(zones[0], (int, float)):
+                zones = [zones]  # one zone written as [start, end]
+            zones = tuple(_pair(z, f"zones[{i}]") for i, z in enumerate(zones))
+        passes = d.get("passes", [1, 0])
+        if not (isinstance(passes, list) and len(passes) == 2
+                and all(isinstance(p, int) and not isinstance(p, bool) for p in passes)):
+            raise ValueError(f"{where}.passes = {passes!r} is not [first, last] (whole numbers; "
+                             "last 0 = the last pass)")
+        band = d.get("band")
+        rt = d.get("reach_tolerance", 0.01)
+        if isinstance(rt, bool) or not isinstance(rt, (int, float)):
+            raise ValueError(f"{where}.reach_tolerance = {rt!r} is not a number")
+        return cls(zones=zones, passes=tuple(passes),
+                   band=None if band is None else _pair(band, "band"), reach_tolerance=float(rt))
+
+    def to_dict(self) -> dict:
+        """The settings as plain data (for hashing and sending to workers)."""
+        return {"zones": None if self.zones is None else [list(z) for z in self.zones],
+                "passes": list(self.passes),
+                "band": None if self.band is None else list(self.band),
+                "reach_tolerance": self.reach_tolerance}
+
+    @classmethod
+    def of(cls, d: dict) -> "MetricSettings":
+        """Inverse of :meth:`to_dict`."""
+        return cls(zones=None if d["zones"] is None else tuple(tuple(z) for z in d["zones"]),
+                   passes=tuple(d["passes"]), band=None if d["band"] is None else tuple(d["band"]),
+                   reach_tolerance=d["reach_tolerance"])
+
+    def window(self, n_passes: int) -> list[int]:
+        """The window's passes (1-based) for a scenario of ``n_passes`` passes."""
+        first, last = self.passes
+        last = last or n_passes
+        if last > n_passes:
+            raise ValueError(f"passes = [{first}, {last}] is off the traffic: the scenario has "
+                             f"{n_passes} passes")
+        return list(range(first, last + 1))
+
+    def check_track(self, track_length: float, x: np.ndarray | None = None) -> None:
+        """ValueError if a zone is off the track [0, track_length] or holds no track point."""
+        for i, (a, b) in enumerate(self.zones or ()):
+            if a < 0 or b > track_length * (1 + 1e-12):
+                raise ValueError(f"zones[{i}] = [{a:g}, {b:g}] m is off the track (0 to "
+                                 f"{track_length:g} m from the applicator)")
+        if x is not None and self.zones is not None and not zone_mask(x, self.zones).any():
+            raise ValueError(f"zones = {[list(z) for z in self.zones]} m hold no track point "
+                             f"(points every {x[1] - x[0] if x.size > 1 else 0:.3g} m)")
+
+
+def zone_mask(x, zones) -> np.ndarray:
+    """Track points inside any zone [start, end] (inclusive).
+
+    Parameters
+    ----------
+    x : ndarray
+        Track point positions. [m]
+    zones : iterable of (float, float) or None
+        Intervals; None for the whole track. [m]
+    """
+    x = np.asarray(x, dtype=float)
+    if zones is None:
+        return np.ones(x.shape, dtype=bool)
+    mask = np.zeros(x.shape, dtype=bool)
+    for a, b in zones:
+        mask |= (x >= a) & (x <= b)
+    return mask
+
+
+def reach(x, mu_profile, mu_clean: float, tolerance: float = 0.01) -> tuple[float, bool]:
+    """Where friction has returned within ``tolerance`` of clean and stays there.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Track point positions. [m]
+    mu_profile : ndarray, shape (n,)
+        Friction along the track. [-]
+    mu_clean : float
+        Clean-rail friction. [-]
+    tolerance : float
+        Returned means mu >= mu_clean - tolerance. [-]
+
+    Returns
+    -------
+    (float, bool)
+        The first point from which friction stays returned [m] (0 when it is
+        everywhere; the last point when it never returns), and whether it returns.
+    """
+    low = np.nonzero(np.asarray(mu_profile) < mu_clean - tolerance)[0]
+    if low.size == 0:
+        return 0.0, True
+    if low[-1] + 1 >= len(x):
+        return float(x[-1]), False
+    return float(x[low[-1] + 1]), True
+
+
+def share_in_band(mu, mask, band) -> float:
+    """Share of the passes (rows of ``mu``) whose friction is inside ``band`` at every zone point.
+
+    Parameters
+    ----------
+    mu : ndarray, shape (passes, n)
+        Friction per pass and track point. [-]
+    mask : ndarray of bool, shape (n,)
+        Zone points.
+    band : (float, float)
+        Inclusive band [low, high]. [-]
+    """
+    z = np.asarray(mu)[:, mask]
+    ok = np.all((z >= band[0]) & (z <= band[1]), axis=1)
+    return float(np.mean(ok)) if ok.size else math.nan
+
+
+def force_direction(sc, rows) -> tuple[np.ndarray, np.ndarray]:
+    """Unit direction (ux, uy) of the clean creep force for each pass in ``rows`` (0-based).
+
+    With the product the whole creep curve is scaled by mu/mu_clean (Eq. 2, R5), so
+    the force keeps the clean curve's direction. Zero creepage: (0, 0).
+    """
+    from torcreep.physics.creep import tor_creep_force_vec
+
+    tr = sc.traffic
+    P = tr.n_passes
+    cols = np.stack([np.broadcast_to(tr.per_pass(k), (P,))[rows]
+                     for k in ("Q", "v", "cx", "cy", "spin")], axis=1)
+    uniq, inverse = np.unique(cols, axis=0, return_inverse=True)
+    Q, v, cx, cy, spin = uniq.T
+    loaded = Q > 0
+    a, b = sc.geometry.semi_axes(np.where(loaded, Q, 1.0))
+    Fx, Fy = tor_creep_force_vec(np.where(loaded, Q, 1.0), v, cx, cy, spin, sc.polach.mu0, a, b,
+                                 sc.geometry.E, sc.geometry.nu, sc.polach)
+    F = np.hypot(Fx, Fy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ux = np.where(F > 0, Fx / F, 0.0)
+        uy = np.where(F > 0, Fy / F, 0.0)
+    inverse = np.ravel(inverse)
+    return ux[inverse], uy[inverse]
+
+
+def t_gamma(adhesion, Q, cx, cy, ux, uy):
+    """Tγ = |Fx cx| + |Fy cy| per contact from the adhesion coefficient. [N]
+
+    Parameters
+    ----------
+    adhesion : ndarray, shape (passes, n)
+        T/N = |F|/Q per pass and point. [-]
+    Q : ndarray, shape (passes,)
+        Wheel load. [N]
+    cx, cy : ndarray, shape (passes,)
+        Longitudinal and lateral creepage. [-]
+    ux, uy : ndarray, shape (passes,)
+        Unit direction of the creep force (:func:`force_direction`). [-]
+
+    Notes
+    -----
+    |Fx| = (T/N) Q |ux|, |Fy| = (T/N) Q |uy|. Exact where the lateral creepage
+    and spin are zero (then ux = ±1, uy = 0 and Tγ = (T/N) Q |cx|); otherwise the
+    direction is the clean Polach curve's, which the scaling of Eq. 2 keeps.
+    """
+    w = (np.abs(ux * cx) + np.abs(uy * cy)) * Q
+    return np.asarray(adhesion) * w[:, None]
+
+
+def scenario_metrics(sc, result, settings: MetricSettings, density: float | None) -> dict:
+    """The summary metrics (:data:`METRICS`) of one field result.
+
+    Parameters
+    ----------
+    sc : FieldScenario
+        The scenario simulated.
+    result : FieldResult
+        Its result, with profiles kept for exactly the window's passes.
+    settings : MetricSettings
+        Zones, window, band, reach tolerance.
+    density : float or None
+        Product density for the volume per 1000 axles. [kg/m^3]
+    """
+    P = sc.traffic.n_passes
+    window = settings.window(P)
+    if list(result.kept_passes) != window:
+        raise ValueError("the result's kept passes are not the metric window")
+    settings.check_track(sc.track_length, result.x)
+    mask = zone_mask(result.x, settings.zones)
+    mu = result.mu
+    z = mu[:, mask]
+    mu_clean = sc.polach.mu0
+    reach_m, reached = reach(result.x, mu.mean(axis=0), mu_clean, settings.reach_tolerance)
+    lg = result.ledger
+    per_axle = lg["dispensed_kg"] / P
+    rows = np.array(window) - 1
+    tr = sc.traffic
+    Q, cx, cy, spin = (np.broadcast_to(tr.per_pass(k), (P,))[rows] for k in ("Q", "cx", "cy", "spin"))
+    if np.all(cy == 0) and np.all(spin == 0):
+        ux, uy = np.where(cx != 0, 1.0, 0.0), np.zeros_like(cx)
+    else:
+        ux, uy = force_direction(sc, rows)
+    tg = t_gamma(result.adhesion, Q, cx, cy, ux, uy)[:, mask]
+    from torcreep.sim.field import application_passes
+
+    activations = int(np.count_nonzero(application_passes(sc.applicator, P))) \
+        if sc.applied is None else int(np.count_nonzero(np.asarray(sc.applied) > 0))
+    return {
+        "mu_mean": float(z.mean()), "mu_min": float(z.min()), "mu_max": float(z.max()),
+        "share_in_band": share_in_band(mu, mask, settings.band) if settings.band else math.nan,
+        "reach_m": reach_m, "reached": reached,
+        "dispensed_kg": float(lg["dispensed_kg"]), "applied_kg": float(lg["applied_kg"]),
+        "consumed_kg": float(lg["consumed_kg"]), "carried_off_kg": float(lg["carried_off_kg"]),
+        "on_rail_kg": float(lg["on_rail_kg"]),
+        "product_g_per_1000_axles": per_axle * 1e3 * 1000,
+        "product_L_per_1000_axles": per_axle / density * 1e3 * 1000 if density else math.nan,
+        "activations": float(activations),
+        "tgamma_mean_N": float(tg.mean()), "tgamma_max_N": float(tg.max()),
+    }

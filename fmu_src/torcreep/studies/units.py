@@ -1,0 +1,183 @@
+"""Quantities with units in study files (pint): doses, axle loads, speeds, densities.
+
+A study file may write ``dose = "3 ml"``, ``axle_load = "25 t"``, ``speed = "60 km/h"``
+or ``density = "1.05 g/ml"``; everything is converted to SI here, once, on the
+client, so the scenarios sent to the workers hold plain SI numbers. A plain
+number is already SI (kg, N, m/s, kg/m^3), except where a function says it
+needs a unit.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+
+__all__ = ["quantity", "parse_mass_kg", "parse_speed", "parse_density", "parse_axle_load",
+           "parse_fraction", "Dose", "parse_dose", "STANDARD_GRAVITY"]
+
+#: Standard gravity, to turn an axle load given as a mass into a force. [m/s^2]
+STANDARD_GRAVITY = 9.80665
+
+_PER_AXLES = re.compile(r"^\s*(?P<q>.+?)\s*(?:/|\bper\b)\s*(?P<n>[0-9]+(?:\.[0-9]*)?(?:[eE][0-9]+)?)?"
+                        r"\s*axles?\s*$", re.IGNORECASE)
+
+
+def _clean(v: float) -> float:
+    """Round to 15 significant digits: 1 g/ml is 1000 kg/m^3, not 999.9999999999999."""
+    return float(f"{v:.15g}") if math.isfinite(v) else v
+
+
+@functools.lru_cache(maxsize=1)
+def _registry():
+    from torcreep._extras import require
+
+    pint = require("pint")
+    return pint.UnitRegistry()
+
+
+def quantity(value, name: str):
+    """``value`` (a string such as "3 ml") as a pint Quantity; ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, str):
+        raise ValueError(f"{name} = {value!r} is not a quantity with a unit (example: '3 ml')")
+    ureg = _registry()
+    try:
+        q = ureg.Quantity(value.strip())
+    except Exception as exc:  # pint raises several error types for bad text
+        raise ValueError(f"{name} = {value!r} is not a quantity with a unit "
+                         f"({type(exc).__name__}: {exc})") from None
+    return q
+
+
+def _si(value, name: str, dimension: str, unit: str, example: str, plain_ok: bool = True) -> float:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not plain_ok:
+            raise ValueError(f"{name} = {value!r} needs a unit (example: {example!r})")
+        v = float(value)
+    else:
+        q = quantity(value, name)
+        if q.dimensionality != _registry().Quantity(1, unit).dimensionality:
+            raise ValueError(f"{name} = {value!r} is not {dimension} (example: {example!r})")
+        v = _clean(float(q.to(unit).magnitude))
+    if not math.isfinite(v):
+        raise ValueError(f"{name} = {value!r} is not a finite {dimension}")
+    return v
+
+
+def parse_mass_kg(value, name: str = "mass") -> float:
+    """A mass: "2 g", "2e-3 kg"; a plain number is kg. [kg]"""
+    return _si(value, name, "a mass", "kg", "2 g")
+
+
+def parse_speed(value, name: str = "speed") -> float:
+    """A speed: "60 km/h", "16.7 m/s"; a plain number is m/s. [m/s]"""
+    return _si(value, name, "a speed", "m/s", "60 km/h")
+
+
+def parse_density(value, name: str = "density") -> float:
+    """A density: "1.05 g/ml", "1050 kg/m^3"; a plain number is kg/m^3. [kg/m^3]"""
+    v = _si(value, name, "a density", "kg/m^3", "1.0 g/ml")
+    if v <= 0:
+        raise ValueError(f"{name} = {value!r} is outside the accepted range > 0 kg/m^3")
+    return v
+
+
+def parse_fraction(value, name: str) -> float:
+    """A plain number or a percentage ("0.5 %"). [-]"""
+    return _si(value, name, "a dimensionless number", "dimensionless", "0.5 %")
+
+
+def parse_axle_load(value, name: str = "axle_load") -> float:
+    """An axle load as a mass ("25 t", x standard gravity) or a force ("245 kN"). [N]
+
+    A plain number is refused: "25" could mean tonnes or newtons.
+    """
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r} needs a unit: a mass such as '25 t' or a force "
+                         "such as '245 kN'")
+    q = quantity(value, name)
+    ureg = _registry()
+    if q.dimensionality == ureg.Quantity(1, "kg").dimensionality:
+        v = _clean(float(q.to("kg").magnitude) * STANDARD_GRAVITY)
+    elif q.dimensionality == ureg.Quantity(1, "N").dimensionality:
+        v = _clean(float(q.to("N").magnitude))
+    else:
+        raise ValueError(f"{name} = {value!r} is neither a mass ('25 t') nor a force ('245 kN')")
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"{name} = {value!r} is outside the accepted range >= 0")
+    return v
+
+
+class Dose:
+    """A dose as written in a study: per activation (mass or volume) or per 1000 axles.
+
+    Attributes
+    ----------
+    text : str
+        As written (for the results table).
+    kind : {"mass", "volume"}
+        What the number measures.
+    per_axles : float or None
+        None for a dose per activation; else the number of axles the amount is
+        spread over (1000 for "0.3 L per 1000 axles"). [-]
+    amount : float
+        The mass [kg] or volume [m^3] (per activation, or per ``per_axles`` axles).
+    """
+
+    __slots__ = ("text", "kind", "per_axles", "amount")
+
+    def __init__(self, text, kind, per_axles, amount):
+        self.text, self.kind, self.per_axles, self.amount = text, kind, per_axles, amount
+
+    def per_activation_kg(self, every: int, density: float | None, name: str = "dose") -> float:
+        """Mass per activation for an application every ``every`` axles. [kg]
+
+        Parameters
+        ----------
+        every : int
+            Axles between activations. [-]
+        density : float or None
+            Product density, needed for a volume. [kg/m^3]
+        """
+        amount = self.amount
+        if self.per_axles is not None:
+            amount = amount * every / self.per_axles
+        if self.kind == "mass":
+            return _clean(amount)
+        if density is None:
+            raise ValueError(f"{name} = {self.text!r} is a volume: give the product's density "
+                             "(density = \"1.0 g/ml\" in [study], or in the catalogue entry)")
+        return _clean(amount * density)
+
+
+def parse_dose(value, name: str = "dose") -> Dose:
+    """A dose: "2 g", "3 ml" (per activation), "0.3 L per 1000 axles", "90 g/1000 axles".
+
+    A plain number is kg per activation (as in a scenario file).
+    """
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        v = float(value)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} = {value!r} is outside the accepted range > 0 kg")
+        return Dose(repr(value), "mass", None, v)
+    if not isinstance(value, str):
+        raise ValueError(f"{name} = {value!r} is not a dose (examples: '2 g', '3 ml', "
+                         "'0.3 L per 1000 axles')")
+    text, per = value, None
+    m = _PER_AXLES.match(value)
+    if m:
+        text, per = m.group("q"), float(m.group("n") or 1)
+        if per <= 0:
+            raise ValueError(f"{name} = {value!r}: the number of axles must be > 0")
+    q = quantity(text, name)
+    ureg = _registry()
+    if q.dimensionality == ureg.Quantity(1, "kg").dimensionality:
+        kind, amount = "mass", _clean(float(q.to("kg").magnitude))
+    elif q.dimensionality == ureg.Quantity(1, "m^3").dimensionality:
+        kind, amount = "volume", _clean(float(q.to("m^3").magnitude))
+    else:
+        raise ValueError(f"{name} = {value!r} is neither a mass nor a volume (examples: '2 g', "
+                         "'3 ml', '0.3 L per 1000 axles')")
+    if not (math.isfinite(amount) and amount > 0):
+        raise ValueError(f"{name} = {value!r} is outside the accepted range > 0")
+    return Dose(value, kind, per, amount)
