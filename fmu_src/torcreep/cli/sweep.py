@@ -74,5 +74,13 @@ def _cmd_sweep(args) -> int:
                        batch=args.batch, progress=args.progress, retry_errors=args.retry_errors,
                        write_scenarios=args.write_scenarios)
     print(f"{study.name or args.study}: {report.line()}")
+    if report.errors or report.failed:
+        from torcreep.studies.sweep import read_results
+
+        rows = [r for r in read_results(report.out, study).to_pylist() if r["status"] != "ok"]
+        for r in rows[:5]:
+            print(f"  {r['status']}: {r['name']}: {r['error']}")
+        if len(rows) > 5:
+            print(f"  ... and {len(rows) - 5} more (column 'error' of results.parquet)")
     print(f"  results: {report.out / 'results.parquet'} (dataset: {report.out / 'results'})")
     return 0

@@ -298,14 +298,16 @@ def plot_sobol(res: SobolResult, path) -> Path:
 
     metrics = list(res.indices)
     D = len(res.names)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics) + 2.2, 0.32 * D + 1.6),
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics) + 2.2, 0.32 * D + 2.0),
                              sharey=True, squeeze=False)
     y = np.arange(D)
     for ax, m in zip(axes[0], metrics):
         ind = res.indices[m]
-        ax.barh(y + 0.2, ind["ST"], 0.4, xerr=ind["ST_conf"], color="tab:blue", label="ST (total)")
+        err = dict(ecolor="0.35", elinewidth=0.8, capsize=2)
+        ax.barh(y + 0.2, ind["ST"], 0.4, xerr=ind["ST_conf"], color="tab:blue",
+                label="ST (total)", error_kw=err)
         ax.barh(y - 0.2, ind["S1"], 0.4, xerr=ind["S1_conf"], color="tab:orange",
-                label="S1 (first order)")
+                label="S1 (first order)", error_kw=err)
         ax.set_title(f"{m} [{METRICS[m][0]}]" + (" (constant)" if m in res.constant else ""),
                      fontsize="medium")
         ax.set_xlim(-0.05, 1.05)
@@ -314,10 +316,11 @@ def plot_sobol(res: SobolResult, path) -> Path:
     axes[0][0].set_yticks(y)
     axes[0][0].set_yticklabels(res.names, fontsize="small")
     axes[0][0].invert_yaxis()
-    axes[0][-1].legend(fontsize="small", loc="lower right")
-    fig.suptitle(f"Sobol indices, {res.n_runs} scenarios (N = {res.spec.samples})",
-                 fontsize="medium")
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.suptitle(f"Sobol indices, {res.n_runs} scenarios (N = {res.spec.samples}; bars: 95 % "
+                 "bootstrap intervals)", fontsize="medium")
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize="small", frameon=False)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)

@@ -697,6 +697,10 @@ def _batches(items: list, n_threads: int, batch: int | None) -> list[list]:
     return out
 
 
+#: No dashboard; the scheduler's small HTTP server on a free loopback port (not 8787).
+_NO_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
+
+
 @contextlib.contextmanager
 def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int):
     from torcreep._extras import require
@@ -708,6 +712,7 @@ def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int):
     if scheduler == "inprocess":  # the same Dask path, worker threads in this process
         with distributed.LocalCluster(n_workers=1, threads_per_worker=workers or 1,
                                       processes=False, dashboard_address=None,
+                                      scheduler_kwargs=_NO_HTTP,
                                       silence_logs=logging.ERROR) as cluster, \
                 distributed.Client(cluster) as client:
             yield client, "an in-process Dask cluster"
@@ -719,6 +724,7 @@ def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int):
     n = workers or min(os.cpu_count() or 1, max(1, n_tasks))
     with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None,
+                                  scheduler_kwargs=_NO_HTTP,
                                   silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         yield client, f"a LocalCluster of {n} worker(s)"
