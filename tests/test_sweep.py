@@ -122,7 +122,9 @@ class Cluster:
 
         with Client(self.address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=90)
-            self.worker_pids = c.run(os.getpid)  # worker address -> pid
+            pids = c.run(os.getpid)  # worker address -> pid
+            names = {a: w["name"] for a, w in c.scheduler_info()["workers"].items()}
+            self.worker_pids = {names[a]: pid for a, pid in pids.items()}  # "w1" -> pid
 
     def _start(self, args, log: Path):
         self.logs.append(open(log, "w"))
@@ -265,6 +267,9 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
     assert sorted(hashes) == sorted(r["hash"] for r in manifest["rows"])
     assert sorted(p.stem for p in parts.glob("*.parquet")) == sorted(hashes)
     assert all(r["status"] == "ok" for r in table), [r["error"] for r in table]
+    by = {pid: sum(r["worker"].endswith(f":{pid}") for r in table)
+          for pid in cluster.worker_pids.values()}
+    assert by[cluster.worker_pids["w1"]] >= 1 and sum(by.values()) == 12  # w1 worked, then died
     for name, (mtime, data) in before.items():  # what was finished stays as it was
         p = parts / name
         assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data

@@ -517,9 +517,43 @@ def _profiles(result, which) -> dict:
             "m_rail_kg": result.m_rail[rows].ravel(), "m_wheel_kg": result.m_wheel[rows].ravel()}
 
 
-def run_batch(items: list, profiles=False, engine: str = "auto") -> list:
-    """Run several scenarios in turn: ``[(hash, payload), ...]`` -> ``[(hash, row, profiles)]``."""
-    return [(h, *run_scenario(p, profiles, engine)) for h, p in items]
+def run_batch(specs: list, profiles=False, engine: str = "auto", out=None, token=None) -> list:
+    """Run several scenarios in turn (one Dask task); store each as soon as it is done.
+
+    Parameters
+    ----------
+    specs : list of ScenarioSpec
+        The scenarios.
+    profiles, engine
+        As :func:`run_scenario`.
+    out : str, optional
+        The study's output folder, as the client sees it.
+    token : str, optional
+        Name of a file the client put in ``out``: where this worker sees it, the
+        two share the folder, and the worker writes each result itself, right
+        after computing it, and skips a scenario whose result is already there
+        (a task run again after its first worker died).
+
+    Returns
+    -------
+    list of (hash, row, profiles, state)
+        ``state`` "written" (the row is stored; ``row`` is the stored row),
+        "exists" (stored before; nothing computed) or "returned" (the client
+        stores ``row`` and ``profiles``).
+    """
+    shared = out is not None and token is not None and (Path(out) / token).exists()
+    done = []
+    for spec in specs:
+        if shared and _done(Path(out), spec.hash, profiles, ("ok", "error"),
+                            check_status=bool(profiles)):
+            done.append((spec.hash, None, None, "exists"))
+            continue
+        row, prof = run_scenario(spec.payload, profiles, engine)
+        if shared:
+            done.append((spec.hash, _store(Path(out), spec, row, prof), None, "written"))
+        else:
+            done.append((spec.hash, row, prof, "returned"))
+    return done
 
 
 # --------------------------------------------------------------------------- storage
@@ -569,22 +603,62 @@ def _default_name(labels: dict) -> str:
     return " ".join(f"{k}={labels[k]}" for k in labels if k != "name") or "base"
 
 
-def _write_result(out: Path, spec: ScenarioSpec, result: dict, prof: dict | None) -> None:
+def _failed_part(out: Path, h: str) -> Path:
+    return out / "failed" / f"{h}.parquet"
+
+
+def _profile_part(out: Path, h: str) -> Path:
+    return out / "profiles" / f"{h}.parquet"
+
+
+def _store(out: Path, spec: ScenarioSpec, result: dict, prof: dict | None) -> dict:
+    """Write a scenario's row (and profiles) atomically; return the row.
+
+    A finished scenario (status "ok" or "error") goes to results/<hash>.parquet,
+    one that could not be run ("failed") to failed/<hash>.parquet, so results/
+    only ever holds finished scenarios, each once.
+    """
     import pyarrow as pa
 
+    row = _row(spec, result)
     if prof is not None:
-        _write_atomic_table(pa.table(prof), out / "profiles" / f"{spec.hash}.parquet")
-    _write_atomic_table(pa.Table.from_pylist([_row(spec, result)], schema=_schema()),
-                        _part(out, spec.hash))
+        _write_atomic_table(pa.table(prof), _profile_part(out, spec.hash))
+    # (a RecordBatch from one row is several times faster than Table.from_pylist)
+    table = pa.Table.from_batches([pa.RecordBatch.from_pylist([row], schema=_schema())])
+    if row["status"] == "failed":
+        _write_atomic_table(table, _failed_part(out, spec.hash))
+    else:
+        _write_atomic_table(table, _part(out, spec.hash))
+        with contextlib.suppress(FileNotFoundError):
+            _failed_part(out, spec.hash).unlink()
+    return row
 
 
-def _status(path: Path) -> str | None:
+def _read_row(out: Path, h: str) -> dict | None:
     import pyarrow.parquet as pq
 
-    try:
-        return pq.read_table(path, columns=["status"]).column(0)[0].as_py()
-    except Exception:  # a foreign or damaged file: run the scenario again
-        return None
+    for p in (_part(out, h), _failed_part(out, h)):
+        if p.exists():
+            try:
+                return pq.read_table(p).to_pylist()[0]
+            except Exception:  # a foreign or damaged file: treated as missing
+                return None
+    return None
+
+
+def _done(out: Path, h: str, profiles, statuses, check_status: bool = True) -> bool:
+    """Whether scenario ``h`` is finished (and has its profiles, when they are asked for)."""
+    p = _part(out, h)
+    if not p.exists():
+        return False
+    if check_status:
+        row = _read_row(out, h)
+        if row is None or row["status"] not in statuses:
+            return False
+        if profiles and row["status"] == "ok" and not _profile_part(out, h).exists():
+            return False
+        return True
+    return not profiles or _profile_part(out, h).exists()
 
 
 def _write_manifest(out: Path, study: SweepStudy) -> None:
@@ -597,7 +671,7 @@ def _write_manifest(out: Path, study: SweepStudy) -> None:
     os.replace(tmp, out / "manifest.json")
 
 
-def read_results(out, study: SweepStudy | None = None):
+def read_results(out, study: SweepStudy | None = None, known: dict | None = None):
     """The study's results as one pyarrow Table: a row per scenario, in the study's order.
 
     Parameters
@@ -606,9 +680,14 @@ def read_results(out, study: SweepStudy | None = None):
         The study's output folder.
     study : SweepStudy, optional
         Which rows; default the folder's manifest.json (the last run's study).
+    known : dict, optional
+        hash -> row already in memory (not read again).
+
+    Notes
+    -----
+    A scenario not run yet has status "missing"; one whose task failed, "failed".
     """
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     out = Path(out)
     if study is not None:
@@ -616,13 +695,12 @@ def read_results(out, study: SweepStudy | None = None):
     else:
         man = json.loads((out / "manifest.json").read_text())
         rows = [(r["hash"], r["labels"]) for r in man["rows"]]
-    cache: dict = {}
+    cache: dict = dict(known or {})
     records = []
     extra = {}
     for h, labels in rows:
         if h not in cache:
-            p = _part(out, h)
-            cache[h] = pq.read_table(p).to_pylist()[0] if p.exists() else None
+            cache[h] = _read_row(out, h)
         rec = dict(cache[h]) if cache[h] else None
         if rec is None:
             rec = {k: None for k in RESULT_COLUMNS}
@@ -806,11 +884,15 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
 
     Notes
     -----
-    A scenario is done when its results/<hash>.parquet exists with status "ok" or
-    "error" (and its profile file, when profiles are asked for). Files are written
-    to a temporary name and renamed, so a file that exists is complete. Tasks lost
-    with a worker are run again by Dask; a task Dask gives up on is recorded as
-    status "failed" and run again by the next run.
+    A scenario is done when its results/<hash>.parquet exists (status "ok" or
+    "error"; and its profile file, when profiles are asked for). Files are written
+    to a temporary name and renamed, so a file that exists is complete. Workers
+    that share the output folder with this process (a LocalCluster, workers on
+    this machine) write each result themselves as soon as it is computed, so a
+    worker that dies loses at most the scenario it was computing; others return
+    their results and this process writes them. Tasks lost with a worker are run
+    again by Dask (skipping the scenarios already written); a task Dask gives up
+    on is recorded in failed/<hash>.parquet and run again by the next run.
     """
     import sys
 
@@ -824,25 +906,21 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
     unique: dict = {}
     for s in study.specs:
         unique.setdefault(s.hash, s)
+    statuses = ("ok", "error") if not retry_errors else ("ok",)
     todo, skipped = [], 0
-    done_ok = ("ok", "error") if not retry_errors else ("ok",)
     for h, s in unique.items():
-        part = _part(out, h)
-        st = _status(part) if part.exists() else None
-        need_prof = study.profiles and s.payload is not None and \
-            not (out / "profiles" / f"{h}.parquet").exists() and st == "ok"
-        if st in done_ok and not need_prof:
+        if _done(out, h, study.profiles and s.payload is not None, statuses,
+                 check_status=retry_errors or bool(study.profiles)):
             skipped += 1
         else:
             todo.append(s)
     errors = failed = 0
-    computed: list = []
+    rows: dict = {}
     # rows that could not be expanded: recorded at once, nothing to run
     for s in [s for s in todo if s.payload is None]:
-        _write_result(out, s, {"status": "error", "error": s.error, "warnings": "",
-                               "elapsed_s": 0.0, "worker": ""}, None)
+        rows[s.hash] = _store(out, s, {"status": "error", "error": s.error, "warnings": "",
+                                       "elapsed_s": 0.0, "worker": ""}, None)
         errors += 1
-        computed.append(s.hash)
     todo = [s for s in todo if s.payload is not None]
     where = "nothing to run"
     if todo:
@@ -850,9 +928,12 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
 
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(total=len(todo), unit="scenario", desc=study.name or "sweep", disable=not show)
+        token = f".sweep-{os.getpid()}-{time.time_ns()}"
+        (out / token).write_text("workers that see this file write their results here\n")
         with contextlib.ExitStack() as stack:
             from distributed import as_completed
 
+            stack.callback(lambda: (out / token).unlink(missing_ok=True))
             if session is None:
                 session = stack.enter_context(DaskSession(scheduler, workers))
             client = session.client(len(todo))
@@ -863,8 +944,8 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
             futures = []
             for g in groups:
                 key = "torcreep-sweep-" + _hash([s.hash for s in g])
-                fut = client.submit(run_batch, [(s.hash, s.payload) for s in g],
-                                    study.profiles, engine, key=key, pure=False)
+                fut = client.submit(run_batch, g, study.profiles, engine, str(out.resolve()),
+                                    token, key=key, pure=False)
                 by_key[fut.key] = g
                 futures.append(fut)
             specs = {s.hash: s for s in todo}
@@ -875,21 +956,25 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
                 except Exception as exc:  # the task could not be run (workers died, ...)
                     msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
                     results = [(s.hash, {"status": "failed", "error": msg, "warnings": "",
-                                         "elapsed_s": math.nan, "worker": ""}, None) for s in group]
-                for h, row, prof in results:
-                    _write_result(out, specs[h], row, prof)
-                    computed.append(h)
-                    errors += row["status"] == "error"
-                    failed += row["status"] == "failed"
+                                         "elapsed_s": math.nan, "worker": ""}, None, "returned")
+                               for s in group]
+                for h, row, prof, state in results:
+                    if state == "returned":
+                        row = _store(out, specs[h], row, prof)
+                    elif state == "exists":
+                        row = _read_row(out, h)
+                    rows[h] = row
+                    errors += row is not None and row["status"] == "error"
+                    failed += row is not None and row["status"] == "failed"
                 bar.update(len(group))
                 fut.release()
         bar.close()
-    table = read_results(out, study)
+    table = read_results(out, study, known=rows)
     _write_atomic_table(table, out / "results.parquet")
     return SweepReport(out=out, total=len(study.specs), unique=len(unique), skipped=skipped,
-                       computed=len(computed), errors=errors, failed=failed,
+                       computed=len(rows), errors=errors, failed=failed,
                        seconds=time.perf_counter() - t0, scheduler=where,
-                       computed_hashes=computed)
+                       computed_hashes=list(rows))
 
 
 def serial_run(study: SweepStudy, engine: str = "auto") -> dict:
