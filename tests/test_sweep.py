@@ -247,7 +247,14 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
     try:
         parts = out / "results"
         deadline = time.monotonic() + 120
-        while len(list(parts.glob("*.parquet"))) < 3:
+        w1 = f":{cluster.worker_pids['w1']}"
+
+        def by_w1():
+            return sum(pq.read_table(p, columns=["worker"]).column(0)[0].as_py().endswith(w1)
+                       for p in parts.glob("*.parquet"))
+
+        # kill w1 once it has finished a scenario (so it is working) and 3 are done in all
+        while len(list(parts.glob("*.parquet"))) < 3 or by_w1() < 1:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no results after 120 s"
             time.sleep(0.02)
@@ -269,7 +276,7 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
     assert all(r["status"] == "ok" for r in table), [r["error"] for r in table]
     by = {pid: sum(r["worker"].endswith(f":{pid}") for r in table)
           for pid in cluster.worker_pids.values()}
-    assert by[cluster.worker_pids["w1"]] >= 1 and sum(by.values()) == 12  # w1 worked, then died
+    assert by[cluster.worker_pids["w1"]] >= 1 and sum(by.values()) == 12  # w1 worked, w2 finished
     for name, (mtime, data) in before.items():  # what was finished stays as it was
         p = parts / name
         assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data
