@@ -214,3 +214,33 @@ def test_study_mistakes_are_errors():
                                          r"\(\[sites\.NAME\]; defined: none\)$"):
         expand({"grid": {"site": ["curve"]}})
     assert math.isfinite(parse_density(1000.0))
+
+
+def test_site_traffic_keys_apply_over_the_mix():
+    doc = {"traffic": {"mix": {"consists": CONSISTS, "timetable": {"trains": [{"consist": "train"}]}}},
+           "sites": {"curve": {"traffic": {"lateral_creepage": 0.004, "creepage_factor": 1.5}}},
+           "grid": {"site": ["curve"], "traffic": ["mix"], "dose": ["0.2 g"],
+                    "traffic.creepage_factor": [2.0]}}
+    t = expand(doc).specs[0].payload["scenario"]["traffic"]
+    assert t["lateral_creepage"] == 0.004  # the site's value over the mix's
+    # the mix's free-rolling creepages x 1.5 (site) x 2.0 (row)
+    np.testing.assert_allclose(t["creepage"], np.array([0.002, 0.002, 0.001, 0.001, 0.001, 0.001])
+                               * 3.0, rtol=1e-15)
+
+
+def test_the_documented_examples_expand():
+    from pathlib import Path
+
+    from torcreep.studies.plan import load_plan
+    from torcreep.studies.sensitivity import load_sensitivity
+    from torcreep.studies.sweep import load_sweep
+
+    ex = Path(__file__).resolve().parents[1] / "docs" / "examples" / "studies"
+    study = load_sweep(ex / "network.toml")
+    assert len(study) == 72 and not [s.error for s in study.specs if s.error]
+    assert study.specs[0].payload["scenario"]["traffic"]["passes"] == 1224  # docs/studies.md
+    _, target, names, _ = load_plan(ex / "plan_curve.toml")
+    assert target.band == (0.25, 0.35) and names == {"product": "FM-A", "site": "curve",
+                                                     "traffic": "mixed"}
+    spec, _, _, _ = load_sensitivity(ex / "sensitivity.toml")
+    assert len(spec.parameters) == 14  # FM-A's 12 non-zero Table 7/8 parameters + 2 traffic

@@ -19,7 +19,10 @@ Study file layout::
     [metrics]      zones [[start, end], ...] m, passes [first, last], band [low, high],
                    reach_tolerance (torcreep.studies.metrics)
     [output]       profiles = false | true (the window's passes) | [pass, ...]
-    [sites.NAME]   overrides by scenario section: [sites.curve.track] length = 600
+    [sites.NAME]   overrides by scenario section: [sites.curve.track] length = 600;
+                   [sites.NAME.traffic] keys apply over the traffic mix (a curve's
+                   lateral_creepage = 0.004), and load_factor, speed_factor,
+                   creepage_factor there scale the mix's per-axle values
     [layouts.NAME] the same, a second axis (e.g. applicator position, geometry)
     [traffic.NAME] a traffic mix: consists + timetable (torcreep.studies.traffic),
                    or a scenario's traffic keys
@@ -275,21 +278,29 @@ def _expand_row(i: int, row: dict, ctx: _Context, settings: MetricSettings) -> S
 
     labels = {k: row[k] for k in row}
     doc = copy.deepcopy(ctx.base)
+    if "traffic" in row:  # the mix first: a site's [traffic] keys apply over it
+        doc["traffic"] = ctx.traffic(row["traffic"])
     for axis, table in (("site", ctx.sites), ("layout", ctx.layouts)):
         if axis in row:
             _overlay(doc, table[row[axis]], f"{axis}s.{row[axis]}")
-    if "traffic" in row:
-        doc["traffic"] = ctx.traffic(row["traffic"])
+    factors = {}
+    for what in FACTORS.values():  # a site's traffic factors ([sites.curve.traffic] creepage_factor)
+        f = doc.get("traffic", {}).pop(f"{what}_factor", None)
+        if f is not None:
+            if isinstance(f, bool) or not isinstance(f, (int, float)) or f < 0:
+                raise ValueError(f"traffic.{what}_factor = {f!r} is outside the accepted range >= 0")
+            factors[what] = float(f)
     if "product" in row:
         doc.setdefault("product", {})["name"] = row["product"]
     if "every" in row:
         doc.setdefault("application", {})["every"] = row["every"]
-    overrides, factors = {}, {}
+    overrides = {}
     for key, value in row.items():
         if key in AXES or key == "name":
             continue
         if key in FACTORS:
-            factors[FACTORS[key]] = value
+            factors[FACTORS[key]] = factors.get(FACTORS[key], 1.0) * value \
+                if isinstance(value, (int, float)) and not isinstance(value, bool) else value
             continue
         section, _, name = key.partition(".")
         if section == "product" and name in PRODUCT_KEYS:
