@@ -95,9 +95,10 @@ def _write_study(folder: Path, study: str = STUDY) -> Path:
 
 
 class Cluster:
-    """A `dask scheduler` and two `dask worker` processes on 127.0.0.1, each in its own session."""
+    """A `dask scheduler` and two (or ``workers``) `dask worker` processes on 127.0.0.1,
+    each in its own session, all stopped by :meth:`close`."""
 
-    def __init__(self, tmp: Path):
+    def __init__(self, tmp: Path, workers: int = 2):
         tmp.mkdir(parents=True, exist_ok=True)
         self.procs, self.logs = {}, []
         sched_file = tmp / "scheduler.json"
@@ -113,7 +114,7 @@ class Cluster:
             time.sleep(0.1)
         self.address = json.loads(sched_file.read_text())["address"]
         assert self.address.startswith("tcp://127.0.0.1:")
-        for name in ("w1", "w2"):
+        for name in [f"w{k + 1}" for k in range(workers)]:
             self.procs[name] = self._start(
                 ["worker", self.address, "--host", "127.0.0.1", "--nthreads", "1", "--no-nanny",
                  "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--name", name,
@@ -121,7 +122,8 @@ class Cluster:
         from distributed import Client
 
         with Client(self.address, timeout="30s") as c:
-            c.wait_for_workers(2, timeout=90)
+            if workers:
+                c.wait_for_workers(workers, timeout=90)
             pids = c.run(os.getpid)  # worker address -> pid
             names = {a: w["name"] for a, w in c.scheduler_info()["workers"].items()}
             self.worker_pids = {names[a]: pid for a, pid in pids.items()}  # "w1" -> pid
@@ -156,6 +158,15 @@ def cluster(tmp_path):
     c = Cluster(tmp_path / "cluster")  # the folder for the scheduler file and logs
     yield c
     c.close()
+
+
+def _sweep(study: Path, out: Path, *args, timeout: float = 240) -> str:
+    """`torcreep sweep` as a command, in bounded time; its standard output."""
+    r = subprocess.run([sys.executable, "-m", "torcreep", "sweep", str(study), "--out", str(out),
+                        "--no-progress", *args], env=ENV, capture_output=True, text=True,
+                       timeout=timeout)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout
 
 
 def _table(out: Path) -> list[dict]:
@@ -193,10 +204,10 @@ def test_scheduler_and_local_cluster_equal_torcreep_field(tmp_path, cluster):
     study = _write_study(tmp_path / "study")
     ext, local = tmp_path / "ext", tmp_path / "local"
     # through --scheduler: the two `dask worker` processes run the scenarios
-    assert main(["sweep", str(study), "--out", str(ext), "--scheduler", cluster.address,
-                 "--write-scenarios", "--profiles", "--no-progress"]) == 0
+    _sweep(study, ext, "--scheduler", cluster.address, "--write-scenarios", "--profiles")
     # the default: a LocalCluster started (and stopped) by the command
-    assert main(["sweep", str(study), "--out", str(local), "--no-progress"]) == 0
+    out = _sweep(study, local)
+    assert "on a LocalCluster of 2 worker(s)" in out
     a, b = _table(ext), _table(local)
     assert len(a) == len(b) == 4
     assert all(r["status"] == "ok" for r in a + b), [r["error"] for r in a + b]
@@ -330,3 +341,43 @@ name = "mu_clean below mu_TOR"
     retry = run_sweep(load_sweep(study), out, scheduler="inprocess", progress=False,
                       retry_errors=True)
     assert retry.computed == 3 and retry.errors == 3
+
+
+def test_a_cluster_without_workers_fails_rows_instead_of_hanging(tmp_path):
+    from torcreep.studies.sweep import load_sweep, run_sweep
+
+    empty = Cluster(tmp_path / "cluster", workers=0)
+    try:
+        study = load_sweep(_write_study(tmp_path / "study"))
+        t0 = time.monotonic()
+        report = run_sweep(study, tmp_path / "out", scheduler=empty.address, progress=False,
+                           no_workers_timeout=2.0)
+        assert time.monotonic() - t0 < 60
+    finally:
+        empty.close()
+    assert (report.computed, report.failed) == (4, 4)
+    rows = _table(tmp_path / "out")
+    assert {r["status"] for r in rows} == {"failed"}
+    assert rows[0]["error"] == "no Dask worker for 2 s (workers died or never started)"
+    assert not list((tmp_path / "out" / "results").glob("*.parquet"))  # failed: run again later
+
+
+def test_local_cluster_workers_run_this_torcreep_not_another_on_the_path(tmp_path):
+    """An in-process FMU host leaves the FMU's resources folder (a partial torcreep: no
+    studies) first on sys.path; the LocalCluster's workers, which start with a copy of
+    sys.path, must still import the torcreep the caller runs."""
+    partial = tmp_path / "fmu_resources" / "torcreep"
+    partial.mkdir(parents=True)
+    (partial / "__init__.py").write_text("")
+    study = _write_study(tmp_path / "study")
+    script = (f"import sys\nfrom torcreep.studies.sweep import load_sweep, run_sweep\n"
+              f"if __name__ == '__main__':\n"
+              f"    sys.path.insert(0, {str(partial.parent)!r})\n"
+              f"    r = run_sweep(load_sweep({str(study)!r}), {str(tmp_path / 'out')!r}, "
+              f"progress=False)\n"
+              f"    print(r.computed, r.errors, r.failed)\n")
+    (tmp_path / "run.py").write_text(script)
+    r = subprocess.run([sys.executable, str(tmp_path / "run.py")], env=ENV, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.split() == ["4", "0", "0"]

@@ -811,12 +811,33 @@ def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int):
             yield client, scheduler
         return
     n = workers or min(os.cpu_count() or 1, max(1, n_tasks))
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+    with _workers_import_this_torcreep(), distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None,
                                   scheduler_kwargs=_NO_HTTP,
                                   silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         yield client, f"a LocalCluster of {n} worker(s)"
+
+
+@contextlib.contextmanager
+def _workers_import_this_torcreep():
+    """Put the folder this process imported torcreep from first on sys.path while a
+    LocalCluster runs: its worker processes start with a copy of sys.path, and must run
+    the same torcreep as this process, not another copy found earlier on the path (an
+    FMU's resources folder, which an in-process FMU host puts there, holds a partial one)."""
+    import sys
+
+    import torcreep
+
+    root = str(Path(torcreep.__file__).resolve().parents[1])
+    added = not sys.path or sys.path[0] != root
+    if added:
+        sys.path.insert(0, root)
+    try:
+        yield
+    finally:
+        if added and root in sys.path:
+            sys.path.remove(root)
 
 
 class DaskSession:
@@ -861,7 +882,8 @@ class DaskSession:
 def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: int | None = None,
               batch: int | None = None, progress: bool | None = None, retry_errors: bool = False,
               write_scenarios: bool = False, engine: str = "auto",
-              session: DaskSession | None = None) -> SweepReport:
+              session: DaskSession | None = None,
+              no_workers_timeout: float = 300.0) -> SweepReport:
     """Run a study on Dask; write each result as it arrives; return what was done.
 
     Parameters
@@ -892,6 +914,9 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
         The field simulator's engine.
     session : DaskSession, optional
         A cluster to use (and leave running); default one for this call.
+    no_workers_timeout : float
+        Give up on the tasks left when the cluster has had no worker for this
+        long (they are recorded as "failed"); the study never waits forever. [s]
 
     Notes
     -----
@@ -942,8 +967,6 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
         token = f".sweep-{os.getpid()}-{time.time_ns()}"
         (out / token).write_text("workers that see this file write their results here\n")
         with contextlib.ExitStack() as stack:
-            from distributed import as_completed
-
             stack.callback(lambda: (out / token).unlink(missing_ok=True))
             if session is None:
                 session = stack.enter_context(DaskSession(scheduler, workers))
@@ -960,15 +983,24 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
                 by_key[fut.key] = g
                 futures.append(fut)
             specs = {s.hash: s for s in todo}
-            for fut in as_completed(futures):
+
+            def failed_rows(group, msg):
+                return [(s.hash, {"status": "failed", "error": msg, "warnings": "",
+                                  "elapsed_s": math.nan, "worker": ""}, None, "returned")
+                        for s in group]
+
+            for fut, finished in _completed(client, futures, no_workers_timeout):
                 group = by_key[fut.key]
-                try:
-                    results = fut.result()
-                except Exception as exc:  # the task could not be run (workers died, ...)
-                    msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-                    results = [(s.hash, {"status": "failed", "error": msg, "warnings": "",
-                                         "elapsed_s": math.nan, "worker": ""}, None, "returned")
-                               for s in group]
+                if not finished:  # given up: no worker to run it
+                    results = failed_rows(group, f"no Dask worker for {no_workers_timeout:g} s "
+                                                 "(workers died or never started)")
+                else:
+                    try:
+                        results = fut.result()
+                    except Exception as exc:  # the task could not be run (workers died, ...)
+                        msg = (f"{type(exc).__name__}: "
+                               f"{str(exc).splitlines()[0] if str(exc) else ''}")
+                        results = failed_rows(group, msg)
                 for h, row, prof, state in results:
                     if state == "returned":
                         row = _store(out, specs[h], row, prof)
@@ -986,6 +1018,31 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
                        computed=len(rows), errors=errors, failed=failed,
                        seconds=time.perf_counter() - t0, scheduler=where,
                        computed_hashes=list(rows))
+
+
+def _completed(client, futures, no_workers_timeout: float):
+    """Yield (future, True) as each finishes; after ``no_workers_timeout`` seconds without
+    a worker in the cluster, (future, False) for each one still pending."""
+    from distributed import wait
+
+    pending = set(futures)
+    idle_since = None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=min(10.0, no_workers_timeout),
+                                 return_when="FIRST_COMPLETED")
+        except TimeoutError:  # distributed's TimeoutError is the built-in one
+            done = set()
+        for f in done:
+            yield f, True
+        if done or client.scheduler_info().get("workers"):
+            idle_since = None
+            continue
+        idle_since = idle_since or time.monotonic()
+        if time.monotonic() - idle_since >= no_workers_timeout:
+            for f in list(pending):
+                yield f, False
+            return
 
 
 def serial_run(study: SweepStudy, engine: str = "auto") -> dict:

@@ -129,6 +129,11 @@ class Dose:
     def __init__(self, text, kind, per_axles, amount):
         self.text, self.kind, self.per_axles, self.amount = text, kind, per_axles, amount
 
+    def __setattr__(self, key, value):  # shared by parse_dose's cache: set once
+        if hasattr(self, key):
+            raise AttributeError(f"Dose.{key} is read-only")
+        object.__setattr__(self, key, value)
+
     def per_activation_kg(self, every: int, density: float | None, name: str = "dose") -> float:
         """Mass per activation for an application every ``every`` axles. [kg]
 
@@ -163,6 +168,12 @@ def parse_dose(value, name: str = "dose") -> Dose:
     if not isinstance(value, str):
         raise ValueError(f"{name} = {value!r} is not a dose (examples: '2 g', '3 ml', "
                          "'0.3 L per 1000 axles')")
+    return _parse_dose_text(value, name)
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse_dose_text(value: str, name: str) -> Dose:
+    """parse_dose of a text, remembered: a study repeats a few doses over many rows."""
     text, per = value, None
     m = _PER_AXLES.match(value)
     if m:
