@@ -355,7 +355,7 @@ def test_a_cluster_without_workers_fails_rows_instead_of_hanging(tmp_path):
         assert time.monotonic() - t0 < 60
     finally:
         empty.close()
-    assert (report.computed, report.failed) == (4, 4)
+    assert (report.computed, report.failed) == (0, 4)
     rows = _table(tmp_path / "out")
     assert {r["status"] for r in rows} == {"failed"}
     assert rows[0]["error"] == "no Dask worker for 2 s (workers died or never started)"

@@ -140,7 +140,12 @@ class SweepStudy:
 
 @dataclass
 class SweepReport:
-    """What a run did: counts, time, where the results are."""
+    """What a run did: counts, time, where the results are.
+
+    ``total`` rows, ``unique`` distinct scenarios; ``skipped`` were done before;
+    ``computed`` finished in this run (status "ok" or "error", ``errors`` of them
+    "error"); ``failed`` could not be run (the next run tries them again).
+    """
 
     out: Path
     total: int
@@ -1015,9 +1020,10 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
     table = read_results(out, study, known=rows)
     _write_atomic_table(table, out / "results.parquet")
     return SweepReport(out=out, total=len(study.specs), unique=len(unique), skipped=skipped,
-                       computed=len(rows), errors=errors, failed=failed,
+                       computed=len(rows) - failed, errors=errors, failed=failed,
                        seconds=time.perf_counter() - t0, scheduler=where,
-                       computed_hashes=list(rows))
+                       computed_hashes=[h for h, r in rows.items()
+                                        if r is None or r["status"] != "failed"])
 
 
 def _completed(client, futures, no_workers_timeout: float):
