@@ -22,6 +22,7 @@ from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_
 from torcreep.physics.polach import PolachParameters
 from torcreep.physics.tor import clean_friction_drift, rescale_friction
 from torcreep.products.catalogue import get_product
+from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER"]
@@ -69,20 +70,16 @@ class FieldPredictor:
                knobs.cov_consumption)
         if key in self._cache:
             return self._cache[key]
-        sc = self.scenario
-        w = knobs.wander
-        product = dataclasses.replace(self.product, k_transfer=self.product.k_transfer * w)
         mult = None
         for col, beta in knobs.cov_consumption:
             z = self.cov_pass[col]
             mult = (1.0 if mult is None else mult) * np.exp(beta * (z - z.mean()))
-        exps = knobs.consumption_exponents
-        sc = dataclasses.replace(
-            sc, product=product,
-            applicator=dataclasses.replace(sc.applicator,
-                                           pickup_efficiency=sc.applicator.pickup_efficiency * w),
-            applied=self.applied * knobs.mass_scale,
-            consumption_exponents=exps, consumption_multiplier=mult)
+        # the mass extensions act through the scenario exactly as in torcreep field;
+        # the friction-level ones (drift, A, B, gain) are applied in predict()
+        ext = Extensions(mass_scale=knobs.mass_scale, wander=knobs.wander,
+                         exp_pressure=knobs.exp_pressure, exp_creepage=knobs.exp_creepage)
+        sc = dataclasses.replace(apply_to_scenario(self.scenario, ext),
+                                 consumption_multiplier=mult)
         res = simulate_field(sc, keep="all", summaries=False)
         mu = res.mu[self.row_pass, self.row_point]
         if len(self._cache) > 64:
