@@ -4,8 +4,9 @@ import warnings
 
 import numpy as np
 import pytest
-
 import torcreep
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from torcreep.field import (
     Applicator,
     FieldScenario,
@@ -17,7 +18,10 @@ from torcreep.field import (
 from torcreep.field_cli import transfer_end
 
 MU_CLEAN = 0.58
-ENGINES = ["compiled", "diagonal"]
+# "compiled": the wavefront over explicit SIMD lanes (default); "compiled-libm": the
+# same staircase with the platform's exp; "compiled-loop": the plain compiled double
+# loop it replaced; "diagonal": numpy, one call per anti-diagonal (the fallback).
+ENGINES = ["compiled", "compiled-libm", "compiled-loop", "diagonal"]
 
 
 def scenario(product="FM-A", dose=2e-4, every=1, first=1, last=0, P=100, cx=0.05, length=300.0,
@@ -95,12 +99,97 @@ def test_fast_paths_equal_reference_loop_on_random_scenarios(engine):
                 assert fast.ledger[key] == pytest.approx(ref.ledger[key], rel=1e-12, abs=1e-20)
 
 
+def _assert_equal_results(a, b, *, rel, why):
+    """Every output of two runs equal to ``rel`` relative (0: bit for bit)."""
+    for key in ("mu", "adhesion", "m_rail", "m_wheel", "rail_final"):
+        np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=rel, atol=0, err_msg=why)
+    if a.summary is not None and b.summary is not None:
+        for key in a.summary:
+            np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=rel, atol=0,
+                                       err_msg=f"{why}: {key}")
+
+
+def test_staircase_order_is_bit_identical_to_the_plain_loop():
+    # The wavefront changes only the order in which independent interactions are
+    # evaluated: with the same exp (the platform's) every number is the same bit
+    # for bit, kept profiles and per-pass summaries alike; carried-off mass is a
+    # Kahan sum over passes in the same order. The consumed total is summed per
+    # pass first (compensated both times): equal to round-off of a sum.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
+        for sc in _random_scenarios() + [scenario(P=37, every=3, length=120.0)]:
+            keep = sorted({1, sc.traffic.n_passes, (sc.traffic.n_passes + 1) // 2})
+            a = simulate_field(sc, keep, engine="compiled-libm")
+            b = simulate_field(sc, keep, engine="compiled-loop")
+            _assert_equal_results(a, b, rel=0, why="staircase vs loop")
+            assert a.ledger["carried_off_kg"] == b.ledger["carried_off_kg"]
+            assert a.ledger["consumed_kg"] == pytest.approx(b.ledger["consumed_kg"], rel=1e-15)
+
+
+def test_lanes_equal_the_plain_loop_at_benchmark_size():
+    # 2000 passes x 500 points, as the bench's scenario: the lane engine (its own
+    # exp, within 1 ulp of the correctly rounded value) and the plain loop (libm's)
+    # differ only by exp's last bit, which the chain of 500 points carries; measured
+    # max 3e-15 relative at 10 000 x 500, tolerance 1e-12 (the issue's).
+    dx = 2 * np.pi * 0.46
+    sc = FieldScenario(torcreep.get_product("FM-A"), Applicator(2e-4, every=4), Traffic(2000),
+                       499.5 * dx)
+    keep = [1, 999, 1000, 1001, 2000]
+    a = simulate_field(sc, keep, engine="compiled")
+    b = simulate_field(sc, keep, engine="compiled-loop")
+    _assert_equal_results(a, b, rel=1e-12, why="lanes vs loop")
+    for key in ("on_rail_kg", "consumed_kg", "carried_off_kg"):
+        assert a.ledger[key] == pytest.approx(b.ledger[key], rel=1e-12)
+
+
+@st.composite
+def _field_scenarios(draw):
+    names = sorted(torcreep.load_catalogue())
+    P = draw(st.integers(1, 40))
+    varying = draw(st.booleans())
+    floats = st.floats  # every value inside the model's accepted ranges
+    Q = (np.array(draw(st.lists(st.sampled_from([0.0, 30e3, 60e3, 90e3, 120e3]),
+                                min_size=P, max_size=P)))
+         if varying else draw(floats(20e3, 120e3)))
+    cx = np.array(draw(st.lists(floats(0.002, 0.08), min_size=P, max_size=P))) if varying \
+        else draw(floats(0.002, 0.08))
+    every = draw(st.integers(1, 6))
+    first = draw(st.integers(1, 5))
+    app = Applicator(draw(floats(1e-6, 1e-3)), every, first, draw(st.sampled_from([0, first, P])),
+                     draw(floats(0.1, 1.0)))
+    return FieldScenario(torcreep.get_product(draw(st.sampled_from(names))), app,
+                         Traffic(P, Q=Q, cx=cx, cy=draw(floats(0.0, 0.01))),
+                         draw(floats(2.9, 60.0)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(sc=_field_scenarios())
+def test_lanes_equal_reference_loop_on_generated_scenarios(sc):
+    # Any pass count against the lane width 16 (blocks, padding lanes), tracks
+    # shorter and longer than a block, lifted wheels, any product: the lane engine
+    # equals the reference loop to the issue's 1e-12 (friction absolute, masses
+    # relative to their size ~1e-4 kg).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
+        keep = sorted({1, sc.traffic.n_passes, (sc.traffic.n_passes + 1) // 2})
+        ref = simulate_field_reference(sc, keep)
+        fast = simulate_field(sc, keep, engine="compiled")
+    assert np.max(np.abs(fast.mu - ref.mu)) <= 1e-12
+    for key in ("m_rail", "m_wheel"):
+        assert np.max(np.abs(getattr(fast, key) - getattr(ref, key))) <= 1e-15
+    np.testing.assert_allclose(fast.rail_final, ref.rail_final, rtol=1e-12, atol=1e-20)
+    for key in ("consumed_kg", "carried_off_kg", "on_rail_kg"):
+        assert fast.ledger[key] == pytest.approx(ref.ledger[key], rel=1e-12, abs=1e-20)
+
+
 def test_engines_agree_on_summaries():
     sc = scenario(P=40, every=3, Q=np.linspace(50e3, 100e3, 40))
     a = simulate_field(sc, keep="all", engine="compiled")
-    b = simulate_field(sc, keep="all", engine="diagonal")
-    for key in a.summary:
-        np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=1e-12, atol=1e-20)
+    for engine in ENGINES[1:]:
+        b = simulate_field(sc, keep="all", engine=engine)
+        for key in a.summary:
+            np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=1e-12, atol=1e-20,
+                                       err_msg=f"{engine}: {key}")
     # the per-pass summaries are the kept profiles' statistics
     np.testing.assert_allclose(a.summary["mu_mean"], a.mu.mean(axis=1), rtol=1e-12)
     np.testing.assert_allclose(a.summary["mu_min"], a.mu.min(axis=1), rtol=0)

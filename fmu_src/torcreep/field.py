@@ -11,6 +11,7 @@ is the plain double loop over the same function, kept for the tests.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -33,6 +34,9 @@ from .tor import (
 
 __all__ = ["Applicator", "Traffic", "FieldScenario", "FieldResult", "simulate_field",
            "simulate_field_reference", "application_passes"]
+
+#: Engines of :func:`simulate_field` ("auto": "compiled" where numba is installed).
+ENGINES = ("auto", "compiled", "compiled-libm", "compiled-loop", "diagonal")
 
 
 @dataclass(frozen=True)
@@ -345,10 +349,15 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         Also return per-pass summaries.
     progress : bool
         Show a progress bar (tqdm) on standard error.
-    engine : {"auto", "compiled", "diagonal"}
-        ``compiled``: the plain loop compiled by numba from the library's
-        own physics (:mod:`torcreep._fastloop`); ``diagonal``: numpy, one
-        call per anti-diagonal; ``auto``: compiled where numba is installed.
+    engine : {"auto", "compiled", "compiled-libm", "compiled-loop", "diagonal"}
+        ``compiled``: blocks of passes advanced together as a staircase,
+        compiled by numba from the library's own physics with an exp that
+        vectorises (:mod:`torcreep._wavefront`); ``compiled-libm``: the same
+        with the platform's exp, bit-identical to ``compiled-loop``, the
+        plain double loop compiled (:mod:`torcreep._fastloop`); ``diagonal``:
+        numpy, one call per anti-diagonal, bit-identical to
+        :func:`simulate_field_reference`; ``auto``: ``compiled`` where numba
+        is installed, else ``diagonal``.
 
     Returns
     -------
@@ -363,8 +372,9 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
     (:func:`torcreep.tor.wheel_rail_interaction`) in an order that respects
     its dependencies, and equal :func:`simulate_field_reference`.
     """
-    if engine not in ("auto", "compiled", "diagonal"):
-        raise ValueError(f"engine = {engine!r} is not one of 'auto', 'compiled', 'diagonal'")
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r} is not one of "
+                         f"{', '.join(repr(e) for e in ENGINES)}")
     if engine == "auto":
         from . import _fastloop  # not imported on the FMU's path (engine="diagonal")
 
@@ -381,7 +391,10 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         from tqdm import tqdm
 
         bar = tqdm(total=P * n, unit="interaction", unit_scale=True, desc="field", leave=False)
-    run = _run_compiled if engine == "compiled" else _run_diagonals
+    run = {"compiled": functools.partial(_run_compiled, build="vector"),
+           "compiled-libm": functools.partial(_run_compiled, build="libm"),
+           "compiled-loop": functools.partial(_run_compiled, build="loop"),
+           "diagonal": _run_diagonals}[engine]
     rail, consumed, carried = run(sc, pre, np.array(kept, dtype=np.int64) - 1, out, summ,
                                   summaries, bar)
     if bar is not None:
@@ -401,21 +414,31 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                        ledger=ledger, **out)
 
 
-def _run_compiled(sc, pre, kept0, out, summ, summaries, bar):
-    from ._fastloop import field_loop
+def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
+    block = 1  # passes the kernel advances together
+    if build == "loop":
+        from ._fastloop import field_loop
+    else:
+        from . import _wavefront
 
+        field_loop = functools.partial(_wavefront.wavefront_loop, build)
+        block = _wavefront.LANES
     P, n = sc.traffic.n_passes, sc.n_points
+    # one array layout whatever the traffic (constants are broadcast views): one
+    # compiled signature per kernel, compiled (and cached) once
+    apply, band, m0, f_p, f_c, loaded = (np.ascontiguousarray(pre[k]) for k in
+                                         ("apply", "band", "m0", "f_p", "f_c", "loaded"))
     rail = np.zeros(n)
     acc = np.zeros(4)  # Kahan sums of consumed and carried-off mass
     kptr = 0
-    chunk = max(1, min(P, 2_000_000 // n)) if bar is not None else P
+    # progress: chunks of whole blocks
+    chunk = max(block, min(P, 2_000_000 // n) // block * block) if bar is not None else P
     for j0 in range(0, P, chunk):
         j1 = min(P, j0 + chunk)
-        kptr = field_loop(j0, j1, n, pre["apply"], pre["band"], pre["m0"], pre["f_p"],
-                          pre["f_c"], pre["loaded"], sc.product.params, sc.polach.mu0,
-                          rail, kept0, kptr, out["mu"], out["m_rail"], out["m_wheel"],
-                          summaries, summ["mu_sum"], summ["mu_min"], summ["mu_end"],
-                          summ["consumed_kg"], summ["carried_off_kg"], acc)
+        kptr = field_loop(j0, j1, n, apply, band, m0, f_p, f_c, loaded, sc.product.params,
+                          sc.polach.mu0, rail, kept0, kptr, out["mu"], out["m_rail"],
+                          out["m_wheel"], summaries, summ["mu_sum"], summ["mu_min"],
+                          summ["mu_end"], summ["consumed_kg"], summ["carried_off_kg"], acc)
         if bar is not None:
             bar.update((j1 - j0) * n)
     return rail, float(acc[0]), float(acc[2])
