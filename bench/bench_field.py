@@ -1,6 +1,14 @@
-"""Field simulator throughput: interactions per second, and the ratio to the reference loop.
+"""Field simulator throughput: interactions per second of every engine, side by side.
 
-    python bench/bench_field.py [--passes 10000] [--points 500]
+    python bench/bench_field.py [--passes 10000] [--points 500] [--rounds 5]
+
+All engines run the same scenario (FM-A, 0.2 g every 4th axle) in one
+process, interleaved round by round, best of ``--rounds``; the reference
+loop (Python) runs 40 passes once and its rate is per interaction. Ratios are
+to ``compiled-loop``, the compiled engine before issue 14, measured in the
+same run. The last columns are the largest relative difference from
+``compiled-loop``'s results: of the kept profiles, the rail and the per-pass
+summaries, and of the per-pass carried-off mass.
 """
 
 from __future__ import annotations
@@ -10,8 +18,22 @@ import math
 import time
 import warnings
 
+import numpy as np
 import torcreep
-from torcreep.field import Applicator, FieldScenario, Traffic, simulate_field, simulate_field_reference
+from torcreep.field import (
+    Applicator,
+    FieldScenario,
+    Traffic,
+    simulate_field,
+    simulate_field_reference,
+)
+
+ENGINES = (("compiled-loop", "compiled-loop (before issue 14)"),
+           ("compiled-libm", "compiled-libm (staircase, libm exp)"),
+           ("compiled", "compiled (lanes; the default)"),
+           ("diagonal", "diagonal (numpy fallback)"))
+C_PROTOTYPE = 1.51e8  # issue 14: C, 16 passes in AVX-512 registers, vector exp [1/s]
+TARGET, TARGET_RATIO = 4e7, 2.5  # issue 14 [1/s], [-]
 
 
 def scenario(P, n):
@@ -20,39 +42,73 @@ def scenario(P, n):
                          (n - 1) * dx + 0.5 * dx)
 
 
-def timed(fn, repeat=3):
-    best = math.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+def max_rel_diff(a, b, keys):
+    """Largest |a - b| / |b| over the named outputs (0 where they are equal)."""
+    worst = 0.0
+    for k in keys:
+        x, y = (getattr(a, k), getattr(b, k)) if hasattr(a, k) else (a.summary[k], b.summary[k])
+        d = np.abs(x - y)
+        worst = max(worst, float(np.max(np.where(d > 0, d / np.maximum(np.abs(y), 1e-300), 0.0),
+                                        initial=0.0)))
+    return worst
+
+
+#: Outputs compared; the carried-off mass (~1e-9 kg of 2e-4 kg, what survives 500
+#: points) is the one where relative differences are largest, so it has its own column.
+PROFILES = ("mu", "m_rail", "m_wheel", "rail_final", "mu_mean", "mu_min", "mu_end", "consumed_kg")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--passes", type=int, default=10_000)
     ap.add_argument("--points", type=int, default=500)
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
-    big = scenario(args.passes, args.points)
-    assert big.n_points == args.points
-    work = args.passes * args.points
-    small = scenario(40, args.points)  # the reference loop is slow: time it on fewer passes
-    t_ref = timed(lambda: simulate_field_reference(small), repeat=1)
-    ref_rate = 40 * args.points / t_ref
-    simulate_field(scenario(2, 10), engine="compiled")  # load or compile the kernel once
-    rows = [("reference loop (Python)", 40, ref_rate)]
-    for label, engine, P in (("compiled (numba)", "compiled", args.passes),
-                             ("diagonal (numpy)", "diagonal", min(args.passes, 2000))):
-        sc = big if P == args.passes else scenario(P, args.points)
-        t = timed(lambda: simulate_field(sc, summaries=True, engine=engine))
-        rows.append((label, P, P * args.points / t))
-    print(f"Field simulator, {args.points} track points, FM-A 0.2 g every 4th axle "
-          f"(target: >= 1e7 interactions/s for {args.passes} x {args.points} = {work:.1e})")
-    print(f"{'engine':<26}{'passes':>8}{'interactions/s':>16}{'x reference':>13}")
-    for name, P, r in rows:
-        print(f"{name:<26}{P:>8}{r:>16.3g}{r / ref_rate:>13.0f}")
+    P, n = args.passes, args.points
+    sc = scenario(P, n)
+    assert sc.n_points == n
+    keep = sorted({1, (P + 1) // 2, P})
+
+    t = time.perf_counter()
+    simulate_field_reference(scenario(40, n))
+    ref_rate = 40 * n / (time.perf_counter() - t)
+
+    results, best = {}, {}
+    for engine, _ in ENGINES:  # compile or load each kernel, and keep one result
+        results[engine] = simulate_field(sc, keep, engine=engine)
+        best[engine] = math.inf
+    for _ in range(args.rounds):
+        for engine, _ in ENGINES:
+            t = time.perf_counter()
+            simulate_field(sc, keep, engine=engine)
+            best[engine] = min(best[engine], time.perf_counter() - t)
+    rate = {e: P * n / best[e] for e, _ in ENGINES}
+    base = rate["compiled-loop"]
+
+    print(f"Field simulator, {P} passes x {n} points = {P * n:.1e} interactions, FM-A 0.2 g "
+          f"every 4th axle; best of {args.rounds} rounds")
+    print(f"{'':<38}{'':>7}{'':>16}{'':>8}{'max rel diff from loop':>24}")
+    print(f"{'engine':<38}{'passes':>7}{'interactions/s':>16}{'x loop':>8}{'profiles':>12}"
+          f"{'carried off':>12}")
+    print(f"{'reference loop (Python, scaled)':<38}{40:>7}{ref_rate:>16.3g}{ref_rate / base:>8.3f}")
+    for engine, label in ENGINES:
+        a, b = results[engine], results["compiled-loop"]
+        print(f"{label:<38}{P:>7}{rate[engine]:>16.3g}{rate[engine] / base:>8.2f}"
+              f"{max_rel_diff(a, b, PROFILES):>12.1e}"
+              f"{max_rel_diff(a, b, ('carried_off_kg',)):>12.1e}")
+    r = rate["compiled"]
+    met = r >= TARGET and r / base >= TARGET_RATIO
+    print(f"target (issue 14): >= {TARGET:.0e}/s and >= {TARGET_RATIO}x compiled-loop: "
+          f"{'met' if met else 'NOT met'} ({r:.3g}/s, {r / base:.2f}x)")
+    print(f"C prototype (issue 14, 16 passes in AVX-512 registers, vector exp): "
+          f"{C_PROTOTYPE:.3g}/s; the default engine reaches {r / C_PROTOTYPE:.0%} of it.\n"
+          "  The gap: every interaction still evaluates 4 exp and 5 divisions as written in\n"
+          "  torcreep.tor (the Table 8 decay exp(-(N-1)/Nk) depends only on the point, hoisting\n"
+          "  it gave +19 % in a trial; no reciprocals, which change the last bit); the exp is\n"
+          "  portable arithmetic (degree-13 polynomial, ~30 operations) rather than a tuned\n"
+          "  vector library; each block of 32 passes pays 31 ramp steps on padding (6 % at\n"
+          "  500 points); and this 2-core machine is shared, so rates vary by 10-30 % run to run.")
 
 
 if __name__ == "__main__":

@@ -129,8 +129,9 @@ def test_staircase_order_is_bit_identical_to_the_plain_loop():
 def test_lanes_equal_the_plain_loop_at_benchmark_size():
     # 2000 passes x 500 points, as the bench's scenario: the lane engine (its own
     # exp, within 1 ulp of the correctly rounded value) and the plain loop (libm's)
-    # differ only by exp's last bit, which the chain of 500 points carries; measured
-    # max 3e-15 relative at 10 000 x 500, tolerance 1e-12 (the issue's).
+    # differ only by exp's last bit, which the chain of 500 points carries. Measured
+    # at 10 000 x 500: <= 3e-15 relative in profiles and rail, 3e-13 in the tiny
+    # carried-off mass (~1e-9 kg); tolerance 1e-12 (the issue's).
     dx = 2 * np.pi * 0.46
     sc = FieldScenario(torcreep.get_product("FM-A"), Applicator(2e-4, every=4), Traffic(2000),
                        499.5 * dx)
@@ -165,7 +166,7 @@ def _field_scenarios(draw):
 @settings(max_examples=40, deadline=None)
 @given(sc=_field_scenarios())
 def test_lanes_equal_reference_loop_on_generated_scenarios(sc):
-    # Any pass count against the lane width 16 (blocks, padding lanes), tracks
+    # Any pass count against the lane width 32 (blocks, padding lanes), tracks
     # shorter and longer than a block, lifted wheels, any product: the lane engine
     # equals the reference loop to the 1e-12 (friction absolute, masses
     # relative to their size ~1e-4 kg).

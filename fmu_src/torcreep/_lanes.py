@@ -228,7 +228,10 @@ def lane_ops(width: int):
 
         def codegen(context, builder, sig, args):
             ptr = _data_pointer(context, builder, sig.args[0], args[0], args[1], vty)
-            return builder.load(ptr, align=8, typ=vty)
+            try:
+                return builder.load(ptr, align=8, typ=vty)  # llvmlite with opaque pointers
+            except TypeError:  # older llvmlite: typed pointers, no typ argument
+                return builder.load(ptr, align=8)
         return lt(a, k), codegen
 
     @intrinsic

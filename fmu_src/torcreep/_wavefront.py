@@ -46,11 +46,13 @@ import numpy as np
 
 from . import _vexp, tor
 
-__all__ = ["LANES", "available", "wavefront_loop"]
+__all__ = ["LANES", "available", "load", "wavefront_loop"]
 
-#: Passes advanced together (one block of the staircase). 16 keeps two AVX-512
-#: (or four AVX2) registers of independent chains in flight per step. [-]
-LANES = 16
+#: Passes advanced together (one block of the staircase): one Lanes vector of
+#: 32 doubles, i.e. 4 AVX-512 or 8 AVX2 registers of independent chains per
+#: operation. Measured at 10 000 x 500 (bench/bench_field.py): 8, 16, 32, 64
+#: lanes gave 3.6, 5.8, 7.0, 6.0 times the plain loop. [-]
+LANES = 32
 
 
 def available() -> bool:
@@ -91,11 +93,13 @@ def _source_tag() -> str:
     from . import _lanes
 
     h = hashlib.sha256()
-    for mod in (tor, _vexp, _lanes):
-        h.update(inspect.getsource(mod).encode())
-    h.update(inspect.getsource(_kernel).encode())
-    h.update(inspect.getsource(_staircase_source).encode())
-    h.update(inspect.getsource(_lanes_source).encode())
+    try:
+        for obj in (tor, _vexp, _lanes, _kernel, _staircase_source, _lanes_source):
+            h.update(inspect.getsource(obj).encode())
+    except OSError:  # no source files (frozen install): the package version instead
+        from . import __version__
+
+        h.update(__version__.encode())
     return h.hexdigest()[:12]
 
 
@@ -357,3 +361,20 @@ def wavefront_loop(build, *args, lanes=None):
         Passes per block; default :data:`LANES`. [-]
     """
     return _kernel(build, lanes or LANES)(*args)
+
+
+def load(build, params) -> None:
+    """Compile or load from numba's cache the kernel of ``build`` (no passes run).
+
+    Parameters
+    ----------
+    build : {"vector", "libm"}
+        As :func:`wavefront_loop`.
+    params : ProductParams
+        Any product's parameters (only their types matter).
+    """
+    z, b, e = np.zeros(1), np.zeros(1, dtype=np.bool_), np.zeros(0)
+    rows = np.zeros((0, 1))
+    wavefront_loop(build, 0, 0, 1, b, z, z, z, z, b, params, 0.5, np.zeros(1),
+                   np.zeros(0, dtype=np.int64), 0, rows, rows, rows, True, e, e, e, e, e,
+                   np.zeros(4))

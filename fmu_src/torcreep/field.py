@@ -414,6 +414,18 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                        ledger=ledger, **out)
 
 
+def _load_engine(engine: str, product) -> None:
+    """Load (or compile) what ``engine`` runs, so that timing a run leaves it out."""
+    if engine == "auto":
+        from . import _fastloop
+
+        engine = "compiled" if _fastloop.available() else "diagonal"
+    if engine in ("compiled", "compiled-libm"):
+        from . import _wavefront
+
+        _wavefront.load("vector" if engine == "compiled" else "libm", product.params)
+
+
 def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
     block = 1  # passes the kernel advances together
     if build == "loop":

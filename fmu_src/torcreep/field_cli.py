@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -256,7 +257,12 @@ def _cmd_field(args) -> int:
         study = load_study(args.scenario, overrides)
     else:
         study = study_from_dict(overrides, where="command line")
+    from .field import _load_engine
+
+    _load_engine("auto", study.scenario.product)  # not part of the rate below
+    t_sim = time.perf_counter()
     result, comparisons = run_study(study, args.progress)
+    t_sim = time.perf_counter() - t_sim
     written = write_outputs(study, result, comparisons, Path(args.out))
     sc, lg = study.scenario, result.ledger
     print(f"{sc.product.name}: {sc.applicator.dose * 1e3:g} g every {sc.applicator.every} axle(s), "
@@ -270,4 +276,8 @@ def _cmd_field(args) -> int:
           f" + consumed {lg['consumed_kg'] * 1e3:.4g} g + carried off "
           f"{lg['carried_off_kg'] * 1e3:.4g} g (closure {lg['closure_rel']:.1e})")
     print(f"  wrote {', '.join(str(p.name) for p in written)} to {args.out}")
+    work = sc.traffic.n_passes * sc.n_points * (1 + sum(len(r) for r in comparisons.values()))
+    if t_sim > 1.0 or work >= 1e7:  # a rate worth reading: not for a quick run
+        print(f"  simulated {work:.3g} interactions in {t_sim:.2f} s "
+              f"({work / t_sim:.3g} interactions/s)")
     return 0
