@@ -19,14 +19,9 @@ import time
 import warnings
 
 import numpy as np
+
 import torcreep
-from torcreep.field import (
-    Applicator,
-    FieldScenario,
-    Traffic,
-    simulate_field,
-    simulate_field_reference,
-)
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field, simulate_field_reference
 
 ENGINES = (("compiled-loop", "compiled-loop (before issue 14)"),
            ("compiled-libm", "compiled-libm (staircase, libm exp)"),

@@ -4,10 +4,11 @@ import warnings
 
 import numpy as np
 import pytest
-import torcreep
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from torcreep.field import (
+
+import torcreep
+from torcreep.sim.field import (
     Applicator,
     FieldScenario,
     Traffic,
@@ -15,7 +16,7 @@ from torcreep.field import (
     simulate_field,
     simulate_field_reference,
 )
-from torcreep.field_cli import transfer_end
+from torcreep.studies.run import transfer_end
 
 MU_CLEAN = 0.58
 # "compiled": the wavefront over explicit SIMD lanes (default); "compiled-libm": the

@@ -5,7 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from torcreep import _vexp
+
+from torcreep.sim import _vexp
 
 
 def _ulps(a, exact):
@@ -57,7 +58,7 @@ def test_compiled_lanes_equal_the_numpy_form_bit_for_bit():
     # The lane engine evaluates vexp and the tor functions on <W x double>: the
     # same IEEE operations per lane as the numpy form, so the same bits.
     numba = pytest.importorskip("numba")
-    from torcreep import _lanes
+    from torcreep.sim import _lanes
 
     load, store, _ = _lanes.lane_ops(8)
     exp = _vexp.compiled()
