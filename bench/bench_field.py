@@ -99,11 +99,11 @@ def main() -> None:
     print(f"C prototype (issue 14, 16 passes in AVX-512 registers, vector exp): "
           f"{C_PROTOTYPE:.3g}/s; the default engine reaches {r / C_PROTOTYPE:.0%} of it.\n"
           "  The gap: every interaction still evaluates 4 exp and 5 divisions as written in\n"
-          "  torcreep.tor (the Table 8 decay exp(-(N-1)/Nk) depends only on the point, hoisting\n"
-          "  it gave +19 % in a trial; no reciprocals, which change the last bit); the exp is\n"
-          "  portable arithmetic (degree-13 polynomial, ~30 operations) rather than a tuned\n"
-          "  vector library; each block of 32 passes pays 31 ramp steps on padding (6 % at\n"
-          "  500 points); and this 2-core machine is shared, so rates vary by 10-30 % run to run.")
+          "  torcreep.physics.tor (the Table 8 decay exp(-(N-1)/Nk) depends only on the point;\n"
+          "  hoisting it gave +19 % in a trial; no reciprocals, which change the last bit);\n"
+          "  the exp is portable arithmetic (degree-13 polynomial, ~30 operations) rather than\n"
+          "  a tuned vector library; each block of 32 passes pays 31 ramp steps on padding\n"
+          "  (6 % at 500 points); and this 2-core machine is shared: rates vary 10-30 %.")
 
 
 if __name__ == "__main__":

@@ -100,13 +100,18 @@ def test_fast_paths_equal_reference_loop_on_random_scenarios(engine):
                 assert fast.ledger[key] == pytest.approx(ref.ledger[key], rel=1e-12, abs=1e-20)
 
 
-def _assert_equal_results(a, b, *, rel, why):
-    """Every output of two runs equal to ``rel`` relative (0: bit for bit)."""
+def _assert_equal_results(a, b, *, rel, why, carried_atol=0.0):
+    """Every output of two runs equal to ``rel`` relative (0: bit for bit).
+
+    ``carried_atol`` [kg]: absolute tolerance of the per-pass carried-off mass, the
+    residue of a long track, whose relative round-off grows along the track.
+    """
     for key in ("mu", "adhesion", "m_rail", "m_wheel", "rail_final"):
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=rel, atol=0, err_msg=why)
     if a.summary is not None and b.summary is not None:
         for key in a.summary:
-            np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=rel, atol=0,
+            np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=rel,
+                                       atol=carried_atol if key == "carried_off_kg" else 0.0,
                                        err_msg=f"{why}: {key}")
 
 
@@ -131,15 +136,17 @@ def test_lanes_equal_the_plain_loop_at_benchmark_size():
     # 2000 passes x 500 points, as the bench's scenario: the lane engine (its own
     # exp, within 1 ulp of the correctly rounded value) and the plain loop (libm's)
     # differ only by exp's last bit, which the chain of 500 points carries. Measured
-    # at 10 000 x 500: <= 3e-15 relative in profiles and rail, 3e-13 in the tiny
-    # carried-off mass (~1e-9 kg); tolerance 1e-12 (the issue's).
+    # at 10 000 x 500: <= 3e-15 relative in profiles and rail; tolerance 1e-12 (the
+    # issue's). The carried-off mass (1e-10 to 1e-9 kg, what is left after 500
+    # points) differs by up to ~1e-12 relative, 1e-22 kg: it is compared to 1e-12
+    # of the dose (2e-16 kg) instead.
     dx = 2 * np.pi * 0.46
     sc = FieldScenario(torcreep.get_product("FM-A"), Applicator(2e-4, every=4), Traffic(2000),
                        499.5 * dx)
     keep = [1, 999, 1000, 1001, 2000]
     a = simulate_field(sc, keep, engine="compiled")
     b = simulate_field(sc, keep, engine="compiled-loop")
-    _assert_equal_results(a, b, rel=1e-12, why="lanes vs loop")
+    _assert_equal_results(a, b, rel=1e-12, why="lanes vs loop", carried_atol=1e-12 * 2e-4)
     for key in ("on_rail_kg", "consumed_kg", "carried_off_kg"):
         assert a.ledger[key] == pytest.approx(b.ledger[key], rel=1e-12)
 
