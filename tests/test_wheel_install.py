@@ -28,9 +28,18 @@ def _run(cmd, cwd, **kw):
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
+    import shutil
+
     tmp = tmp_path_factory.mktemp("wheel")
+    # build from a copy of the tracked files: the build writes egg-info and build/ beside
+    # the sources, and the checkout must stay as it is
+    src = tmp / "src"
+    files = _run(["git", "ls-files"], cwd=ROOT).stdout.split()
+    for f in files:
+        (src / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, src / f)
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-          "-w", str(tmp / "dist"), str(ROOT)], cwd=tmp)
+          "-w", str(tmp / "dist"), str(src)], cwd=tmp)
     wheel = next((tmp / "dist").glob("torcreep-*.whl"))
     env_dir = tmp / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)
