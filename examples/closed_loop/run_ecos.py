@@ -3,7 +3,7 @@
     python examples/closed_loop/run_ecos.py [--out dist/closed_loop] [--step-size 0.01]
                                             [--explicit]
 
-builds both FMUs and ``ClosedLoop.ssp`` (``build.py``) and runs
+builds both FMUs and ``ClosedLoop.ssp`` (``build_loop.py``) and runs
 
     LD_PRELOAD=<libpython> PYTHONPATH=<site-packages with numpy> \\
         ecos simulate --path ClosedLoop.ssp --stepSize 0.01 --stopTime 4 \\
@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
-from build import PARAMETER_SET, build_fmus, write_ssp  # noqa: E402
+from build_loop import PARAMETER_SET, build_fmus, write_ssp  # noqa: E402
 
 #: exit statuses of a run that completed: 0, or the known abort of PythonFMU's worker
 #: thread finalising the embedded interpreter after the results were written (docs/fmu.md)

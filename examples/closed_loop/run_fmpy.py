@@ -2,7 +2,7 @@
 
     python examples/closed_loop/run_fmpy.py [--out dist/closed_loop] [--figure FILE]
 
-builds both FMUs (``build.py``), runs the three cases of the figure
+builds both FMUs (``build_loop.py``), runs the three cases of the figure
 
 * h = 10 ms, linearly implicit coupling with TorCreep's creep stiffness,
 * h = 10 ms, explicit coupling (fails: the creepage oscillates and changes sign),
@@ -27,7 +27,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
-from build import CONNECTIONS, STIFFNESS, build_fmus, has_variable  # noqa: E402
+from build_loop import CONNECTIONS, STIFFNESS, build_fmus, has_variable  # noqa: E402
 
 #: recorded signals: column name -> (component, variable)
 SIGNALS = {
@@ -131,7 +131,7 @@ def simulate(rail_fmu, wheelset_fmu, step_size, stop_time=4.0, implicit=True,
     """Run the loop with Jacobi coupling at a fixed communication step.
 
     At every communication point t_n the master reads both units' outputs,
-    sets each one's inputs from the other's (``build.CONNECTIONS``, and the
+    sets each one's inputs from the other's (``build_loop.CONNECTIONS``, and the
     stiffness) and steps both from t_n to t_n + h; the signals are recorded at
     every t_n (t_n+1 = t_n + h, accumulated as ecos does). During
     initialisation the wheelset is initialised first and its outputs are the

@@ -1,6 +1,6 @@
 """Build the closed loop's two FMUs and its SSP file.
 
-    python examples/closed_loop/build.py [--out dist/closed_loop]
+    python examples/closed_loop/build_loop.py [--out dist/closed_loop]
 
 writes ``TorCreep.fmu`` (one wheel, from this repository's ``build_fmu.py``),
 ``Wheelset.fmu`` (``torcreep_wheelset.py`` beside this file) and
