@@ -17,16 +17,15 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-
 import torcreep
 from torcreep.contact import hertz_ellipse
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples" / "closed_loop"))
-import build_loop  # noqa: E402
-import run_ecos  # noqa: E402
-import run_fmpy  # noqa: E402
-from torcreep_wheelset import longitudinal_creepage, traction_torque, wheel_speed_step  # noqa: E402
+import build_loop
+import run_ecos
+import run_fmpy
+from torcreep_wheelset import longitudinal_creepage, traction_torque, wheel_speed_step
 
 J, R, V, Q, MU = 100.0, 0.46, 10.0, 80e3, 0.58
 RATE, T_MAX, STOP = 5520.0, 11040.0, 4.0
@@ -169,8 +168,8 @@ def test_wheelset_fmu_rejects_bad_parameters_and_inputs(fmus):
     d = Driver(fmus[1], "wheelset", params={"J": 0.0, "force_lag": 2})
     with pytest.raises(Exception, match=r"fmi2ExitInitializationMode failed with status 4"):
         d.init()
-    assert ("error", "parameter error: J = 0.0 is outside the accepted range: finite, > 0; "
-            "force_lag = 2 is outside the accepted range: 0 or 1") in d.log, d.log
+    assert ("error", ("parameter error: J = 0.0 is outside the accepted range: finite, > 0; "
+            "force_lag = 2 is outside the accepted range: 0 or 1")) in d.log, d.log
     # PythonFMU turns the exception into fmi2Fatal, after which FMI 2.0 allows no further
     # call, fmi2FreeInstance included (it corrupts the heap here): the instance is left.
     d = Driver(fmus[1], "wheelset")
@@ -202,9 +201,9 @@ def test_wheelset_warns_when_implicit_has_no_stiffness(fmus):
     d.set(Fx=500.0)
     assert d.step(0.01) == "ok" and d.step(0.01) == "ok"
     warnings = [text for status, text in d.log if status == "warning"]
-    assert warnings == ["t = 0 s: implicit = true but dFx_dcx = 0 with Fx = 500 N: no stiffness "
+    assert warnings == [("t = 0 s: implicit = true but dFx_dcx = 0 with Fx = 500 N: no stiffness "
                         "is connected, the coupling is explicit (connect TorCreep's "
-                        "wheel[k].dFx_dcx)"]  # once, at the first step
+                        "wheel[k].dFx_dcx)")]  # once, at the first step
     d.close()
 
 
@@ -246,7 +245,7 @@ def test_explicit_10ms_fails(fmus, reference):
     # the creepage jumps between saturated traction and saturated braking
     assert np.any(cx[ramp] > 0) and np.any(cx[ramp] < 0)  # cx changes sign (traction all along)
     assert np.mean(_relative(cx[ramp], ref[ramp]) > 0.2) > 0.9  # > 20 % off nearly everywhere
-    assert np.max(np.abs(res["rail.wheel[1].Fx"])) > 0.95 * MU * Q * 0.85  # saturates
+    assert np.max(np.abs(res["rail.wheel[1].Fx"])) > 0.99 * MU * Q  # saturates at mu Q
     # and it never recovers during the hold, where the reference is in equilibrium
     assert _relative(cx[t >= 2.5], ref[t >= 2.5]).min() > 0.2
 
@@ -367,7 +366,7 @@ def test_example_scripts_run(tmp_path):
                                                        os.environ.get("PYTHONPATH", "")]))
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "closed_loop" / "run_fmpy.py"),
                         "--out", str(tmp_path), "--stop-time", "0.5"], env=env,
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=600, check=False)
     assert r.returncode == 0, r.stderr[-2000:]
     for name in run_fmpy.CASES:
         assert (tmp_path / f"{name}.csv").stat().st_size > 0

@@ -84,8 +84,8 @@ def system_structure(parameters: dict[str, dict], stiffness: bool, stop_time: fl
              '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
              '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
              '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">',
-             '  <ssd:System name="ClosedLoop" description="One driven wheel (Wheelset) on one '
-             'rail (TorCreep): Jacobi coupling at a fixed step">',
+             ('  <ssd:System name="ClosedLoop" description="One driven wheel (Wheelset) on one '
+             'rail (TorCreep): Jacobi coupling at a fixed step">'),
              '    <ssd:Elements>']
     for name, fmu in (("rail", "TorCreep"), ("wheelset", "Wheelset")):
         lines.append(f'      <ssd:Component name="{name}" type="application/x-fmu-sharedlibrary" '

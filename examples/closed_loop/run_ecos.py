@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
-from build_loop import PARAMETER_SET, build_fmus, write_ssp  # noqa: E402
+from build_loop import PARAMETER_SET, build_fmus, write_ssp
 
 #: exit statuses of a run that completed: 0, or the known abort of PythonFMU's worker
 #: thread finalising the embedded interpreter after the results were written (docs/fmu.md)
@@ -93,7 +93,7 @@ def run_ecos(ssp, step_size, stop_time, cwd, trace_file=None, timeout=600) -> Ec
     cmd = [str(ecos_executable()), "simulate", "--path", str(Path(ssp).resolve()),
            "--stepSize", repr(float(step_size)), "--stopTime", repr(float(stop_time)),
            "--parameterSet", PARAMETER_SET, "--noParallel", "-l", "warn"]
-    r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
     results = cwd / (Path(ssp).stem + ".csv")
     data = _read_ecos_csv(results) if results.exists() else {}
     trace = {}

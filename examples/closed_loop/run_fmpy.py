@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import shutil
 import sys
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
-from build_loop import CONNECTIONS, STIFFNESS, build_fmus, has_variable  # noqa: E402
+from build_loop import CONNECTIONS, STIFFNESS, build_fmus, has_variable
 
 #: recorded signals: column name -> (component, variable)
 SIGNALS = {
@@ -166,7 +165,7 @@ def simulate(rail_fmu, wheelset_fmu, step_size, stop_time=4.0, implicit=True,
         stiffness = "output" if has_output else "differences" if implicit else "none"
     if stiffness == "output" and not has_output:
         raise ValueError(f"stiffness = 'output' but {rail_fmu} has no output {STIFFNESS[1]}")
-    n_steps = int(round(stop_time / step_size))
+    n_steps = round(stop_time / step_size)
     rail, wheelset = _Unit(rail_fmu, "rail"), _Unit(wheelset_fmu, "wheelset")
     units = {"rail": rail, "wheelset": wheelset}
     connections = CONNECTIONS + ((STIFFNESS,) if stiffness == "output" else ())
@@ -221,41 +220,38 @@ def write_csv(path, result: Result) -> None:
 
 
 def plot(results: dict, path) -> None:
-    """cx(t) and Fx(t) of the cases, the explicit 10 ms run marked where it fails."""
+    """cx(t) in full and zoomed, and Fx(t), of the cases (``CASES``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    style = {"implicit_10ms": dict(color="C0", lw=2.0, marker="o", ms=2.5, markevery=10),
-             "explicit_10ms": dict(color="C3", lw=0.8),
-             "explicit_0.1ms": dict(color="k", lw=1.0, ls="--")}
-    label = {"implicit_10ms": "h = 10 ms, linearly implicit (stiffness)",
+    style = {"implicit_10ms": {"color": "C0", "lw": 2.0, "marker": "o", "ms": 3, "markevery": 10},
+             "explicit_10ms": {"color": "C3", "lw": 0.7, "alpha": 0.8},
+             "explicit_0.1ms": {"color": "k", "lw": 1.0, "ls": "--"}}
+    label = {"implicit_10ms": "h = 10 ms, linearly implicit (stiffness dFx/dcx)",
              "explicit_10ms": "h = 10 ms, explicit",
              "explicit_0.1ms": "h = 0.1 ms, explicit (reference)"}
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     for name, res in results.items():
         t = res["time"]
         lab = label[name] + ("" if res.status == "ok" else " - stopped: Discard")
         axes[0].plot(t, res["wheelset.cx"] * 100, label=lab, **style[name])
-        axes[1].plot(t, res["rail.wheel[1].Fx"] / 1e3, **style[name])
+        if name != "explicit_10ms":
+            axes[1].plot(t, res["wheelset.cx"] * 100, label=lab, **style[name])
+        axes[2].plot(t, res["rail.wheel[1].Fx"] / 1e3, **style[name])
     axes[0].set_ylabel("creepage cx [%]")
-    axes[1].set_ylabel("creep force Fx [kN]")
-    axes[1].set_xlabel("time [s]")
-    ref = results.get("explicit_0.1ms")
-    if ref is not None:
-        lo, hi = np.min(ref["wheelset.cx"]) * 100, np.max(ref["wheelset.cx"]) * 100
-        pad = max(hi - lo, 1e-3)
-        axes[0].set_ylim(lo - 1.5 * pad, hi + 1.5 * pad)
-        f = ref["rail.wheel[1].Fx"] / 1e3
-        axes[1].set_ylim(np.min(f) - 1.5 * np.ptp(f), np.max(f) + 1.5 * np.ptp(f))
+    axes[1].set_ylabel("cx [%], stable runs")
+    axes[2].set_ylabel("creep force Fx [kN]")
+    axes[2].set_xlabel("time [s]")
     axes[0].legend(loc="lower left", fontsize=8)
-    axes[0].set_title("TorCreep + Wheelset, Jacobi coupling (J = 100 kg m², R = 0.46 m, "
-                      "v = 10 m/s)", fontsize=10)
+    axes[1].legend(loc="lower left", fontsize=8)
+    axes[0].set_title("TorCreep + Wheelset, Jacobi coupling, traction torque ramp "
+                      "(J = 100 kg m², R = 0.46 m, v = 10 m/s, Q = 80 kN)", fontsize=9)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

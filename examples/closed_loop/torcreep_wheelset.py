@@ -16,13 +16,21 @@ name ``torcreep_wheelset`` is unique for the same reason.
 from __future__ import annotations
 
 import math
-
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from xml.etree.ElementTree import SubElement
 
-__all__ = ["longitudinal_creepage", "traction_torque", "wheel_speed_step", "Wheelset"]
+from pythonfmu import (
+    Boolean,
+    Fmi2Causality,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+    String,
+)
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+__all__ = ["Wheelset", "longitudinal_creepage", "traction_torque", "wheel_speed_step"]
 
 
 # --- the model as pure functions -------------------------------------------------------
@@ -155,18 +163,18 @@ _VARIABLES = {
     "implicit": ("Boolean", "parameter", None, None, None,
                  "true: linearly implicit coupling with the input dFx_dcx; false: explicit"),
     "force_lag": ("Integer", "parameter", None, 0, 1,
-                  "communication steps between sending cx and receiving the force computed from "
+                  ("communication steps between sending cx and receiving the force computed from "
                   "it: 1 for TorCreep under Jacobi coupling (its outputs after a step are those "
-                  "of the step's inputs), 0 for a unit whose outputs follow its present inputs"),
+                  "of the step's inputs), 0 for a unit whose outputs follow its present inputs")),
     "trace_file": ("String", "parameter", None, None, None,
-                   "when not empty: a CSV file the wheelset writes at every communication point "
-                   "(time, omega, cx and the inputs it steps with) at full precision"),
+                   ("when not empty: a CSV file the wheelset writes at every communication point "
+                   "(time, omega, cx and the inputs it steps with) at full precision")),
     "Fx": ("Real", "input", "N", None, None,
-           "longitudinal creep force of the rail on the wheel, opposing cx (Kalker's sign; "
-           "TorCreep's wheel[k].Fx)"),
+           ("longitudinal creep force of the rail on the wheel, opposing cx (Kalker's sign; "
+           "TorCreep's wheel[k].Fx)")),
     "dFx_dcx": ("Real", "input", "N", None, None,
-                "creep stiffness dFx/dcx at the creepage Fx was computed at, <= 0 (TorCreep's "
-                "wheel[k].dFx_dcx); used when implicit"),
+                ("creep stiffness dFx/dcx at the creepage Fx was computed at, <= 0 (TorCreep's "
+                "wheel[k].dFx_dcx); used when implicit")),
     "cx": ("Real", "output", "1", -1.0, 1.0,
            "longitudinal creepage (v - omega R)/v (Kalker's: traction gives cx < 0)"),
     "omega": ("Real", "output", "rad/s", None, None, "angular speed of the wheel"),
@@ -255,7 +263,7 @@ class Wheelset(Fmi2Slave):
         self.omega = self.v / self.R  # pure rolling at t = 0: cx = 0
         self.cx_prev = 0.0
         if self.trace_file:
-            self._trace = open(self.trace_file, "w")
+            self._trace = open(self.trace_file, "w")  # noqa: SIM115 - open until terminate
             self._trace.write("time,omega,cx,Fx,dFx_dcx\n")
 
     def _write_trace(self, t, Fx, dFx_dcx):
@@ -307,9 +315,9 @@ class Wheelset(Fmi2Slave):
         super()._set_fmu_state({k: v for k, v in state.items() if k not in
                                 ("cx", "omega", "x", "speed", "T")})
 
-    def to_xml(self, model_options=dict()):
+    def to_xml(self, model_options=None):
         """pythonfmu's description plus units, bounds and the output dependencies."""
-        root = super().to_xml(model_options)
+        root = super().to_xml(model_options or {})
         used = [u for u in _UNITS if any(spec[2] == u for spec in _VARIABLES.values())]
         units = root.makeelement("UnitDefinitions", {})
         for u in used:
