@@ -143,7 +143,7 @@ def _relative(a, b):
     return np.abs(a - b) / np.abs(b)
 
 
-def test_wheelset_fmu_description(fmus):
+def test_wheelset_fmu_description(fmus, tmp_path):
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
@@ -160,6 +160,13 @@ def test_wheelset_fmu_description(fmus):
     assert md.outputs and all(u.dependencies == [] for u in md.outputs)
     with zipfile.ZipFile(wheelset) as z:
         assert z.read("resources/slavemodule.txt").decode().strip() == "torcreep_wheelset"
+    # the GUID comes from the description's content: a second build has the same one
+    from pythonfmu import FmuBuilder
+
+    again = FmuBuilder.build_FMU(ROOT / "examples" / "closed_loop" / "torcreep_wheelset.py",
+                                 dest=tmp_path / "Wheelset.fmu", canGetAndSetFMUstate=True,
+                                 canSerializeFMUstate=True)
+    assert read_model_description(str(again)).guid == md.guid
 
 
 def test_wheelset_fmu_rejects_bad_parameters_and_inputs(fmus):

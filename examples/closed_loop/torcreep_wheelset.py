@@ -15,8 +15,10 @@ name ``torcreep_wheelset`` is unique for the same reason.
 
 from __future__ import annotations
 
+import hashlib
 import math
-from xml.etree.ElementTree import SubElement
+import uuid
+from xml.etree.ElementTree import SubElement, tostring
 
 from pythonfmu import (
     Boolean,
@@ -343,4 +345,11 @@ class Wheelset(Fmi2Slave):
         initial = SubElement(structure, "InitialUnknowns")
         for index in outputs:
             SubElement(initial, "Unknown", {"index": str(index)})
+        # a GUID from the description's content: two builds of the same source agree
+        root.set("guid", "")
+        stamp = root.attrib.pop("generationDateAndTime", None)
+        root.set("guid", str(uuid.uuid5(uuid.NAMESPACE_URL, "torcreep-wheelset:" + hashlib.sha256(
+            tostring(root)).hexdigest())))
+        if stamp is not None:
+            root.set("generationDateAndTime", stamp)
         return root
