@@ -106,7 +106,7 @@ def fmus(tmp_path_factory):
 def reference(fmus):
     """The 0.1 ms explicit run (40 000 steps), shared by the comparisons."""
     res = run_fmpy.simulate(*fmus, 1e-4, STOP, implicit=False)
-    assert res.status == "ok" and res.stiffness == "none"
+    assert res.status == "ok"
     return res
 
 
@@ -270,13 +270,21 @@ def test_explicit_coupling_limit_is_tau(fmus, factor, stable):
     assert (np.max(cx) <= 0.0) == stable  # unstable: oscillates through zero
 
 
-def test_ignoring_the_force_lag_oscillates(fmus):
+def test_ignoring_the_force_lag_oscillates(fmus, reference):
     # Linearising about the present creepage (force_lag = 0) instead of the one TorCreep
-    # computed Fx from: e_n+1 = e_n - a e_n-1 with a = (h/tau)/(1 + h/tau) = 0.957, a slow
-    # (|z| = 0.98) oscillation at 10 ms: cx swings through zero although the torque drives.
-    res = run_fmpy.simulate(*fmus, 0.01, 1.0, implicit=True,
+    # computed Fx from: e_n+1 = e_n - a e_n-1 with a = (h/tau)/(1 + h/tau) = 0.957, a slowly
+    # damped oscillation (|z| = 0.98 per 10 ms step, period about 6 steps) about the
+    # reference, where force_lag = 1 gives 0.2 % and no oscillation. Measured: 11 % off
+    # at 0.1 s, 65 sign changes of the error over 0.1-4 s.
+    res = run_fmpy.simulate(*fmus, 0.01, STOP, implicit=True,
                             wheelset_params={"force_lag": 0}, stiffness=STIFFNESS)
-    assert res.status == "ok" and np.max(res["wheelset.cx"]) > 0
+    assert res.status == "ok"
+    t, cx = res["time"], res["wheelset.cx"]
+    ref = reference["wheelset.cx"][::100]
+    early = (t >= SETTLED) & (t <= 1.0)
+    assert _relative(cx[early], ref[early]).max() > 0.05
+    after = t >= SETTLED
+    assert np.count_nonzero(np.diff(np.sign(cx[after] - ref[after]))) > 20
 
 
 def test_stiffness_output_agrees_with_differences_in_the_loop(fmus, implicit_10ms):

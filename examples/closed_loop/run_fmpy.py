@@ -151,8 +151,9 @@ def simulate(rail_fmu, wheelset_fmu, step_size, stop_time=4.0, implicit=True,
     stiffness : str
         Where the wheelset's dFx_dcx comes from: "output" (TorCreep's
         ``wheel[1].dFx_dcx``), "differences" (central differences through the
-        rail's FMU state, :func:`_stiffness_by_differences`), "auto" (the output
-        if the FMU has it, else differences; none when explicit).
+        rail's FMU state, :func:`_stiffness_by_differences`), "none", or "auto":
+        the output if the FMU has it, else differences when implicit, else none.
+        (An explicit wheelset ignores its stiffness input.)
 
     Returns
     -------
