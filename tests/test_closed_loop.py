@@ -9,6 +9,7 @@ tau = J v / (R^2 |k0|) = 0.448 ms.
 
 import math
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -167,6 +168,10 @@ def test_wheelset_fmu_description(fmus, tmp_path):
                                  dest=tmp_path / "Wheelset.fmu", canGetAndSetFMUstate=True,
                                  canSerializeFMUstate=True)
     assert read_model_description(str(again)).guid == md.guid
+    exe = shutil.which("fmutool") or str(Path(sys.executable).parent / "fmutool")
+    r = subprocess.run([exe, "-input", str(wheelset), "-check"], capture_output=True, text=True,
+                       check=False)
+    assert r.returncode == 0 and "No semantic error" in r.stdout + r.stderr, r.stdout + r.stderr
 
 
 def test_wheelset_fmu_rejects_bad_parameters_and_inputs(fmus):
