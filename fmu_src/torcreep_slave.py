@@ -17,7 +17,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
-from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
+from torcreep.cosim import INPUTS, OUTPUTS, RailCoSimulation, RailParameters
 from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
 
 
@@ -39,7 +39,7 @@ class TorCreep(Fmi2Slave):
         self.model = None
         self.specs = variable_specs(n_wheels)
         self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = np.zeros((6, n_wheels))
+        self.y = np.zeros((len(OUTPUTS), n_wheels))
         register_variables(self, self.specs)
 
     _GLOBALS = {"applied_mass": "applied", "consumed_mass": "consumed",
@@ -49,36 +49,35 @@ class TorCreep(Fmi2Slave):
     def global_value(self, name):
         return 0 if self.model is None else getattr(self.model, self._GLOBALS[name])
 
-    def to_xml(self, model_options=dict()):
-        return complete_model_description(super().to_xml(model_options), self.specs)
+    def to_xml(self, model_options=None):
+        # the state options are part of the description the GUID is derived from
+        options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
+                   **(model_options or {})}
+        root = complete_model_description(super().to_xml(options), self.specs)
+        self.guid = root.get("guid")
+        return root
 
     def exit_initialization_mode(self):
         try:
             self.model = RailCoSimulation(self.params, self.n_wheels)
-        except ValueError as exc:  # a bad parameter: say which, then fail initialisation
-            self.log(f"parameter error: {exc}", Fmi2Status.error)
+            self.y = self.model.out
+            self.model.place(self.u)
+        except ValueError as exc:  # a bad parameter or start value: say which, then fail
+            self.log(f"initialisation error: {exc}", Fmi2Status.error)
             raise
-        self.y = self.model.out
-        problems = self.model.check_inputs(self.u)
-        if problems:
-            self.log("; ".join(problems), Fmi2Status.error)
-            raise ValueError("; ".join(problems))
-        self.model.place(self.u)
         self._flush()
 
     def do_step(self, current_time, step_size):
-        problems = self.model.check_inputs(self.u)
-        if problems:  # Discard, state untouched: the instance lives on
-            for text in problems:
-                self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
-            return False
-        try:
-            self.model.advance(self.u)
+        try:  # atomic: on any problem or exception the model's state is unchanged
+            problems = self.model.step(self.u)
         except Exception:  # never let an exception kill the host's instance
-            self.log("internal error, step discarded: " + traceback.format_exc(), Fmi2Status.error)
+            self.log("internal error, step discarded (state unchanged): " + traceback.format_exc(),
+                     Fmi2Status.error)
             return False
+        for text in problems:
+            self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
         self._flush()
-        return True
+        return not problems
 
     def _flush(self):
         while self.model.messages:
@@ -92,12 +91,15 @@ class TorCreep(Fmi2Slave):
     def _set_fmu_state(self, state):
         state = dict(state)
         model_state = state.pop("__model__", None)
-        super()._set_fmu_state(state)
+        super()._set_fmu_state(state)  # parameters and inputs, through their setters
         if model_state is None:
             self.model = None
-            self.y = np.zeros((6, self.n_wheels))
+            self.y = np.zeros((len(OUTPUTS), self.n_wheels))
             return
+        # the model keeps a copy of the parameters it was built from: rebuild whenever the
+        # restored ones differ (the pre-conditioning is not re-run: the state replaces it)
         if self.model is None or self.model.p != self.params:
-            self.model = RailCoSimulation(self.params, self.n_wheels)
-        self.model.set_state(model_state)
+            self.model = RailCoSimulation(self.params, self.n_wheels, state=model_state)
+        else:
+            self.model.set_state(model_state)
         self.y = self.model.out

@@ -106,6 +106,27 @@ class Driver:
     def outputs(self, names):
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
 
+    def set_reals(self, names, values):
+        """One fmi2SetReal for many Real variables (as a multibody host sets its inputs)."""
+        self.fmu.setReal([self.vr[n] for n in names], [float(v) for v in values])
+
+    def serialized_state(self) -> bytes:
+        """The FMU state as fmi2SerializeFMUstate writes it."""
+        state = self.fmu.getFMUstate()
+        try:
+            return bytes(self.fmu.serializeFMUstate(state))
+        finally:
+            self.fmu.freeFMUstate(state)
+
+    def restore(self, blob: bytes, t: float) -> None:
+        """fmi2DeSerializeFMUstate + fmi2SetFMUstate; the host's clock goes back to ``t``."""
+        state = self.fmu.deSerializeFMUstate(blob)
+        try:
+            self.fmu.setFMUstate(state)
+        finally:
+            self.fmu.freeFMUstate(state)
+        self.t = t
+
     def close(self):
         try:
             self.fmu.terminate()

@@ -419,14 +419,17 @@ def test_eight_instances_in_one_process_stay_independent(fmu_path):
 def test_huge_finite_inputs_are_accepted_not_fatal():
     # The fast input screen sums the inputs; 1e308 + 1e308 overflows to inf,
     # which must send the step to the exact checks (no problem) rather than fail.
-    from torcreep.cosim import RailCoSimulation, RailParameters
+    from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
 
     m = RailCoSimulation(RailParameters(), 2)
-    u = np.zeros((6, 2))
+    u = np.zeros((len(INPUTS), 2))
     u[0] = 80e3
     u[5] = [-1e308, -1e308]
     m.place(u)
-    u[4] = [1e308, 1e308]  # spin: finite, unbounded
+    u[5] = [1e308, 1e308]  # positions: finite, unbounded, forward
     assert m.check_inputs(u) == []
     u[4, 1] = np.nan
     assert m.check_inputs(u) == ["wheel[2].spin = nan is not a finite number"]
+    u[4, 1] = 1e308  # spin: finite but beyond where the model makes sense
+    assert m.check_inputs(u) == [
+        "wheel[2].spin = 1e+308 1/m is outside the accepted range [-1000, 1000] 1/m"]

@@ -1,28 +1,35 @@
 """One rail with n wheels running over it: the stateful model behind the TorCreep FMU.
 
 It holds the track discretisation and the product masses, takes each wheel's
-load, speed, creepages and position every communication step, runs the
-interactions of the wheels that enter new track points (in the order they
-enter them) and computes the creep forces from each step's inputs with the
-latched friction. It only adapts the library's pure functions
-(:func:`torcreep.tor.wheel_rail_interaction`, :func:`torcreep.creep.tor_creep_force`),
-exactly as the field simulator does, so a wheel driven over the whole track
-reproduces :func:`torcreep.field.simulate_field` for the same passes.
+load, speed, creepages, position and (optionally) contact ellipse every
+communication step, runs the interactions of the wheels that enter new track
+points (in the order they enter them) and computes the creep forces from each
+step's inputs with the latched friction. It only adapts the library's pure
+functions (:func:`torcreep.tor.wheel_rail_interaction`,
+:func:`torcreep.polach.polach_creep_force_jacobian`: the forces and their
+creep stiffness), exactly as the field simulator
+does, so a wheel driven over the whole track reproduces
+:func:`torcreep.field.simulate_field` for the same passes.
+
+A step (:meth:`RailCoSimulation.step`) is atomic: it either commits every
+change or, on bad input, an output outside its declared bounds or an
+exception anywhere inside, leaves the state bit-identical.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from ._validation import check_range
 from .catalogue import get_product
 from .contact import shear_modulus
 from .creep import WheelRailGeometry, _kalker
 from .extensions import apply_to_scenario
 from .field import Applicator, FieldScenario, Traffic, simulate_field
-from .polach import PolachParameters, polach_creep_force
+from .polach import PolachParameters, polach_creep_force_jacobian
 from .tor import (
     calibration_problems,
     clean_friction_drift,
@@ -34,16 +41,21 @@ from .tor import (
     wheel_rail_interaction,
 )
 
-__all__ = ["RailParameters", "RailCoSimulation", "INPUTS", "OUTPUTS"]
+__all__ = ["RailParameters", "RailCoSimulation", "INPUTS", "OUTPUTS", "INPUT_RANGES",
+           "PARAMETER_RANGES", "SEMI_AXIS_RANGE", "ADHESION_MAX", "check_parameters"]
 
 #: Per-wheel inputs, in order: name, unit, description
 INPUTS = (
     ("Q", "N", "vertical wheel load (0 = wheel lift: no force, no interaction)"),
     ("v", "m/s", "rolling speed"),
-    ("cx", "1", "longitudinal creepage"),
-    ("cy", "1", "lateral creepage"),
-    ("spin", "1/m", "spin creepage"),
+    ("cx", "1", "longitudinal creepage (v_wheel_circumferential - v) / v, Kalker's sign"),
+    ("cy", "1", "lateral creepage: lateral slip velocity of the wheel / v"),
+    ("spin", "1/m", "spin creepage: wheel's spin angular velocity about the contact normal / v"),
     ("x", "m", "contact position along the rail measured from the applicator"),
+    ("a", "m", "contact semi-axis along the rolling direction from the host's contact model: "
+     "0 = the FMU's own Hertz ellipse, else 1e-6 to 1 m together with b"),
+    ("b", "m", "contact semi-axis across the rolling direction from the host's contact model: "
+     "0 = the FMU's own Hertz ellipse, else 1e-6 to 1 m together with a"),
 )
 #: Per-wheel outputs, in order: name, unit, description
 OUTPUTS = (
@@ -53,7 +65,69 @@ OUTPUTS = (
     ("adhesion", "1", "adhesion coefficient |F|/Q at this step's creepage"),
     ("m_rail", "kg", "product mass on the rail at the current contact, after this wheel's interaction"),
     ("m_wheel", "kg", "product mass on the wheel leaving the current contact"),
+    ("dFx_dcx", "N", "creep stiffness dFx/dcx at this step's working point (friction latched)"),
+    ("dFx_dcy", "N", "creep stiffness dFx/dcy at this step's working point (friction latched)"),
+    ("dFy_dcx", "N", "creep stiffness dFy/dcx at this step's working point (friction latched)"),
+    ("dFy_dcy", "N", "creep stiffness dFy/dcy at this step's working point (friction latched)"),
+    ("dFx_dspin", "N.m", "creep stiffness dFx/dspin at this step's working point (friction latched)"),
+    ("dFy_dspin", "N.m", "creep stiffness dFy/dspin at this step's working point (friction latched)"),
 )
+_ROW = {name: r for r, (name, _, _) in enumerate(INPUTS)}
+
+#: Accepted per-wheel inputs (lo, hi); both inclusive, every value finite. The limits
+#: lie where the model stops making physical sense, far outside any wheel-rail contact:
+#: 10 MN of wheel load (Hertz theory is elastic: ~1 MN already plasticises the rail
+#: head), 1 km/s of rolling speed, a spin of 1000 1/m (spin * a ~ 10: a contact ten
+#: times saturated by spin alone). Within them every output is finite and inside its
+#: declared bounds (the fuzz test); outside them the step is discarded, naming the input.
+INPUT_RANGES = {
+    "Q": (0.0, 1e7), "v": (0.0, 1e3), "cx": (-1.0, 1.0), "cy": (-1.0, 1.0),
+    "spin": (-1e3, 1e3), "x": (None, None), "a": (0.0, 1.0), "b": (0.0, 1.0),
+}
+#: A host's semi-axis is 0 (the FMU's own Hertz ellipse) or in this range [m]
+SEMI_AXIS_RANGE = (1e-6, 1.0)
+
+#: Upper bound of the adhesion output |F|/Q. Polach's force (R19) is bounded by
+#: mu Q [(2/pi)(1/2 + pi/2) + 2 (9/16) k_psi,max |K_M|max] with k_psi,max = 7.3
+#: (a/b -> inf), |K_M| <= sqrt(3)/8 (at eps_m = 1/sqrt 3) and |spin a| / s_c <= 2;
+#: mu <= 2. A larger value is round-off growing in Polach's formulas, never physics.
+ADHESION_MAX = 2.0 * (1.0 + 1.0 / math.pi + 2.0 * (9.0 / 16.0) * 7.3 * math.sqrt(3.0) / 8.0)
+
+#: Accepted parameter values (lo, hi), inclusive, finite. Where the library accepts
+#: any positive value the FMU sets a physical floor, so the declared min is the
+#: smallest accepted value. Cross-parameter rules checked on top (ValueError naming
+#: them): track_length >= 2 pi wheel_radius, mu_clean (and mu_clean + ext_drift) above
+#: the product's mu_TOR, ext_exp_pressure and ext_exp_creepage both negative or both >= 0.
+PARAMETER_RANGES = {
+    "dose": (1e-12, 1.0),
+    "apply_every": (1, None),
+    "apply_first_axle": (1, None),
+    "apply_last_axle": (0, None),
+    "pickup_efficiency": (1e-6, 1.0),
+    "track_length": (2.0 * math.pi * 0.01, 1e7),
+    "wheel_radius": (0.01, 10.0),
+    "rail_profile_radius": (0.01, 10.0),
+    "E": (1e6, 1e13),
+    "nu": (0.0, 0.5),
+    "mu_clean": (0.01, 2.0),
+    "polach_kA": (1e-6, 1.0),
+    "polach_kS": (1e-6, 1.0),
+    "polach_A": (0.0, 1.0),
+    "polach_B": (0.0, None),
+    "preceding_axles": (0, None),
+    "preceding_Q": INPUT_RANGES["Q"],
+    "preceding_v": INPUT_RANGES["v"],
+    "preceding_cx": INPUT_RANGES["cx"],
+    "ext_mass_scale": (1e-6, 1e6),
+    "ext_wander": (1e-6, 1.0),
+    "ext_exp_pressure": (-1.0, 20.0),
+    "ext_exp_creepage": (-1.0, 20.0),
+    "ext_drift": (-1.0, 1.0),
+    "ext_drift_axles": (1e-6, None),
+}
+_PARAM_UNITS = {"dose": "kg", "track_length": "m", "wheel_radius": "m",
+                "rail_profile_radius": "m", "E": "Pa", "polach_B": "s/m", "preceding_Q": "N",
+                "preceding_v": "m/s"}
 
 
 @dataclass
@@ -145,7 +219,28 @@ class RailParameters:
         return [f.name for f in fields(cls)]
 
 
+def check_parameters(p: RailParameters) -> None:
+    """Raise ValueError naming the first parameter outside :data:`PARAMETER_RANGES`.
+
+    Parameters
+    ----------
+    p : RailParameters
+        The parameters to check (the cross-parameter rules are checked where the
+        model is built, :class:`RailCoSimulation`).
+    """
+    for name, (lo, hi) in PARAMETER_RANGES.items():
+        value = getattr(p, name)
+        if isinstance(lo, int):
+            if not isinstance(value, int) or isinstance(value, bool) or value < lo:
+                raise ValueError(f"{name} = {value!r} is outside the accepted range: whole "
+                                 f"number >= {lo}")
+        else:
+            check_range(name, value, lo, hi, unit=_PARAM_UNITS.get(name, ""))
+
+
 _UNPLACED = -2
+#: Format tag of :meth:`RailCoSimulation.get_state` (a state of another format is refused)
+STATE_FORMAT = "torcreep.cosim/2"
 
 
 @dataclass
@@ -158,19 +253,56 @@ class _Wheel:
     axle: int = 0  # its axle number at the applicator (0: none)
 
 
+def _exact_add(partials: list, x: float) -> None:
+    """Add ``x`` to an exact sum kept as non-overlapping floats (Shewchuk 1997).
+
+    Each two-sum ``hi + lo == x + y`` is exact, so ``sum(partials)`` in exact
+    arithmetic stays the exact sum of everything added; ``math.fsum(partials)``
+    rounds it once. Shewchuk, J. R. (1997), Adaptive precision floating-point
+    arithmetic and fast robust geometric predicates, Discrete Comput. Geom. 18,
+    305-363, doi:10.1007/PL00009321 (the grow-expansion step).
+    """
+    i = 0
+    for y in partials:
+        if abs(x) < abs(y):
+            x, y = y, x
+        hi = x + y
+        lo = y - (hi - x)
+        if lo:
+            partials[i] = lo
+            i += 1
+        x = hi
+    partials[i:] = [x]
+
+
+def _exact_partials(values: list) -> list:
+    """Partials whose exact sum is the exact sum of ``values`` (repeated math.fsum)."""
+    parts: list = []
+    while True:
+        s = math.fsum(values + [-p for p in parts])  # the remainder, rounded
+        if s == 0.0:
+            return parts[::-1]  # increasing magnitude
+        parts.append(s)
+
+
 class RailCoSimulation:
     """The stateful rail: track state, wheels, ledger (see module docstring).
 
     Parameters
     ----------
     params : RailParameters
-        Validated on construction (ValueError naming the parameter).
+        Validated on construction (ValueError naming the parameter); the model
+        keeps its own copy, so later changes to ``params`` do not reach it.
     n_wheels : int
         Number of wheels on this rail.
+    state : dict, optional
+        A state from :meth:`get_state` to start from instead of the
+        pre-conditioned track (the pre-conditioning traffic is then not re-run).
     """
 
-    def __init__(self, params: RailParameters, n_wheels: int):
-        self.p = params
+    def __init__(self, params: RailParameters, n_wheels: int, state: dict | None = None):
+        check_parameters(params)
+        self.p = params = replace(params)  # a snapshot: the FMU's setters change the original
         self.n_wheels = n_wheels
         self.product = get_product(params.product, params.catalogue_file or None)
         self.geometry = WheelRailGeometry(params.wheel_radius, params.rail_profile_radius,
@@ -187,24 +319,30 @@ class RailCoSimulation:
                           self.geometry, self.polach), self.ext)
         self.product, self.applicator = self._scenario.product, self._scenario.applicator
         self.polach = self._scenario.polach
+        if self.ext.drift != 0.0:  # the clean friction the drift tends to
+            check_range("mu_clean + ext_drift", params.mu_clean + self.ext.drift,
+                        self.product.mu_TOR, 2.0, lo_open=True)
         self._exps = self._scenario.consumption_exponents
         self.dx = self.geometry.dx
         self.n_points = self._scenario.n_points
-        ca, cb = self.geometry.semi_axes(1.0)
+        ca, cb = self.geometry.semi_axes(1.0)  # a = ca Q^(1/3), b = cb Q^(1/3) (Hertz)
         self._ca, self._cb = float(ca), float(cb)
-        self._kalker = _kalker(self._ca / self._cb, params.nu)
         self._G = shear_modulus(params.E, params.nu)
+        self._kc: dict = {}  # Kalker's coefficients by a/b
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
         self.out = np.zeros((len(OUTPUTS), n_wheels))
-        self.reset_track()
+        if state is None:
+            self.reset_track()
+        else:
+            self.set_state(state)
 
     # --- state ------------------------------------------------------------------------
     def reset_track(self) -> None:
         """Rail masses after the pre-conditioning traffic; wheels not yet placed."""
         p = self.p
-        self.rail = np.zeros(self.n_points)
+        self.rail = [0.0] * self.n_points
         self.applied = self.consumed = self.carried_off = 0.0
         self.axles = 0
         self.m0 = 0.0
@@ -214,65 +352,110 @@ class RailCoSimulation:
                                        p.preceding_cx), p.track_length, self.geometry, self.polach,
                                consumption_exponents=self._exps)
             res = simulate_field(sc, keep=[], summaries=False, engine="diagonal")
-            self.rail = res.rail_final.copy()
-            self.applied = res.ledger["applied_kg"]
-            self.consumed = res.ledger["consumed_kg"]
-            self.carried_off = res.ledger["carried_off_kg"]
+            self.rail = [float(r) for r in res.rail_final]
+            self.applied = float(res.ledger["applied_kg"])
+            self.consumed = float(res.ledger["consumed_kg"])
+            self.carried_off = float(res.ledger["carried_off_kg"])
             self.axles = p.preceding_axles
             self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
+        self.out[:] = 0.0
+        self._mass_parts = _exact_partials(self.rail)
 
     def get_state(self) -> dict:
-        """The whole state as JSON-serialisable values."""
-        return {"rail": self.rail.tolist(), "applied": self.applied, "consumed": self.consumed,
-                "carried_off": self.carried_off, "axles": self.axles, "m0": self.m0,
+        """The whole state as JSON-serialisable values (copies, never views)."""
+        return {"format": STATE_FORMAT, "rail": list(self.rail), "applied": self.applied,
+                "consumed": self.consumed, "carried_off": self.carried_off, "axles": self.axles,
+                "m0": self.m0,
                 "wheels": [[w.point, w.x, w.m, w.mu, w.m_rail, w.axle] for w in self.wheels],
                 "out": self.out.tolist(), "warned": sorted(self._warned)}
 
     def set_state(self, s: dict) -> None:
-        """Restore a state from :meth:`get_state`."""
-        self.rail = np.array(s["rail"], dtype=float)
+        """Restore a state from :meth:`get_state` (of a model with the same parameters).
+
+        Everything that evolves is taken from ``s``; nothing of this instance's
+        own history survives (pending messages are dropped).
+        """
+        shape = (len(OUTPUTS), self.n_wheels)
+        if (s.get("format") != STATE_FORMAT or len(s["rail"]) != self.n_points
+                or len(s["wheels"]) != self.n_wheels or np.shape(s["out"]) != shape):
+            raise ValueError(
+                f"state does not fit this model (format {s.get('format')!r}, "
+                f"{len(s.get('rail', ()))} track points, {len(s.get('wheels', ()))} wheels; "
+                f"expected {STATE_FORMAT!r}, {self.n_points}, {self.n_wheels})")
+        self.rail = [float(r) for r in s["rail"]]
         self.applied, self.consumed = float(s["applied"]), float(s["consumed"])
         self.carried_off, self.axles, self.m0 = float(s["carried_off"]), int(s["axles"]), float(s["m0"])
         self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
                        for a, b, c, d, e, f in s["wheels"]]
-        self.out = np.array(s["out"], dtype=float)
+        self.out[...] = np.array(s["out"], dtype=float)  # in place: the slave reads this array
         self._warned = set(s["warned"])
+        self.messages.clear()
+        self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
+
+    def _wheel_masses(self) -> list:
+        n = self.n_points
+        return [w.m for w in self.wheels if 0 <= w.point < n]
 
     # --- ledger -----------------------------------------------------------------------
     @property
     def mass_on_track(self) -> float:
-        """Product on the rail plus on the wheels that are on the track. [kg]"""
-        on_wheels = [w.m for w in self.wheels if 0 <= w.point < self.n_points]
-        return math.fsum(self.rail.tolist() + on_wheels)
+        """Product on the rail plus on the wheels that are on the track. [kg]
+
+        Kept as an exact running sum of every change (O(1) per interaction):
+        equal to ``math.fsum(rail + masses of the wheels on the track)``.
+        """
+        return math.fsum(self._mass_parts)
+
+    def _book(self, new: float, old: float) -> None:
+        """Book the change of one mass from ``old`` to ``new`` in the running sum."""
+        if new != old:
+            _exact_add(self._mass_parts, new)
+            _exact_add(self._mass_parts, -old)
 
     # --- inputs -----------------------------------------------------------------------
     def check_inputs(self, u: np.ndarray) -> list[str]:
-        """Problems with this step's inputs (u: rows Q, v, cx, cy, spin, x), empty if none."""
-        Q, v, cx, cy, spin, x = u.tolist()
+        """Problems with this step's inputs (rows as :data:`INPUTS`), empty if none."""
+        Q, v, cx, cy, spin, x, a, b = u.tolist()
+        q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
         # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
         # which the exact checks below then clear) makes the sum non-finite
-        if (math.isfinite(sum(Q + v + cx + cy + spin + x))
-                and min(Q) >= 0.0 and min(v) >= 0.0 and max(map(abs, cx + cy)) <= 1.0
+        if (math.isfinite(sum(Q + v + cx + cy + spin + x + a + b))
+                and min(Q) >= 0.0 and max(Q) <= q_hi and min(v) >= 0.0 and max(v) <= v_hi
+                and max(map(abs, cx + cy)) <= 1.0 and max(map(abs, spin)) <= s_hi
+                and not any(a) and not any(b)
                 and all(w.point == _UNPLACED or xk >= w.x for w, xk in zip(self.wheels, x))):
             return []  # the common case, without building messages
         problems = []
-        names = [n for n, _, _ in INPUTS]
+        units = {name: unit for name, unit, _ in INPUTS}
         for k in range(self.n_wheels):
-            for r, name in enumerate(names):
+            bad = set()
+            for name, r in _ROW.items():
                 val = float(u[r, k])
                 if not math.isfinite(val):
                     problems.append(f"wheel[{k + 1}].{name} = {val!r} is not a finite number")
-            Q, v, cx, cy, x = (float(u[r, k]) for r in (0, 1, 2, 3, 5))
-            if Q < 0:
+                    bad.add(name)
+            Q, v, cx, cy, spin, x, a, b = (float(u[r, k]) for r in range(len(INPUTS)))
+            if "Q" not in bad and Q < 0:
                 problems.append(f"wheel[{k + 1}].Q = {Q!r} N is negative (accepted: >= 0)")
-            if v < 0:
+            if "v" not in bad and v < 0:
                 problems.append(f"wheel[{k + 1}].v = {v!r} m/s is negative (accepted: >= 0)")
             for name, c in (("cx", cx), ("cy", cy)):
-                if abs(c) > 1:
+                if name not in bad and abs(c) > 1:
                     problems.append(f"wheel[{k + 1}].{name} = {c!r} is outside the accepted range [-1, 1]")
+            for name, val in (("Q", Q), ("v", v), ("spin", spin)):
+                lo, hi = INPUT_RANGES[name]
+                if name not in bad and (val > hi or (name == "spin" and val < lo)):
+                    problems.append(f"wheel[{k + 1}].{name} = {val!r} {units[name]} is outside "
+                                    f"the accepted range [{lo:g}, {hi:g}] {units[name]}")
+            if not ({"a", "b"} & bad) and (a or b):
+                lo, hi = SEMI_AXIS_RANGE
+                if not (lo <= a <= hi and lo <= b <= hi):
+                    problems.append(f"wheel[{k + 1}].a = {a!r} m, wheel[{k + 1}].b = {b!r} m: "
+                                    f"the host's contact semi-axes must both be 0 (the FMU's "
+                                    f"own Hertz ellipse) or both in [{lo:g}, {hi:g}] m")
             w = self.wheels[k]
-            if w.point != _UNPLACED and x < w.x:
+            if "x" not in bad and w.point != _UNPLACED and x < w.x:
                 problems.append(f"wheel[{k + 1}].x = {x!r} m jumps backwards from {w.x!r} m "
                                 "(positions must not decrease)")
         return problems
@@ -284,51 +467,142 @@ class RailCoSimulation:
             return self.n_points
         return min(int(x // self.dx), self.n_points - 1)
 
+    def _contacts(self, u: np.ndarray, cols: list) -> list:
+        """Per wheel (a, b, c11, c22, c23) of this step, None for a lifted wheel.
+
+        The host's semi-axes where given, else Hertz: a = ca Q^(1/3), b = cb
+        Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
+        """
+        Qs, As, Bs = cols[0], cols[_ROW["a"]], cols[_ROW["b"]]
+        q3 = None
+        out = []
+        for k in range(self.n_wheels):
+            if Qs[k] <= 0.0:
+                out.append(None)
+                continue
+            a = As[k]
+            if a > 0.0:
+                b = Bs[k]
+            else:
+                if q3 is None:
+                    q3 = np.cbrt(u[0]).tolist()
+                a, b = self._ca * q3[k], self._cb * q3[k]
+            ratio = a / b
+            kc = self._kc.get(ratio)
+            if kc is None:
+                if len(self._kc) > 4096:  # a host's ellipse changes every step
+                    self._kc.clear()
+                kc = self._kc[ratio] = _kalker(ratio, self.p.nu)
+            out.append((a, b) + kc)
+        return out
+
     # --- one communication step --------------------------------------------------------
     def place(self, u: np.ndarray) -> None:
         """Put the wheels at their start positions (end of FMU initialisation).
 
         A wheel that starts on the track meets its point there (front wheel
         first) without passing the applicator: it is not counted as an axle
-        and carries no product.
+        and carries no product. Raises ValueError for bad inputs or outputs.
         """
-        order = sorted(range(self.n_wheels), key=lambda k: -float(u[5, k]))
-        for k in order:
+        problems = self.check_inputs(u)
+        if problems:
+            raise ValueError("; ".join(problems))
+        cols = u.tolist()
+        contacts = self._contacts(u, cols)
+        xs = cols[_ROW["x"]]
+        for k in sorted(range(self.n_wheels), key=lambda k: -xs[k]):
             w = self.wheels[k]
-            w.x = float(u[5, k])
+            w.x = xs[k]
             new = self._point_of(w.x)
             w.point = new
             if 0 <= new < self.n_points:
-                self._enter(k, new, u)
-        self._forces(u)
+                self._enter(k, new, cols, contacts)
+        out, problems = self._outputs(cols, contacts, True)
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.out.T[...] = out
 
-    def advance(self, u: np.ndarray) -> None:
-        """Move the wheels to this step's positions, run the interactions, compute the outputs.
-
-        ``u`` must have passed :meth:`check_inputs`. The points a wheel enters
-        during the step are met in the order of their crossing times (linear
-        motion within the step), across all wheels.
-        """
+    def _events(self, xs: list) -> list:
+        """The points the wheels enter on their way to ``xs``, in crossing order."""
         events = []
+        n = self.n_points
         for k, w in enumerate(self.wheels):
-            x1 = float(u[5, k])
+            x1 = xs[k]
             new = self._point_of(x1)
             if new > w.point:
                 x0, span = w.x, x1 - w.x
-                for i in range(w.point + 1, min(new, self.n_points - 1) + 1):
+                for i in range(w.point + 1, min(new, n - 1) + 1):
                     events.append(((max(i * self.dx, 0.0) - x0) / span, -x1, k, i))
-                if new >= self.n_points:
-                    events.append(((self.p.track_length - x0) / span, -x1, k, self.n_points))
-            w.x = x1
-        if events:
-            events.sort()
-            for _, _, k, i in events:
-                self._enter(k, i, u)
-        self._forces(u)
+                if new >= n:
+                    events.append(((self.p.track_length - x0) / span, -x1, k, n))
+        events.sort()
+        return events
 
-    def _enter(self, k: int, i: int, u: np.ndarray) -> None:
+    def step(self, u: np.ndarray) -> list[str]:
+        """One communication step, atomic: move, interact, compute the outputs.
+
+        Returns the problems that make the host discard the step (bad inputs,
+        an output outside its declared bounds), each naming the wheel input;
+        then nothing has changed. An exception raised anywhere inside also
+        leaves the state bit-identical before it propagates. The points the
+        wheels enter during the step are met in the order of their crossing
+        times (linear motion within the step), across all wheels.
+        """
+        problems = self.check_inputs(u)
+        if problems:
+            return problems
+        cols = u.tolist()
+        events = self._events(cols[_ROW["x"]])
+        saved = self._save(events) if events else None
+        try:
+            contacts = self._contacts(u, cols)
+            for _, _, k, i in events:
+                self._enter(k, i, cols, contacts)
+            out, problems = self._outputs(cols, contacts, bool(events))
+        except BaseException:
+            if saved is not None:
+                self._restore(saved)
+            raise
+        if problems:
+            if saved is not None:
+                self._restore(saved)
+            return problems
+        for w, x in zip(self.wheels, cols[_ROW["x"]]):  # commit
+            w.x = x
+        self.out.T[...] = out
+        return []
+
+    def advance(self, u: np.ndarray) -> None:
+        """:meth:`step`, raising ValueError for its problems (the state is then untouched)."""
+        problems = self.step(u)
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def _save(self, events: list) -> tuple:
+        """What a step with these events may change: the wheels, the points touched, the ledger."""
+        touched = {i for _, _, _, i in events if i < self.n_points}
+        touched.add(0)  # the applicator's point
+        rail = self.rail
+        return ([(w.point, w.m, w.mu, w.m_rail, w.axle) for w in self.wheels],
+                [(i, rail[i]) for i in touched],
+                (self.applied, self.consumed, self.carried_off, self.axles, self.m0),
+                list(self._mass_parts), set(self._warned), len(self.messages))
+
+    def _restore(self, saved: tuple) -> None:
+        wheels, rail, ledger, parts, warned, n_messages = saved
+        for w, (point, m, mu, m_rail, axle) in zip(self.wheels, wheels):
+            w.point, w.m, w.mu, w.m_rail, w.axle = point, m, mu, m_rail, axle
+        for i, value in rail:
+            self.rail[i] = value
+        self.applied, self.consumed, self.carried_off, self.axles, self.m0 = ledger
+        self._mass_parts, self._warned = parts, warned
+        del self.messages[n_messages:]
+
+    def _enter(self, k: int, i: int, cols: list, contacts: list) -> None:
         w = self.wheels[k]
+        rail = self.rail
         if i >= self.n_points:  # leaves the track, carrying its product off
+            self._book(0.0, w.m)
             self.carried_off += w.m
             w.point, w.m, w.mu, w.m_rail = self.n_points, 0.0, self.p.mu_clean, 0.0
             return
@@ -338,16 +612,19 @@ class RailCoSimulation:
             ap = self.applicator
             last = ap.last_pass or a
             if a >= ap.first_pass and a <= last and (a - ap.first_pass) % ap.every == 0:
-                self.rail[0] += ap.band_mass
+                old = rail[0]
+                rail[0] = old + ap.band_mass
+                self._book(rail[0], old)
                 self.applied += ap.band_mass
                 self.m0 = ap.band_mass
         w.point = i
-        Q, cx, cy = float(u[0, k]), float(u[2, k]), float(u[3, k])
+        Q = cols[0][k]
         if Q <= 0.0:  # wheel lift: no interaction
-            w.mu, w.m_rail = self._mu_clean(w), float(self.rail[i])
+            w.mu, w.m_rail = self._mu_clean(w), rail[i]
             return
-        q3 = Q ** (1.0 / 3.0)
-        p_mean = Q / (math.pi * self._ca * self._cb * q3 * q3)
+        cx, cy = cols[2][k], cols[3][k]
+        a, b = contacts[k][0], contacts[k][1]
+        p_mean = Q / (math.pi * a * b)  # R9
         self._calibration(p_mean, math.hypot(cx, cy))
         if self._exps is None:
             f_p = float(pressure_factor(p_mean, self.product.kp))
@@ -355,12 +632,15 @@ class RailCoSimulation:
         else:  # consumption_nonlinearity
             f_p = float(pressure_factor_power(p_mean, self._exps[0]))
             f_c = float(creepage_factor_power(cx, cy, self._exps[1]))
-        r, m_w, dm, mu = wheel_rail_interaction(float(self.rail[i]), w.m, i + 1.0, self.m0,
+        r, m_w, dm, mu = wheel_rail_interaction(rail[i], w.m, i + 1.0, self.m0,
                                                 self.product, self._mu_clean(w), f_p, f_c,
                                                 check=False)
-        self.rail[i] = r
+        r, m_w = float(r), float(m_w)
+        self._book(r, rail[i])
+        self._book(m_w, w.m)
+        rail[i] = r
         self.consumed += float(dm)
-        w.m, w.mu, w.m_rail = float(m_w), float(mu), float(r)
+        w.m, w.mu, w.m_rail = m_w, float(mu), r
 
     def _mu_clean(self, w) -> float:
         """Clean friction this wheel sees (clean_friction_drift: by its axle number)."""
@@ -377,35 +657,78 @@ class RailCoSimulation:
                 self._warned.add(cause)
                 self.messages.append(text + " (warned once)")
 
-    def _forces(self, u: np.ndarray) -> None:
-        out, mu_clean = self.out, self.p.mu_clean
-        c11, c22, c23 = self._kalker
-        Qs, vs, cxs, cys, spins, _ = u.tolist()  # Python floats: fast scalar arithmetic
-        n = self.n_points
-        drift = self.ext.drift != 0.0
+    def _polach_for(self, w):
+        """Polach parameters of the clean curve this wheel sees, and its mu_clean."""
+        if self.ext.drift == 0.0:
+            return self.polach, self.p.mu_clean
+        mu_c = self._mu_clean(w)  # changes per axle only: reuse the parameters
+        polach = self._drift_polach.get(mu_c)
+        if polach is None:
+            if len(self._drift_polach) > 64:
+                self._drift_polach.clear()
+            p0 = self.polach
+            polach = self._drift_polach[mu_c] = PolachParameters(mu_c, p0.kA, p0.kS, p0.A, p0.B)
+        return polach, mu_c
+
+    def _outputs(self, cols: list, contacts: list, ledger: bool):
+        """This step's outputs (one tuple per wheel, in :data:`OUTPUTS` order) and their problems.
+
+        Reads the state, changes nothing. Every output must be finite and inside
+        its declared bounds; a problem names the wheel and its inputs.
+        """
+        out = []
+        problems = []
+        Qs, vs, cxs, cys, spins = cols[0], cols[1], cols[2], cols[3], cols[4]
+        n, G = self.n_points, self._G
+        no_drift = self.ext.drift == 0.0
         for k, w in enumerate(self.wheels):
-            Q = Qs[k]
             on_track = 0 <= w.point < n
-            mu_c, polach = mu_clean, self.polach
-            if drift:  # the clean curve at this wheel's clean friction (changes per axle only)
-                mu_c = self._mu_clean(w)
-                polach = self._drift_polach.get(mu_c)
-                if polach is None:
-                    if len(self._drift_polach) > 64:
-                        self._drift_polach.clear()
-                    p0 = self.polach
-                    polach = self._drift_polach[mu_c] = PolachParameters(mu_c, p0.kA, p0.kS,
-                                                                         p0.A, p0.B)
+            polach, mu_c = (self.polach, self.p.mu_clean) if no_drift else self._polach_for(w)
             mu = w.mu if on_track else mu_c
-            if Q > 0.0:
-                q3 = Q ** (1.0 / 3.0)
-                Fx, Fy = polach_creep_force(Q, vs[k], cxs[k], cys[k], spins[k], self._ca * q3,
-                                            self._cb * q3, c11, c22, c23, self._G, polach,
-                                            check=False)
-                Fx, Fy = scale_creep_curve(Fx, mu, mu_c), scale_creep_curve(Fy, mu, mu_c)
+            c = contacts[k]
+            if c is not None:
+                Q = Qs[k]
+                a, b, c11, c22, c23 = c
+                # forces (bit-identical to polach_creep_force) and creep stiffness, the clean
+                # curve scaled by mu/mu_clean (Eq. 2; mu is latched, not a function of creepage)
+                try:
+                    J = polach_creep_force_jacobian(Q, vs[k], cxs[k], cys[k], spins[k], a, b,
+                                                    c11, c22, c23, G, polach, check=False)
+                except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
+                    J = (math.nan,) * 8
+                scale = scale_creep_curve(1.0, mu, mu_c)  # F (mu/mu_c), Eq. 2, one division
+                Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = J
+                Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = (
+                    Fx * scale, Fy * scale, kxx * scale, kxy * scale, kyx * scale, kyy * scale,
+                    kxs * scale, kys * scale)
                 adh = math.hypot(Fx, Fy) / Q
             else:
-                Fx = Fy = adh = 0.0
-            out[0, k], out[1, k], out[2, k], out[3, k] = Fx, Fy, mu, adh
-            out[4, k] = w.m_rail if on_track else 0.0
-            out[5, k] = w.m if on_track else 0.0
+                Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = 0.0
+            m_rail, m_wheel = (w.m_rail, w.m) if on_track else (0.0, 0.0)
+            values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys)
+            out.append(values)
+            # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
+            if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < math.inf
+                    and 0.0 <= m_wheel < math.inf
+                    and math.isfinite(kxx + kxy + kyx + kyy + kxs + kys)):
+                problems.append(self._output_problem(k, values, cols))
+        if ledger and not all(0.0 <= m < math.inf for m in (
+                self.applied, self.consumed, self.carried_off, self.mass_on_track)):
+            problems.append(f"the ledger left its bounds (applied {self.applied!r}, consumed "
+                            f"{self.consumed!r}, carried off {self.carried_off!r}, on track "
+                            f"{self.mass_on_track!r} kg) at this step's inputs")
+        return out, problems
+
+    def _output_problem(self, k: int, values, cols: list) -> str:
+        bounds = {"adhesion": (0.0, ADHESION_MAX), "mu": (0.0, 2.0),
+                  "m_rail": (0.0, math.inf), "m_wheel": (0.0, math.inf)}
+        bad = []
+        for (name, _, _), value in zip(OUTPUTS, values):
+            lo, hi = bounds.get(name, (-math.inf, math.inf))
+            if not (math.isfinite(value) and lo <= value <= hi):
+                bad.append(f"wheel[{k + 1}].{name} = {value!r}")
+        inputs = ", ".join(f"wheel[{k + 1}].{name} = {cols[r][k]!r}" + (f" {unit}" if unit != "1"
+                                                                           else "")
+                           for r, (name, unit, _) in enumerate(INPUTS) if name != "x")
+        return (f"{' and '.join(bad)} would leave the declared bounds or be no finite number "
+                f"(the model's numerical range ends before these inputs: {inputs})")

@@ -3,19 +3,22 @@
 One table (:func:`variable_specs`) names every variable with its type,
 causality, variability, unit, bounds and description. The slave registers
 from it, and :func:`complete_model_description` adds what pythonfmu 0.7 does
-not write: ``UnitDefinitions``, ``unit``/``min``/``max`` on every Real, and
-``ModelStructure/InitialUnknowns``.
+not write: ``UnitDefinitions``, ``unit``/``min``/``max`` on every Real, the
+outputs' ``dependencies``, ``ModelStructure/InitialUnknowns`` and a GUID derived
+from the description's content.
 """
 
 from __future__ import annotations
 
+import copy
+import uuid
 from dataclasses import dataclass
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element, SubElement, tostring
 
-from .cosim import INPUTS, OUTPUTS, RailParameters
+from .cosim import ADHESION_MAX, INPUT_RANGES, INPUTS, OUTPUTS, PARAMETER_RANGES, RailParameters
 
 __all__ = ["VariableSpec", "variable_specs", "register_variables", "complete_model_description",
-           "UNITS", "DEFAULT_POSITIONS", "GLOBAL_OUTPUTS"]
+           "output_dependencies", "content_guid", "UNITS", "DEFAULT_POSITIONS", "GLOBAL_OUTPUTS"]
 
 # unit: SI base-unit exponents (FMI 2.0 spec, section 2.2.2)
 UNITS = {
@@ -26,6 +29,7 @@ UNITS = {
     "Pa": {"kg": 1, "m": -1, "s": -2},
     "m/s": {"m": 1, "s": -1},
     "1/m": {"m": -1},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
     "s/m": {"m": -1, "s": 1},
 }
 
@@ -33,52 +37,56 @@ UNITS = {
 #: centres 17.5 m apart), 1 m before the applicator; more wheels continue the pattern. [m]
 DEFAULT_POSITIONS = (-1.0, -3.5, -18.5, -21.0)
 
-# name: (unit, min, max, description) — parameters, in RailParameters' order
+# name: (unit, description) — parameters, in RailParameters' order; their min and max are
+# the accepted range, torcreep.cosim.PARAMETER_RANGES (one table for checks and description)
 _PARAM_META = {
-    "product": ("", None, None, "TOR product: FM-A, FM-B, TOR-oil, TOR-grease, TOR-hybrid, "
-                "or a name from catalogue_file"),
-    "catalogue_file": ("", None, None, "path of a user product catalogue (TOML); empty for "
-                       "the built-in Tables 7 and 8"),
-    "dose": ("kg", 0.0, None, "product mass per applicator activation"),
-    "apply_every": ("", 1, None, "apply before every n-th axle passing the applicator"),
-    "apply_first_axle": ("", 1, None, "first axle that gets an application"),
-    "apply_last_axle": ("", 0, None, "last axle that may get an application (0 = no limit)"),
-    "pickup_efficiency": ("1", 0.0, 1.0, "share of the dose that lands in the running band"),
-    "track_length": ("m", 0.0, None, "track length behind the applicator (at least one wheel "
-                     "circumference)"),
-    "wheel_radius": ("m", 0.0, None, "wheel rolling radius; track points are 2*pi*R apart"),
-    "rail_profile_radius": ("m", 0.0, None, "rail head transverse profile radius"),
-    "E": ("Pa", 0.0, None, "Young's modulus of wheel and rail"),
-    "nu": ("1", 0.0, 0.5, "Poisson's ratio of wheel and rail"),
-    "mu_clean": ("1", 0.0, 2.0, "friction coefficient of clean rail"),
-    "polach_kA": ("1", 0.0, 1.0, "Polach reduction factor in the area of adhesion"),
-    "polach_kS": ("1", 0.0, 1.0, "Polach reduction factor in the area of slip"),
-    "polach_A": ("1", 0.0, 1.0, "Polach ratio of friction at infinite slip velocity to mu_clean"),
-    "polach_B": ("s/m", 0.0, None, "Polach rate of friction decrease with slip velocity"),
-    "preceding_axles": ("", 0, None, "axles that passed before t = 0 (pre-conditioning traffic, "
+    "product": ("", "TOR product: FM-A, FM-B, TOR-oil, TOR-grease, TOR-hybrid, or a name from "
+                "catalogue_file"),
+    "catalogue_file": ("", "path of a user product catalogue (TOML); empty for the built-in "
+                       "Tables 7 and 8"),
+    "dose": ("kg", "product mass per applicator activation"),
+    "apply_every": ("", "apply before every n-th axle passing the applicator"),
+    "apply_first_axle": ("", "first axle that gets an application"),
+    "apply_last_axle": ("", "last axle that may get an application (0 = no limit)"),
+    "pickup_efficiency": ("1", "share of the dose that lands in the running band"),
+    "track_length": ("m", "track length behind the applicator, at least one wheel circumference "
+                     "2*pi*wheel_radius (min: the circumference of the smallest wheel)"),
+    "wheel_radius": ("m", "wheel rolling radius; track points are 2*pi*R apart"),
+    "rail_profile_radius": ("m", "rail head transverse profile radius"),
+    "E": ("Pa", "Young's modulus of wheel and rail"),
+    "nu": ("1", "Poisson's ratio of wheel and rail"),
+    "mu_clean": ("1", "friction coefficient of clean rail; above the product's mu_TOR"),
+    "polach_kA": ("1", "Polach reduction factor in the area of adhesion"),
+    "polach_kS": ("1", "Polach reduction factor in the area of slip"),
+    "polach_A": ("1", "Polach ratio of friction at infinite slip velocity to mu_clean"),
+    "polach_B": ("s/m", "Polach rate of friction decrease with slip velocity"),
+    "preceding_axles": ("", "axles that passed before t = 0 (pre-conditioning traffic, "
                         "simulated at initialisation)"),
-    "preceding_Q": ("N", 0.0, None, "wheel load of the pre-conditioning axles"),
-    "preceding_v": ("m/s", 0.0, None, "speed of the pre-conditioning axles"),
-    "preceding_cx": ("1", -1.0, 1.0, "longitudinal creepage of the pre-conditioning axles"),
-    "ext_mass_scale": ("1", 0.0, None, "extension applied_mass_scale: mass reaching the contact "
-                       "= ext_mass_scale x dose (1 = the report's model)"),
-    "ext_wander": ("1", 0.0, 1.0, "extension lateral_wander: share of each pass meeting the "
-                   "product band; pick-up and transfer scale by it (1 = none)"),
-    "ext_exp_pressure": ("1", -1.0, 20.0, "extension consumption_nonlinearity: f_p = "
-                         "(p_m/1178 MPa)^a; negative keeps Eq. 5"),
-    "ext_exp_creepage": ("1", -1.0, 20.0, "extension consumption_nonlinearity: f_c = (c/0.01)^a; "
-                         "negative keeps Eq. 6"),
-    "ext_drift": ("1", -1.0, 1.0, "extension clean_friction_drift: mu_clean rises by "
-                  "ext_drift (1 - exp(-axle/ext_drift_axles)) (0 = none)"),
-    "ext_drift_axles": ("1", 0.0, None, "extension clean_friction_drift: axles of the drift"),
-    "model_file": ("", None, None, "a diagnosis's model.toml ([simulation]); replaces the ext_* "
-                   "values when given"),
+    "preceding_Q": ("N", "wheel load of the pre-conditioning axles"),
+    "preceding_v": ("m/s", "speed of the pre-conditioning axles"),
+    "preceding_cx": ("1", "longitudinal creepage of the pre-conditioning axles"),
+    "ext_mass_scale": ("1", "extension applied_mass_scale: mass reaching the contact = "
+                       "ext_mass_scale x dose (1 = the report's model)"),
+    "ext_wander": ("1", "extension lateral_wander: share of each pass meeting the product band; "
+                   "pick-up and transfer scale by it (1 = none)"),
+    "ext_exp_pressure": ("1", "extension consumption_nonlinearity: f_p = (p_m/1178 MPa)^a; "
+                         "negative keeps Eq. 5 (negative or >= 0 together with "
+                         "ext_exp_creepage)"),
+    "ext_exp_creepage": ("1", "extension consumption_nonlinearity: f_c = (c/0.01)^a; negative "
+                         "keeps Eq. 6 (negative or >= 0 together with ext_exp_pressure)"),
+    "ext_drift": ("1", "extension clean_friction_drift: mu_clean rises by ext_drift (1 - "
+                  "exp(-axle/ext_drift_axles)) (0 = none); mu_clean + ext_drift must stay "
+                  "above mu_TOR and at most 2"),
+    "ext_drift_axles": ("1", "extension clean_friction_drift: axles of the drift"),
+    "model_file": ("", "a diagnosis's model.toml ([simulation]); replaces the ext_* values "
+                   "when given"),
 }
-_INPUT_BOUNDS = {"Q": (0.0, None), "v": (0.0, None), "cx": (-1.0, 1.0), "cy": (-1.0, 1.0),
-                 "spin": (None, None), "x": (None, None)}
+# the host's semi-axes: 0 keeps the FMU's Hertz ellipse, else 1e-6 to 1 m (cosim.SEMI_AXIS_RANGE)
+_INPUT_BOUNDS = INPUT_RANGES
+# adhesion: the bound of Polach's |F|/Q (cosim.ADHESION_MAX), not a typical value
 _OUTPUT_BOUNDS = {"Fx": (None, None), "Fy": (None, None), "mu": (0.0, 2.0),
-                  "adhesion": (0.0, 2.0), "m_rail": (0.0, None), "m_wheel": (0.0, None)}
-_INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0}
+                  "adhesion": (0.0, ADHESION_MAX), "m_rail": (0.0, None), "m_wheel": (0.0, None)}
+_INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0}
 
 #: Global outputs: name, unit, description
 GLOBAL_OUTPUTS = (
@@ -117,7 +125,8 @@ def variable_specs(n_wheels: int) -> list[VariableSpec]:
     specs = []
     defaults = RailParameters()
     for name in RailParameters.names():
-        unit, lo, hi, desc = _PARAM_META[name]
+        unit, desc = _PARAM_META[name]
+        lo, hi = PARAMETER_RANGES.get(name, (None, None))
         start = getattr(defaults, name)
         typ = "String" if isinstance(start, str) else "Integer" if isinstance(start, int) else "Real"
         specs.append(VariableSpec(name, typ, "parameter", "fixed", desc, unit, lo, hi, start,
@@ -131,7 +140,7 @@ def variable_specs(n_wheels: int) -> list[VariableSpec]:
                                       ("in", r, k)))
     for k in range(n_wheels):
         for r, (name, unit, desc) in enumerate(OUTPUTS):
-            lo, hi = _OUTPUT_BOUNDS[name]
+            lo, hi = _OUTPUT_BOUNDS.get(name, (None, None))
             specs.append(VariableSpec(f"wheel[{k + 1}].{name}", "Real", "output", "continuous",
                                       f"wheel {k + 1}: {desc}", unit, lo, hi, None, ("out", r, k)))
     for name, unit, desc in GLOBAL_OUTPUTS:
@@ -178,12 +187,77 @@ def register_variables(slave, specs: list[VariableSpec]) -> None:
 
 
 def _fmt(value) -> str:
-    return f"{value:.16g}" if isinstance(value, float) else str(value)
+    if isinstance(value, float):  # repr: the shortest text that reads back exactly
+        text = repr(value)
+        return text[:-2] if text.endswith(".0") else text
+    return str(value)
+
+
+# Inputs through which a wheel's interactions act on the track within one step: a wheel
+# meets what another left at the same point earlier in the step, and the applicator
+# counts axles by position. Speed and spin act on the forces of their own wheel only.
+_TRACK_INPUTS = ("Q", "cx", "cy", "x", "a", "b")
+_FORCE_INPUTS = ("Q", "v", "cx", "cy", "spin", "a", "b")
+_OWN_FORCE_OUTPUTS = {"Fx", "Fy", "adhesion", "dFx_dcx", "dFx_dcy", "dFy_dcx", "dFy_dcy",
+                      "dFx_dspin", "dFy_dspin"}
+
+
+def output_dependencies(name: str, n_wheels: int) -> list[str]:
+    """The inputs an output depends on within a step (ModelStructure/Outputs).
+
+    Parameters
+    ----------
+    name : str
+        An output's name (``wheel[k].Fx``, ``mass_on_track``, ...).
+    n_wheels : int
+        Wheels on the rail.
+
+    Returns
+    -------
+    list of str
+        Input names. A wheel's friction and masses depend on every wheel's load,
+        creepages, position and ellipse (interactions in the same step meet at the
+        same points, Eq. 5, 6, 9); its forces and stiffness also on its own speed
+        and spin (Polach, R19, R20). ``applied_mass`` and ``axles_counted`` depend
+        on the positions only (the applicator pattern, R13).
+    """
+    every = [f"wheel[{j + 1}].{n}" for j in range(n_wheels) for n in _TRACK_INPUTS]
+    if name in ("applied_mass", "axles_counted"):
+        return [f"wheel[{j + 1}].x" for j in range(n_wheels)]
+    if not name.startswith("wheel["):
+        return every
+    wheel, quantity = name.split(".", 1)
+    own = [f"{wheel}.{n}" for n in _FORCE_INPUTS] if quantity in _OWN_FORCE_OUTPUTS else []
+    return sorted(set(every) | set(own))
+
+
+_GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "torcreep/TorCreep.fmu")
+
+
+def content_guid(root: Element) -> str:
+    """A GUID derived from the model description's content.
+
+    The description with its ``guid`` blanked and without
+    ``generationDateAndTime`` (the only fields that change between builds of
+    the same source), serialised, named in a fixed namespace (UUID version 5,
+    RFC 4122): two builds of the same source give the same GUID, any change of
+    the interface (a variable, a unit, a bound, a description, the version)
+    another.
+    """
+    clone = copy.deepcopy(root)
+    clone.set("guid", "")
+    clone.attrib.pop("generationDateAndTime", None)
+    return "{" + str(uuid.uuid5(_GUID_NAMESPACE, tostring(clone, encoding="unicode"))) + "}"
 
 
 def complete_model_description(root: Element, specs: list[VariableSpec]) -> Element:
-    """Add UnitDefinitions, unit/min/max attributes and InitialUnknowns to pythonfmu's XML."""
+    """Add UnitDefinitions, unit/min/max, output dependencies, InitialUnknowns and the GUID.
+
+    ``root`` is pythonfmu's modelDescription; the GUID (:func:`content_guid`)
+    is set last, from the completed description.
+    """
     by_name = {s.name: s for s in specs}
+    n_wheels = len({s.key[2] for s in specs if s.key and s.key[0] == "in"})
     used = sorted({s.unit for s in specs if s.type == "Real"}, key=list(UNITS).index)
     units = Element("UnitDefinitions")
     for u in used:
@@ -194,9 +268,10 @@ def complete_model_description(root: Element, specs: list[VariableSpec]) -> Elem
     at = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
     root.insert(at, units)
     variables = root.find("ModelVariables")
-    outputs = []
+    outputs, index_of = [], {}
     for index, sv in enumerate(variables, start=1):
         spec = by_name[sv.get("name")]
+        index_of[spec.name] = index
         typed = sv.find(spec.type)
         if spec.type == "Real":
             typed.set("unit", spec.unit)
@@ -207,7 +282,12 @@ def complete_model_description(root: Element, specs: list[VariableSpec]) -> Elem
         if spec.causality == "output":
             outputs.append(index)
     structure = root.find("ModelStructure")
+    name_of = {i: n for n, i in index_of.items()}
+    for unknown in structure.find("Outputs"):
+        deps = output_dependencies(name_of[int(unknown.get("index"))], n_wheels)
+        unknown.set("dependencies", " ".join(str(i) for i in sorted(index_of[d] for d in deps)))
     initial = SubElement(structure, "InitialUnknowns")
-    for index in outputs:
+    for index in outputs:  # at initialisation they depend on the parameters too: no list
         SubElement(initial, "Unknown", {"index": str(index)})
+    root.set("guid", content_guid(root))
     return root
