@@ -14,9 +14,13 @@ import pytest
 from fmpy import read_model_description
 
 import torcreep
-import torcreep.cosim as cosim
-from torcreep.catalogue import builtin_catalogue_path
-from torcreep.cosim import (
+import torcreep.sim.rail as rail
+from torcreep.fmu.variables import output_dependencies
+from torcreep.physics.creep import WheelRailGeometry, tor_creep_force, tor_creep_force_jacobian
+from torcreep.physics.polach import PolachParameters
+from torcreep.physics.tor import creepage_factor, pressure_factor, wheel_rail_interaction
+from torcreep.products.catalogue import builtin_catalogue_path
+from torcreep.sim.rail import (
     ADHESION_MAX,
     INPUT_RANGES,
     INPUTS,
@@ -25,10 +29,6 @@ from torcreep.cosim import (
     RailCoSimulation,
     RailParameters,
 )
-from torcreep.creep import WheelRailGeometry, tor_creep_force
-from torcreep.fmu_interface import output_dependencies
-from torcreep.polach import PolachParameters
-from torcreep.tor import creepage_factor, pressure_factor, wheel_rail_interaction
 
 from fmu_driver import Driver
 
@@ -155,10 +155,10 @@ def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n
     u[5] += 12.0  # one long step: every wheel enters several points, one passes x = 0
     assert len(m._events(u[5].tolist())) > 8
     before = m.get_state()
-    monkeypatch.setattr(cosim, name, _Fault(getattr(cosim, name), n))
+    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
-    assert getattr(cosim, name).calls == n  # the fault did happen inside the step
+    assert getattr(rail, name).calls == n  # the fault did happen inside the step
     assert m.get_state() == before  # == on floats: bit-identical (no nan in a state)
     assert m.mass_on_track == math.fsum(before["rail"] + [w[2] for w in before["wheels"]
                                                           if 0 <= w[0] < m.n_points])
@@ -178,17 +178,17 @@ def test_fault_inside_the_fmu_is_a_discard_with_the_state_unchanged(fmu_path, mo
     ref = Driver(fmu_path, instance_name="clean", params=A_PARAMS)
     d.init()
     ref.init()
-    if sys.modules["torcreep_slave"].RailCoSimulation is not cosim.RailCoSimulation:
+    if sys.modules["torcreep_slave"].RailCoSimulation is not rail.RailCoSimulation:
         pytest.skip("the FMU runs another copy of torcreep than this test")
     _drive(d, 40)
     _drive(ref, 40)
     dt = 1.0  # 12 m: several points per wheel
     d.set_reals(IN_NAMES, _inputs(d.t + dt))
     before = d.serialized_state()
-    monkeypatch.setattr(cosim, name, _Fault(getattr(cosim, name), n))
+    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
     d.log.clear()
     assert d.step(dt) == "discard"
-    assert getattr(cosim, name).calls == n
+    assert getattr(rail, name).calls == n
     assert any("internal error, step discarded (state unchanged)" in text and
                "injected fault" in text for _, text in d.log), d.log
     assert d.serialized_state() == before  # every variable and the hidden state
@@ -359,7 +359,7 @@ def test_feeding_the_fmus_own_ellipse_back_changes_nothing(fmu_path):
 @pytest.mark.parametrize("on_product", [False, True])
 def test_flange_like_ellipse_gives_the_librarys_polach_forces(fmu_path, on_product):
     # a/b = 0.2 (a flange contact: short along the rolling direction): the FMU's
-    # forces equal torcreep.creep.tor_creep_force with the same ellipse and the
+    # forces equal torcreep.physics.creep.tor_creep_force with the same ellipse and the
     # FMU's friction to 1e-12 (the same expressions; the tolerance allows for a
     # different but equivalent operation order in the future).
     params = {"product": "FM-A", "polach_A": 0.4, "polach_B": 0.6, "mu_clean": 0.5}
@@ -471,10 +471,8 @@ def test_stiffness_outputs_equal_central_differences_of_the_fmus_forces(fmu_path
 
 
 def test_stiffness_is_the_librarys_jacobian_scaled_by_the_friction():
-    # The FMU's stiffness is torcreep.creep.tor_creep_force_jacobian at the wheel's
+    # The FMU's stiffness is torcreep.physics.creep.tor_creep_force_jacobian at the wheel's
     # friction (Eq. 2 scales every entry by mu/mu_clean); same expressions: <= 1e-15.
-    from torcreep.creep import tor_creep_force_jacobian
-
     m, u = _rail_model(1)
     for i in range(1, 12):
         u[5] = -1.0 + 0.5 * i
