@@ -60,8 +60,8 @@ class TorCreep(Fmi2Slave):
     def exit_initialization_mode(self):
         try:
             self.model = RailCoSimulation(self.params, self.n_wheels)
-            self.y = self.model.out
             self.model.place(self.u)
+            self.y = self.model.out
         except ValueError as exc:  # a bad parameter or start value: say which, then fail
             self.log(f"initialisation error: {exc}", Fmi2Status.error)
             raise
@@ -74,6 +74,7 @@ class TorCreep(Fmi2Slave):
             self.log("internal error, step discarded (state unchanged): " + traceback.format_exc(),
                      Fmi2Status.error)
             return False
+        self.y = self.model.out  # a new tuple after a committed step
         for text in problems:
             self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
         self._flush()

@@ -15,6 +15,7 @@ from fmpy import read_model_description
 
 import torcreep
 import torcreep.sim.rail as rail
+from fmu_driver import Driver
 from torcreep.fmu.variables import output_dependencies
 from torcreep.physics.creep import WheelRailGeometry, tor_creep_force, tor_creep_force_jacobian
 from torcreep.physics.polach import PolachParameters
@@ -29,8 +30,6 @@ from torcreep.sim.rail import (
     RailCoSimulation,
     RailParameters,
 )
-
-from fmu_driver import Driver
 
 SPACING = np.array([0.0, 2.5, 17.5, 20.0])  # two bogies [m]
 IN_NAMES = [f"wheel[{k}].{n}" for k in range(1, 5) for n, _, _ in INPUTS]
@@ -477,14 +476,14 @@ def test_stiffness_is_the_librarys_jacobian_scaled_by_the_friction():
     for i in range(1, 12):
         u[5] = -1.0 + 0.5 * i
         assert m.step(u) == []
-    mu = m.out[2, 0]
+    mu = m.out[2][0]
     assert mu < 0.5
     u[2], u[3], u[4] = 0.012, -0.003, 0.7
     assert m.step(u) == []
     a, b = GEOMETRY.semi_axes(80e3)
     ref = tor_creep_force_jacobian(80e3, 10.0, 0.012, -0.003, 0.7, mu, a, b, 210e9, 0.3,
                                    m.polach)
-    got = [m.out[OUTPUTS.index(o), 0] for o in OUTPUTS if o[0] in ("Fx", "Fy") + STIFF]
+    got = [m.out[OUTPUTS.index(o)][0] for o in OUTPUTS if o[0] in ("Fx", "Fy") + STIFF]
     np.testing.assert_allclose(got, list(ref), rtol=1e-15, atol=0)
 
 
@@ -678,5 +677,5 @@ def test_outputs_keep_their_declared_bounds_at_the_adhesion_limit():
         for spin in (0.0, 1.0, 30.0, 1000.0):
             u[2], u[3], u[4] = cx, -cx / 3, spin
             assert m.step(u) == []
-            worst = max(worst, m.out[3, 0])
+            worst = max(worst, m.out[3][0])
     assert 2.5 < worst <= ADHESION_MAX

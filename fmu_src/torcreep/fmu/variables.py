@@ -182,7 +182,7 @@ def register_variables(slave, specs: list[VariableSpec]) -> None:
             setter = (lambda v, r=r, k=k: slave.u.__setitem__((r, k), v))
         elif kind == "out":
             r, k = spec.key[1], spec.key[2]
-            getter, setter = (lambda r=r, k=k: slave.y[r, k]), None
+            getter, setter = (lambda r=r, k=k: slave.y[r][k]), None  # rows: tuples or an array
         else:
             getter, setter = (lambda name=spec.key[1]: slave.global_value(name)), None
         var = types[spec.type](

@@ -332,7 +332,7 @@ class RailCoSimulation:
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
-        self.out = np.zeros((len(OUTPUTS), n_wheels))
+        self.out = self._zero_outputs()  # rows as OUTPUTS, one value per wheel (tuples)
         if state is None:
             self.reset_track()
         else:
@@ -359,7 +359,7 @@ class RailCoSimulation:
             self.axles = p.preceding_axles
             self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
-        self.out[:] = 0.0
+        self.out = self._zero_outputs()
         self._mass_parts = _exact_partials(self.rail)
 
     def get_state(self) -> dict:
@@ -368,7 +368,7 @@ class RailCoSimulation:
                 "consumed": self.consumed, "carried_off": self.carried_off, "axles": self.axles,
                 "m0": self.m0,
                 "wheels": [[w.point, w.x, w.m, w.mu, w.m_rail, w.axle] for w in self.wheels],
-                "out": self.out.tolist(), "warned": sorted(self._warned)}
+                "out": [list(row) for row in self.out], "warned": sorted(self._warned)}
 
     def set_state(self, s: dict) -> None:
         """Restore a state from :meth:`get_state` (of a model with the same parameters).
@@ -388,10 +388,13 @@ class RailCoSimulation:
         self.carried_off, self.axles, self.m0 = float(s["carried_off"]), int(s["axles"]), float(s["m0"])
         self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
                        for a, b, c, d, e, f in s["wheels"]]
-        self.out[...] = np.array(s["out"], dtype=float)  # in place: the slave reads this array
+        self.out = tuple(tuple(float(v) for v in row) for row in s["out"])
         self._warned = set(s["warned"])
         self.messages.clear()
         self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
+
+    def _zero_outputs(self) -> tuple:
+        return tuple((0.0,) * self.n_wheels for _ in OUTPUTS)
 
     def _wheel_masses(self) -> list:
         n = self.n_points
@@ -414,9 +417,12 @@ class RailCoSimulation:
             _exact_add(self._mass_parts, -old)
 
     # --- inputs -----------------------------------------------------------------------
-    def check_inputs(self, u: np.ndarray) -> list[str]:
-        """Problems with this step's inputs (rows as :data:`INPUTS`), empty if none."""
-        Q, v, cx, cy, spin, x, a, b = u.tolist()
+    def check_inputs(self, u: np.ndarray, cols: list | None = None) -> list[str]:
+        """Problems with this step's inputs (rows as :data:`INPUTS`), empty if none.
+
+        ``cols`` is ``u.tolist()`` when the caller has it already.
+        """
+        Q, v, cx, cy, spin, x, a, b = u.tolist() if cols is None else cols
         q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
         # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
         # which the exact checks below then clear) makes the sum non-finite
@@ -520,7 +526,7 @@ class RailCoSimulation:
         out, problems = self._outputs(cols, contacts, True)
         if problems:
             raise ValueError("; ".join(problems))
-        self.out.T[...] = out
+        self.out = tuple(zip(*out))
 
     def _events(self, xs: list) -> list:
         """The points the wheels enter on their way to ``xs``, in crossing order."""
@@ -548,10 +554,10 @@ class RailCoSimulation:
         wheels enter during the step are met in the order of their crossing
         times (linear motion within the step), across all wheels.
         """
-        problems = self.check_inputs(u)
+        cols = u.tolist()
+        problems = self.check_inputs(u, cols)
         if problems:
             return problems
-        cols = u.tolist()
         events = self._events(cols[_ROW["x"]])
         saved = self._save(events) if events else None
         try:
@@ -569,7 +575,7 @@ class RailCoSimulation:
             return problems
         for w, x in zip(self.wheels, cols[_ROW["x"]]):  # commit
             w.x = x
-        self.out.T[...] = out
+        self.out = tuple(zip(*out))
         return []
 
     def advance(self, u: np.ndarray) -> None:
