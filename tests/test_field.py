@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import torcreep
-from torcreep.field import (
+from torcreep.sim.field import (
     Applicator,
     FieldScenario,
     Traffic,
@@ -14,7 +14,7 @@ from torcreep.field import (
     simulate_field,
     simulate_field_reference,
 )
-from torcreep.field_cli import transfer_end
+from torcreep.studies.run import transfer_end
 
 MU_CLEAN = 0.58
 ENGINES = ["compiled", "diagonal"]
