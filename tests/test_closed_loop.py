@@ -19,7 +19,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 import torcreep
-from torcreep.contact import hertz_ellipse
+from torcreep.physics.contact import hertz_ellipse
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples" / "closed_loop"))
@@ -31,7 +31,7 @@ from torcreep_wheelset import longitudinal_creepage, traction_torque, wheel_spee
 J, R, V, Q, MU = 100.0, 0.46, 10.0, 80e3, 0.58
 RATE, T_MAX, STOP = 5520.0, 11040.0, 4.0
 #: where the wheelset's stiffness input comes from in the closed-loop runs: TorCreep's output
-STIFFNESS = os.environ.get("TORCREEP_CLOSED_LOOP_STIFFNESS", "output")  # TEMPORARY until fmustate
+STIFFNESS = "output"
 #: ramp comparisons start here (justified in test_implicit_10ms_matches_the_references)
 SETTLED = 0.1
 
@@ -233,7 +233,7 @@ def test_implicit_10ms_matches_the_references(reference, implicit_10ms):
     # error shrinks by 1/(1 + h/tau) = 1/23 per step; (ii) cx rises from 0 with the ramp and
     # the 0.1 ms explicit reference itself lags the continuous loop by a constant ~2 h_ref
     # = 0.2 ms (explicit Euler with TorCreep's one-step force lag, README), a relative
-    # error 2 h_ref / t that is 0.2 % at 0.1 s (measured 0.20 %). The goal is 1 %.
+    # error 2 h_ref / t that is 0.2 % at 0.1 s (measured 0.19 %). The goal is 1 %.
     assert _relative(cx[ramp], ref[ramp]).max() < 0.01
     # Against the continuous solution (independent of both runs) the 10 ms linearly implicit
     # run is better than the 0.1 ms explicit one: it is backward Euler on the linear part of
@@ -241,7 +241,7 @@ def test_implicit_10ms_matches_the_references(reference, implicit_10ms):
     # 1e-3 leaves room for the integrator's tolerance and platform rounding.
     exact = _continuous_solution(t)
     assert _relative(cx[ramp], exact[ramp]).max() < 1e-3
-    assert _relative(ref[ramp], exact[ramp]).max() < 0.01  # the reference: 2.0e-3 measured
+    assert _relative(ref[ramp], exact[ramp]).max() < 0.01  # the reference: 1.8e-3 measured
     # during the hold the loop is in equilibrium: R Fx = T_max to rounding
     hold = t >= 2.5
     np.testing.assert_allclose(implicit_10ms["rail.wheel[1].Fx"][hold], T_MAX / R, rtol=1e-12)
@@ -387,7 +387,10 @@ def test_example_scripts_run(tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "closed_loop" / "run_fmpy.py"),
                         "--out", str(tmp_path), "--stop-time", "0.5"], env=env,
                        capture_output=True, text=True, timeout=600, check=False)
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert "wrote " in r.stdout, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    # The script completed (its last line): an abort after it is PythonFMU's rare exit race
+    # in a Python host with two units loaded (docs/fmu.md, Importers), not this test's subject
+    assert r.returncode in run_ecos.COMPLETED, (r.returncode, r.stderr[-2000:])
     for name in run_fmpy.CASES:
         assert (tmp_path / f"{name}.csv").stat().st_size > 0
     assert (tmp_path / "closed_loop.png").stat().st_size > 10_000
