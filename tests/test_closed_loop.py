@@ -18,6 +18,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
+
 import torcreep
 from torcreep.physics.contact import hertz_ellipse
 
