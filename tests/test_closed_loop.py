@@ -395,3 +395,16 @@ def test_example_scripts_run(tmp_path):
     for name in run_fmpy.CASES:
         assert (tmp_path / f"{name}.csv").stat().st_size > 0
     assert (tmp_path / "closed_loop.png").stat().st_size > 10_000
+
+
+def test_torcreep_builds_after_its_fmu_ran_in_this_process(fmus, tmp_path):
+    # After an in-process run the slave module in sys.modules is the FMU's extracted copy,
+    # whose folder the master deleted: the build must take the slave beside the package.
+    run_fmpy.simulate(*fmus, 0.01, 0.1, implicit=True)
+    assert "torcreep_slave" in sys.modules
+    sys.path.insert(0, str(ROOT))
+    try:
+        import build_fmu
+    finally:
+        sys.path.remove(str(ROOT))
+    assert build_fmu.build(1, tmp_path / "again.fmu").is_file()

@@ -8,7 +8,7 @@ no plotting, explorer or diagnosis code ends up inside it.
 
 from __future__ import annotations
 
-import importlib.util
+import importlib.machinery
 import shutil
 import sys
 import tempfile
@@ -23,8 +23,17 @@ FMU_REQUIREMENTS = ("numpy>=1.24",)
 
 
 def slave_script() -> Path:
-    """Path of the PythonFMU slave script ``torcreep_slave.py``."""
-    spec = importlib.util.find_spec("torcreep_slave")
+    """Path of the PythonFMU slave script ``torcreep_slave.py``.
+
+    The one installed (or checked out) beside this torcreep package; failing
+    that, the first on ``sys.path``. Never the one in ``sys.modules``: after a
+    TorCreep FMU ran in this process that is the FMU's extracted copy, whose
+    folder the host may have deleted.
+    """
+    beside = Path(__file__).resolve().parents[2] / "torcreep_slave.py"
+    if beside.is_file():
+        return beside
+    spec = importlib.machinery.PathFinder.find_spec("torcreep_slave")
     if spec is None or spec.origin is None:
         raise FileNotFoundError("the FMU slave script torcreep_slave.py is not installed "
                                 "beside the torcreep package")
