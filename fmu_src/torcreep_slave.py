@@ -17,6 +17,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
+from torcreep._pythonfmu_exit import order_exit
 from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
 from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
 
@@ -34,6 +35,7 @@ class TorCreep(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.n_wheels = n_wheels
         self.params = RailParameters()
         self.model = None
