@@ -6,6 +6,7 @@ Its doStep does nothing; the difference to TorCreep is the cost of the model.
 import numpy as np
 from pythonfmu import Fmi2Slave
 
+from torcreep._threadstate import keep_thread_state
 from torcreep.cosim import INPUTS, OUTPUTS, RailParameters
 from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
 
@@ -29,4 +30,5 @@ class TorCreepEmpty(Fmi2Slave):
         return complete_model_description(super().to_xml(model_options), self.specs)
 
     def do_step(self, current_time, step_size):
+        keep_thread_state()  # the same C-host call overhead as TorCreep (no-op under fmpy)
         return True

@@ -18,6 +18,7 @@ from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
 from torcreep._pythonfmu_exit import order_exit
+from torcreep._threadstate import keep_thread_state
 from torcreep.cosim import INPUTS, RailCoSimulation, RailParameters
 from torcreep.fmu_interface import complete_model_description, register_variables, variable_specs
 
@@ -69,6 +70,7 @@ class TorCreep(Fmi2Slave):
         self._flush()
 
     def do_step(self, current_time, step_size):
+        keep_thread_state()  # C hosts: one Python thread state per OS thread (_threadstate.py)
         problems = self.model.check_inputs(self.u)
         if problems:  # Discard, state untouched: the instance lives on
             for text in problems:
