@@ -62,13 +62,13 @@ import os
 import threading
 import weakref
 
-__all__ = ["keep_thread_state", "MAX_KEPT"]
+__all__ = ["MAX_KEPT", "keep_thread_state"]
 
 MAX_KEPT = 64  # thread states kept at most (about 20 KiB each)
 
 _local = threading.local()
 _seen: set = set()  # OS threads that called at least once
-_kept: dict = {}  # OS thread ident -> (address of the kept thread state, weakref to its sentinel)
+_kept: dict = {}  # OS thread ident -> (kept thread state's address, weakref to its sentinel)
 _api = None  # (Ensure, Get, Clear, Delete) from ctypes.pythonapi, False if unusable
 _ENABLED = os.environ.get("TORCREEP_KEEP_THREAD_STATE", "1") != "0"
 
