@@ -73,6 +73,8 @@ def c_host(tmp_path_factory) -> Path:
     r = subprocess.run([cc, "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off",
                         f"-I{include}", "-o", str(exe), str(HOST_SOURCE),
                         "-ldl", "-lpthread", "-lm"], capture_output=True, text=True)
+    if r.returncode != 0 and "fatal error:" in r.stderr and ".h: No such file" in r.stderr:
+        pytest.skip(f"the C library's headers are missing (apt-get install libc6-dev): {r.stderr}")
     assert r.returncode == 0, r.stderr
     return exe
 
@@ -197,19 +199,28 @@ def test_instances_on_threads_at_the_same_time(c_host, fmu_dir, fmu_path, fmpy_r
 
 
 def test_keeping_the_thread_state_is_a_no_op_in_a_python_host(fmu_path):
-    # Under fmpy the FMU's slave runs on this interpreter and this thread's own thread
-    # state: keep_thread_state must never take an extra GIL-state count here.
+    # Under fmpy the FMU's slave runs on this interpreter and the calling thread's own
+    # thread state: keep_thread_state must never take an extra GIL-state count here,
+    # neither in the main thread nor in a Python thread.
     import threading
 
     from torcreep import _threadstate
 
     sim = {"stop_time": 0.2, "step_size": 0.02, "output": ["wheel[1].Fx"]}
-    simulate_fmu(str(fmu_path), **sim)
-    t = threading.Thread(target=simulate_fmu, args=(str(fmu_path),), kwargs=sim)
+    threads = []
+    before = dict(_threadstate._kept)  # other tests' foreign threads, if any, may be there
+
+    def run():
+        threads.append((threading.get_ident(), threading.get_native_id()))
+        simulate_fmu(str(fmu_path), **sim)
+
+    run()
+    t = threading.Thread(target=run)
     t.start()
     t.join()
-    assert threading.get_ident() in _threadstate._seen  # the slave ran the function here
-    assert _threadstate._kept == {}
+    for thread in threads:
+        assert thread in _threadstate._seen  # the slave ran the function on this thread
+    assert _threadstate._kept == before  # nothing kept for them
 
 
 # --- ecos ---------------------------------------------------------------------------------

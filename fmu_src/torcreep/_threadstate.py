@@ -32,19 +32,22 @@ threads stay serialised by the GIL as PythonFMU intends.
 Detection, exact and without private CPython structures: a
 ``threading.local()`` lives in the thread state's dictionary, so it is empty
 again on the next call whenever the thread state was destroyed in between.
-The first call from an OS thread (``threading.get_ident()``) only records
-the thread; a later call from the same thread that finds the local empty
-keeps the thread state (one call's delay). In a Python host the local
-survives, so after the first call the function returns at once (one
-attribute look-up) and never touches the counter: a no-op.
+The first call from an OS thread (known by ``threading.get_ident()`` and
+the kernel's ``threading.get_native_id()``, so that a new thread reusing an
+ended one's identifier is a new thread) only records the thread; a later
+call from the same thread that finds the local empty keeps the thread state
+(one call's delay). In a Python host the local survives, so after the first
+call the function returns at once (one attribute look-up) and never touches
+the counter: a no-op.
 
 A thread that ends while its thread state is kept leaves that thread state
 behind. Each kept thread state holds a sentinel object in the same
 ``threading.local()``; CPython clears a thread state's dictionary before it
 frees it, so a live sentinel proves that the thread state still exists and
-nobody else will free it. When a later thread gets the same identifier
-(glibc reuses them for pools and for threads created after a join), an
-orphan whose sentinel is alive is cleared and deleted
+nobody else will free it. When a thread state is kept for a thread whose
+``get_ident()`` identifier an ended thread had (glibc reuses them for pools
+and for threads created after a join; two live threads never share one), the
+ended thread's orphan, if its sentinel is alive, is cleared and deleted
 (``PyThreadState_Clear``, ``PyThreadState_Delete``: legal for a thread
 state that is not current, with the GIL held); one whose sentinel is dead
 was a thread state Python owned and freed itself (a Python thread that
@@ -67,8 +70,8 @@ __all__ = ["MAX_KEPT", "keep_thread_state"]
 MAX_KEPT = 64  # thread states kept at most (about 20 KiB each)
 
 _local = threading.local()
-_seen: set = set()  # OS threads that called at least once
-_kept: dict = {}  # OS thread ident -> (kept thread state's address, weakref to its sentinel)
+_seen: set = set()  # (get_ident(), get_native_id()) of the OS threads that called
+_kept: dict = {}  # get_ident() -> (kept thread state's address, weakref to its sentinel)
 _api = None  # (Ensure, Get, Clear, Delete) from ctypes.pythonapi, False if unusable
 _ENABLED = os.environ.get("TORCREEP_KEEP_THREAD_STATE", "1") != "0"
 
@@ -103,10 +106,11 @@ def keep_thread_state() -> None:
         return
     _local.known = True
     ident = threading.get_ident()
-    if ident not in _seen:  # the first call from this OS thread: nothing known yet
+    thread = (ident, threading.get_native_id())
+    if thread not in _seen:  # the first call from this OS thread: nothing known yet
         if len(_seen) >= 64 * MAX_KEPT:
             _seen.clear()
-        _seen.add(ident)
+        _seen.add(thread)
         return
     if not _ENABLED:
         return
@@ -116,8 +120,8 @@ def keep_thread_state() -> None:
     ensure, get, clear, delete = api
     old = _kept.pop(ident, None)
     if old is not None and old[1]() is not None and old[0] != get():
-        # A kept thread state can only lose its local by its thread ending: this
-        # is a new thread with the old one's identifier. Free the old state.
+        # Kept for an ended thread with this identifier (this thread's own kept state
+        # would be current and its local set) and never cleared: free it.
         clear(old[0])
         delete(old[0])
     if len(_kept) >= MAX_KEPT:
