@@ -24,7 +24,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 
 from torcreep._threadstate import MAX_KEPT
-from torcreep.reference import read_csv
+from torcreep.fmu.reference import read_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "c_host" / "torcreep_host.c"

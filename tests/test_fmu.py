@@ -200,10 +200,9 @@ def test_ecos_cpp_host_with_libpython_preloaded(fmu_path, tmp_path):
     assert float(rows[-1][col]) == 0.0
     mu = float(rows[-1][header.index("instance::wheel[1].mu[REAL]")])
     assert mu == pytest.approx(0.58, abs=1e-6)
-    # Known upstream limitation (docs/fmu.md): after writing its results the host
-    # may abort while PythonFMU's worker thread finalises the embedded interpreter
-    # (exit status -6/-11). The simulation itself completed, as checked above.
-    assert r.returncode in (0, -6, -11, 134, 139), r.returncode
+    # PythonFMU's exit-order bug (a use-after-free at exit) is ordered away by
+    # torcreep._pythonfmu_exit: the host must exit cleanly.
+    assert r.returncode == 0, r.returncode
 
 
 # --- consistency with the field simulator ---------------------------------------------------
@@ -378,9 +377,7 @@ def test_second_fmu_in_a_fresh_host_after_the_first_folder_is_gone(fmu_path, tmp
         "    s.exitInitializationMode(); s.doStep(0.0, 0.01); s.terminate(); s.freeInstance()\n"
         "    shutil.rmtree(d)\n"
         "    assert 'torcreep' in sys.modules\n"
-        "print('two instances ok', flush=True)\n"
-        "import os\n"
-        "os._exit(0)  # skip interpreter teardown: PythonFMU's known exit race (docs/fmu.md)\n")
+        "print('two instances ok', flush=True)\n")
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
     assert "two instances ok" in r.stdout

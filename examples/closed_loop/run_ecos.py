@@ -34,9 +34,9 @@ ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
 from build_loop import PARAMETER_SET, build_fmus, write_ssp
 
-#: exit statuses of a run that completed: 0, or the known abort of PythonFMU's worker
-#: thread finalising the embedded interpreter after the results were written (docs/fmu.md)
-COMPLETED = (0, -6, -11, 134, 139)
+#: exit statuses of a run that completed: 0 only (PythonFMU's exit-order bug is ordered
+#: away by torcreep._pythonfmu_exit, docs/fmu.md "C hosts")
+COMPLETED = (0,)
 
 
 def ecos_executable() -> Path:
