@@ -1,0 +1,192 @@
+"""Lanes across the rail head and the wheel tread: the lateral extension of Eq. 3-9.
+
+An extension beyond the report (its section 5 names the lateral position as
+the next step). The rail head of width ``head_width`` is cut into lanes of
+equal width; the product mass is kept per lane on the rail (per track point)
+and on the wheel. The Hertz patch at lateral position ``y`` with lateral
+half-width ``b`` covers the lanes within [y - b, y + b], each with its share
+of the normal load. Each covered lane interacts by the report's Eq. 3-9
+(:func:`torcreep.physics.tor._interaction`, not rewritten), read per unit of
+load share (docs/model.md, "Lanes"); with every product lane covered at a
+fixed position the result is the report's one-lane model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from torcreep._validation import check_range
+from torcreep.physics.tor import _interaction
+
+__all__ = ["lane_edges", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
+           "lane_interaction", "LANE_WIDTH", "HEAD_WIDTH"]
+
+#: Default lane width: 2 mm, about a fifth of the patch width 2b = 10 mm at 80 kN
+#: (R21 geometry), so that the Hertz load distribution is resolved by ~5 lanes. [m]
+LANE_WIDTH = 2e-3
+#: Default rail head width: 72 mm, the head of a 60E1 (UIC 60) rail (EN 13674-1). [m]
+HEAD_WIDTH = 72e-3
+
+
+def lane_edges(head_width=HEAD_WIDTH, lane_width=LANE_WIDTH):
+    """Lateral edges of the lanes across the rail head, centred on y = 0.
+
+    Parameters
+    ----------
+    head_width : float
+        Width of the rail head carrying lanes. [m]
+    lane_width : float
+        Width of one lane. [m]
+
+    Returns
+    -------
+    ndarray, shape (n_lanes + 1,)
+        Edges from -n w / 2 to +n w / 2 with n = round(head_width / lane_width). [m]
+    """
+    check_range("head_width", head_width, 0.0, lo_open=True, unit="m")
+    check_range("lane_width", lane_width, 0.0, head_width, lo_open=True, unit="m")
+    n = max(1, int(round(head_width / lane_width)))
+    return (np.arange(n + 1) - n / 2.0) * lane_width
+
+
+def lane_centres(edges):
+    """Centres of the lanes between ``edges`` [m]. [m]"""
+    edges = np.asarray(edges, dtype=float)
+    return 0.5 * (edges[1:] + edges[:-1])
+
+
+def hertz_lateral_line_load(y, b):
+    """Normalised lateral line load of a Hertz ellipse, q(y) / Q.
+
+    Parameters
+    ----------
+    y : float or ndarray
+        Lateral coordinate from the patch centre. [m]
+    b : float
+        Lateral semi-axis. [m]
+
+    Returns
+    -------
+    float or ndarray
+        q(y) / Q = 3 / (4 b) (1 - (y/b)^2) inside |y| < b, 0 outside. [1/m]
+
+    Notes
+    -----
+    Hertz: p(x, y) = p0 sqrt(1 - (x/a)^2 - (y/b)^2). Integrated over x at a
+    given y, from -a s to a s with s = sqrt(1 - (y/b)^2):
+    q(y) = p0 a s^2 pi / 2 = (pi/2) p0 a (1 - (y/b)^2). With Q = (2/3) pi a b p0,
+    q(y) / Q = 3 / (4 b) (1 - (y/b)^2), whose integral over [-b, b] is 1.
+    """
+    u = np.asarray(y, dtype=float) / b
+    return np.where(np.abs(u) < 1.0, 0.75 / b * (1.0 - u * u), 0.0)
+
+
+def _G(u):
+    # primitive of (3/4)(1 - u^2) on [-1, 1], clipped: G(-1) = -1/2, G(1) = 1/2
+    u = np.clip(u, -1.0, 1.0)
+    return 0.75 * (u - u * u * u / 3.0)
+
+
+def hertz_lane_shares(y, b, edges):
+    """Share of the normal load carried by each lane (the Hertz line load integrated).
+
+    Parameters
+    ----------
+    y : float
+        Lateral position of the patch centre on the rail head. [m]
+    b : float
+        Lateral semi-axis of the patch. [m]
+    edges : ndarray, shape (n_lanes + 1,)
+        Lane edges (:func:`lane_edges`). [m]
+
+    Returns
+    -------
+    ndarray, shape (n_lanes,)
+        s_l = G(u_{l+1}) - G(u_l), u = (edge - y)/b clipped to [-1, 1],
+        G(u) = (3/4)(u - u^3/3), normalised to sum 1 (a patch reaching
+        beyond the outer lanes puts that load on the lanes it covers). [-]
+
+    Notes
+    -----
+    :func:`hertz_lateral_line_load` integrated over each lane's width.
+    """
+    check_range("b", b, 0.0, lo_open=True, unit="m")
+    g = _G((np.asarray(edges, dtype=float) - y) / b)
+    s = np.diff(g)
+    total = s.sum()
+    if not total > 0.0:
+        raise ValueError(f"y = {y!r} m puts the patch (half-width b = {b:g} m) off the lanes "
+                         f"[{edges[0]:g}, {edges[-1]:g}] m")
+    return s / total
+
+
+def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c,
+                     edge_share=0.0):
+    """One wheel/rail interaction at one track point, over the lanes (Eq. 3-9 per lane).
+
+    Parameters
+    ----------
+    m_rail, m_wheel : ndarray, shape (n_lanes,)
+        Product mass per lane on the rail and on the wheel entering the contact. [kg]
+    shares : ndarray, shape (n_lanes,)
+        Load share of each lane (:func:`hertz_lane_shares`), sum 1. [-]
+    N : float
+        Interactions of the wheel point since the applicator. [-]
+    m0 : float
+        Most recent application's mass into the running band (R7). [kg]
+    product : Product
+        Table 7 and 8 parameters.
+    mu_clean : float
+        Clean friction coefficient. [-]
+    f_p, f_c : float or ndarray, shape (n_lanes,)
+        Pressure and creepage factors (Eq. 5, 6), per lane or for the contact. [-]
+    edge_share : float
+        Share of the product entering each covered lane that is squeezed out
+        to the band's edges and rides on the wheel in the first lane outside
+        the patch on either side (half each). 0 is the report's model. [-]
+
+    Returns
+    -------
+    (m_rail_out, m_wheel_out, dm, mu, mu_lanes) : tuple
+        Masses per lane leaving on rail and wheel [kg], mass consumed per lane
+        [kg], friction of the contact (load-weighted mean of the lanes) [-],
+        friction per lane (mu_clean where uncovered) [-].
+        sum(m_rail_out + m_wheel_out + dm) = sum(m_rail + m_wheel) to round-off.
+
+    Notes
+    -----
+    Per unit of load share (docs/model.md, "Lanes"): lane l with share s_l
+    interacts as a whole contact with the masses m_l / s_l (the mass the
+    band would carry at the lane's density per load), by Eq. 3-9
+    (:func:`torcreep.physics.tor._interaction`); its results are scaled back
+    by s_l. If the lane masses are proportional to the shares,
+    m_l = s_l M, every lane gives s_l times the one-lane result for M, and
+    their sum is the report's model. Uncovered lanes do not interact.
+    """
+    m_rail = np.asarray(m_rail, dtype=float)
+    m_wheel = np.asarray(m_wheel, dtype=float)
+    s = np.asarray(shares, dtype=float)
+    check_range("edge_share", edge_share, 0.0, 1.0)
+    cov = np.flatnonzero(s > 0.0)
+    r_out, w_out = m_rail.copy(), m_wheel.copy()
+    dm = np.zeros_like(m_rail)
+    mu_l = np.full(m_rail.shape, float(mu_clean))
+    if cov.size == 0:
+        return r_out, w_out, dm, float(mu_clean), mu_l
+    sc = s[cov]
+    r_in, w_in = m_rail[cov], m_wheel[cov]
+    squeezed = 0.0
+    if edge_share > 0.0:
+        keep = 1.0 - edge_share
+        squeezed = float(np.sum(r_in + w_in)) * edge_share
+        r_in, w_in = r_in * keep, w_in * keep
+    fp = f_p if np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
+    fc = f_c if np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
+    r, w, d, mu = _interaction(r_in / sc, w_in / sc, N, m0, product, mu_clean, fp, fc)
+    r_out[cov], w_out[cov], dm[cov] = r * sc, w * sc, d * sc
+    mu_l[cov] = mu
+    if squeezed > 0.0:
+        lo, hi = max(cov[0] - 1, 0), min(cov[-1] + 1, m_rail.size - 1)
+        w_out[lo] += 0.5 * squeezed
+        w_out[hi] += 0.5 * squeezed
+    return r_out, w_out, dm, float(np.dot(sc, mu)), mu_l

@@ -1,0 +1,395 @@
+"""Field simulation with lanes across the rail head: track layout, wander, edge transfer.
+
+An extension beyond the report (docs/model.md, "Lanes and curves"). The
+track of :mod:`torcreep.sim.field` gets a lateral dimension: product mass per
+(track point, lane) on the rail and per lane on each wheel; the contact band
+of each pass sits at the layout's lateral position of the simulated rail plus
+the pass's wander; each interaction is
+:func:`torcreep.physics.lanes.lane_interaction`.
+
+Two engines: :func:`simulate_lanes_reference` (the plain double loop over
+passes and points, one lane interaction at a time) and
+:func:`simulate_lanes` (numpy, one call per anti-diagonal over all its
+interactions and lanes, as :func:`torcreep.sim.field.simulate_field`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from torcreep._validation import check_choice, check_range
+from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
+from torcreep.physics.tor import TINY, _interaction
+from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
+
+__all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
+           "simulate_lanes_reference", "KINDS"]
+
+KINDS = ("tangent", "transition", "curve")
+#: Default band position on the high (outer) rail of a curve: 12 mm towards the
+#: gauge corner. An illustrative assumption, not a measured value. [m]
+Y_HIGH = 12e-3
+#: Default band position on the low (inner) rail of a curve: 8 mm towards the
+#: field side. An illustrative assumption, not a measured value. [m]
+Y_LOW = -8e-3
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of track layout.
+
+    Attributes
+    ----------
+    kind : {"tangent", "transition", "curve"}
+        Straight track, a transition (the band position goes linearly from
+        the previous segment's to the next one's), or a curve.
+    length : float
+        Segment length. [m]
+    radius : float
+        Curve radius (descriptive; the band positions are given). [m]
+    direction : {"left", "right"}
+        Direction of a curve; its outer (high) rail is the other side's rail.
+    y_high, y_low : float
+        Band position on the high and low rail in a curve, positive towards
+        the gauge corner. [m]
+    y : float
+        Band position on tangent track (both rails). [m]
+    """
+
+    kind: str
+    length: float
+    radius: float = math.inf
+    direction: str = "left"
+    y_high: float = Y_HIGH
+    y_low: float = Y_LOW
+    y: float = 0.0
+
+    def __post_init__(self):
+        check_choice("kind", self.kind, KINDS)
+        check_choice("direction", self.direction, ("left", "right"))
+        check_range("length", self.length, 0.0, lo_open=True, unit="m")
+        check_range("radius", self.radius, 0.0, lo_open=True, unit="m", allow_inf=True)
+
+    def band_y(self, rail: str) -> float:
+        """Band position of ``rail`` ("left" or "right") on this segment. [m]"""
+        if self.kind == "curve":
+            return self.y_low if rail == self.direction else self.y_high
+        return self.y
+
+
+@dataclass(frozen=True)
+class TrackLayout:
+    """Segments from the applicator on, the simulated rail and the per-pass wander.
+
+    Attributes
+    ----------
+    segments : tuple of Segment
+        From the applicator; beyond the last one its position holds.
+    rail : {"left", "right"}
+        The rail simulated.
+    wander : float
+        Standard deviation of the per-pass lateral offset of the band
+        (normal, seeded, clipped at 3 sigma). [m]
+    seed : int
+        Seed of the wander. [-]
+    """
+
+    segments: tuple = (Segment("tangent", 1e9),)
+    rail: str = "left"
+    wander: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        check_choice("rail", self.rail, ("left", "right"))
+        check_range("wander", self.wander, 0.0, unit="m")
+        if not self.segments:
+            raise ValueError("segments is empty; accepted: one or more segments")
+
+    def band_position(self, x) -> np.ndarray:
+        """Band position [m] of the rail at track positions ``x`` [m], without wander."""
+        x = np.asarray(x, dtype=float)
+        segs = self.segments
+        ends = np.cumsum([s.length for s in segs])
+        starts = ends - np.array([s.length for s in segs])
+        ys = np.array([s.band_y(self.rail) for s in segs])
+        y = np.full(x.shape, ys[-1])
+        for k, s in enumerate(segs):
+            inside = (x >= starts[k]) & (x < ends[k])
+            if s.kind == "transition":
+                y0 = ys[k - 1] if k > 0 else 0.0
+                y1 = ys[k + 1] if k + 1 < len(segs) else y0
+                t = (x[inside] - starts[k]) / s.length
+                y[inside] = y0 + (y1 - y0) * t
+            else:
+                y[inside] = ys[k]
+        return y
+
+    def offsets(self, n_passes: int) -> np.ndarray:
+        """Per-pass wander offsets [m] (seeded normal, clipped at 3 sigma)."""
+        if self.wander == 0.0:
+            return np.zeros(n_passes)
+        z = np.random.default_rng(self.seed).standard_normal(n_passes)
+        return self.wander * np.clip(z, -3.0, 3.0)
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> TrackLayout:
+        """From a ``[track]``-style table: ``rail``, ``wander`` [m], ``seed``, ``segments``
+        (a list of tables with ``kind``, ``length`` [m], ``radius`` [m], ``direction``,
+        ``y_high``, ``y_low``, ``y`` [m])."""
+        known = {"rail", "wander", "seed", "segments", "length"}
+        for k in doc:
+            if k not in known:
+                raise ValueError(f"layout key {k!r} is unknown; accepted: {sorted(known)}")
+        segs = tuple(Segment(**s) for s in doc.get("segments", [{"kind": "tangent",
+                                                                  "length": 1e9}]))
+        return cls(segments=segs, rail=doc.get("rail", "left"),
+                   wander=float(doc.get("wander", 0.0)), seed=int(doc.get("seed", 0)))
+
+
+@dataclass(frozen=True)
+class Lanes:
+    """The lateral model: lanes, layout and edge transfer.
+
+    Attributes
+    ----------
+    head_width : float
+        Rail head width carrying lanes (default 72 mm, 60E1). [m]
+    lane_width : float
+        Lane width (default 2 mm). [m]
+    edge_share : float
+        Share of the product entering each covered lane squeezed to the
+        band's edges onto the wheel (0: the report's model). [-]
+    layout : TrackLayout
+        Band position along the track and per-pass wander.
+    """
+
+    head_width: float = HEAD_WIDTH
+    lane_width: float = LANE_WIDTH
+    edge_share: float = 0.0
+    layout: TrackLayout = field(default_factory=TrackLayout)
+
+    def __post_init__(self):
+        check_range("edge_share", self.edge_share, 0.0, 1.0)
+        lane_edges(self.head_width, self.lane_width)  # validates
+
+    @property
+    def edges(self) -> np.ndarray:
+        """Lane edges across the head. [m]"""
+        return lane_edges(self.head_width, self.lane_width)
+
+
+@dataclass
+class LaneResult:
+    """Result of a lane field simulation.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n_points,)
+        Track positions. [m]
+    y : ndarray, shape (n_lanes,)
+        Lane centres. [m]
+    kept_passes : list of int
+        1-based kept passes.
+    mu : ndarray, shape (len(kept), n_points)
+        Friction of each kept pass's contact (load-weighted over its lanes). [-]
+    band_y : ndarray, shape (len(kept), n_points)
+        Band centre of each kept pass. [m]
+    m_rail, m_wheel : ndarray, shape (len(kept), n_points, n_lanes)
+        Rail mass after the pass and wheel mass leaving each point, per lane. [kg]
+    rail_final : ndarray, shape (n_points, n_lanes)
+        Rail mass after the last pass. [kg]
+    summary : dict of ndarray, shape (n_passes,)
+        ``mu_mean``, ``mu_end``, ``consumed_kg``, ``carried_off_kg``.
+    ledger : dict
+        As :class:`torcreep.sim.field.FieldResult`'s.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    kept_passes: list
+    mu: np.ndarray
+    band_y: np.ndarray
+    m_rail: np.ndarray
+    m_wheel: np.ndarray
+    rail_final: np.ndarray
+    summary: dict
+    ledger: dict
+
+
+def _setup(sc: FieldScenario, lanes: Lanes):
+    pre = _prepare(sc)
+    P = sc.traffic.n_passes
+    _, b = sc.geometry.semi_axes(sc.traffic.per_pass("Q"))
+    b = np.broadcast_to(np.where(b > 0, b, 1.0), (P,))
+    y0 = lanes.layout.band_position(sc.x)
+    yp = lanes.layout.offsets(P)
+    return pre, np.asarray(b, dtype=float), y0, yp
+
+
+def _shares(y, b, edges):
+    """Load shares per lane for patch centres y [m] (any shape) and half-widths b [m]."""
+    u = (edges - np.asarray(y)[..., None]) / np.asarray(b)[..., None]
+    s = np.diff(_G(u), axis=-1)
+    return s / np.maximum(s.sum(axis=-1, keepdims=True), TINY)
+
+
+def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
+    """The plain double loop over passes and points, one lane interaction at a time.
+
+    Parameters
+    ----------
+    sc : FieldScenario
+        Product, applicator, traffic and track.
+    lanes : Lanes
+        Lanes, layout and edge transfer.
+    keep : iterable of int, "all" or None
+        1-based passes whose profiles are returned; default the last pass.
+
+    Returns
+    -------
+    LaneResult
+
+    Notes
+    -----
+    R11-R13 per lane: the application of pass j goes into the rail lanes at
+    x_0 by pass j's load shares there (the first wheel spreads the band);
+    every wheel arrives clean. Obviously correct and slow.
+    """
+    P, n = sc.traffic.n_passes, sc.n_points
+    kept = _keep_list(keep, P)
+    pre, b, y0, yp = _setup(sc, lanes)
+    edges = lanes.edges
+    nl = edges.size - 1
+    prod, mu_clean = sc.product, sc.polach.mu0
+    rail = np.zeros((n, nl))
+    out = dict(mu=np.zeros((len(kept), n)), band_y=np.zeros((len(kept), n)),
+               m_rail=np.zeros((len(kept), n, nl)), m_wheel=np.zeros((len(kept), n, nl)))
+    summ = dict(mu_mean=np.zeros(P), mu_end=np.zeros(P), consumed_kg=np.zeros(P),
+                carried_off_kg=np.zeros(P))
+    consumed, carried = [], []
+    for j in range(P):
+        s0 = _shares(y0[0] + yp[j], b[j], edges)
+        if pre["apply"][j]:
+            rail[0] += pre["band"][j] * s0
+        wheel = np.zeros(nl)
+        mus = []
+        for i in range(n):
+            y = y0[i] + yp[j]
+            if pre["loaded"][j]:
+                s = _shares(y, b[j], edges)
+                r, w, dm, mu, _ = lane_interaction(rail[i], wheel, s, i + 1.0, pre["m0"][j],
+                                                   prod, mu_clean, pre["f_p"][j],
+                                                   pre["f_c"][j], lanes.edge_share)
+            else:
+                r, w, dm, mu = rail[i], wheel, np.zeros(nl), mu_clean
+            rail[i], wheel = r, w
+            consumed.append(math.fsum(dm))
+            summ["consumed_kg"][j] += math.fsum(dm)
+            mus.append(mu)
+            if j + 1 in kept:
+                kk = kept.index(j + 1)
+                out["mu"][kk, i], out["band_y"][kk, i] = mu, y
+                out["m_rail"][kk, i], out["m_wheel"][kk, i] = r, w
+        carried.append(math.fsum(wheel))
+        summ["carried_off_kg"][j] = carried[-1]
+        summ["mu_mean"][j], summ["mu_end"][j] = np.mean(mus), mus[-1]
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
+                     math.fsum(consumed), math.fsum(carried))
+    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
+                      rail_final=rail, summary=summ, ledger=ledger, **out)
+
+
+def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_share):
+    """lane_interaction over rows: r_in, w_in, s of shape (L, n_lanes); N, m0, f_p, f_c (L,)."""
+    cov = s > 0.0
+    ss = np.where(cov, s, 1.0)
+    if edge_share > 0.0:
+        squeezed = np.sum(np.where(cov, r_in + w_in, 0.0), axis=1) * edge_share
+        keep = np.where(cov, 1.0 - edge_share, 1.0)
+        r_e, w_e = r_in * keep, w_in * keep
+    else:
+        r_e, w_e = r_in, w_in
+    r, w, dm, mu = _interaction(r_e / ss, w_e / ss, N[:, None], m0[:, None], prod, mu_clean,
+                                f_p[:, None], f_c[:, None])
+    r_out = np.where(cov, r * ss, r_in)
+    w_out = np.where(cov, w * ss, w_in)
+    dm_out = np.where(cov, dm * ss, 0.0)
+    mu_c = np.sum(np.where(cov, s * mu, 0.0), axis=1)
+    if edge_share > 0.0:
+        nl = s.shape[1]
+        idx = np.arange(nl)
+        first = np.min(np.where(cov, idx, nl), axis=1)
+        last = np.max(np.where(cov, idx, -1), axis=1)
+        rows = np.arange(s.shape[0])
+        np.add.at(w_out, (rows, np.maximum(first - 1, 0)), 0.5 * squeezed)
+        np.add.at(w_out, (rows, np.minimum(last + 1, nl - 1)), 0.5 * squeezed)
+    return r_out, w_out, dm_out, mu_c
+
+
+def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
+    """Lane field simulation, numpy over anti-diagonals (fast path).
+
+    Same parameters and result as :func:`simulate_lanes_reference`; evaluates
+    all interactions of one anti-diagonal j + i = d and all their lanes in
+    one numpy call (their inputs are independent, as in
+    :func:`torcreep.sim.field.simulate_field`).
+    """
+    P, n = sc.traffic.n_passes, sc.n_points
+    kept = _keep_list(keep, P)
+    kept0 = np.array(kept, dtype=np.int64) - 1
+    pre, b, y0, yp = _setup(sc, lanes)
+    edges = lanes.edges
+    nl = edges.size - 1
+    prod, mu_clean = sc.product, sc.polach.mu0
+    rail, wout, w_in = np.zeros((n, nl)), np.zeros((n, nl)), np.zeros((n, nl))
+    N = np.arange(1, n + 1, dtype=float)
+    out = dict(mu=np.zeros((len(kept), n)), band_y=np.zeros((len(kept), n)),
+               m_rail=np.zeros((len(kept), n, nl)), m_wheel=np.zeros((len(kept), n, nl)))
+    summ = dict(mu_mean=np.zeros(P), mu_end=np.zeros(P), consumed_kg=np.zeros(P),
+                carried_off_kg=np.zeros(P))
+    consumed, carried = [], []
+    apply, band, m0 = pre["apply"], pre["band"], pre["m0"]
+    f_p, f_c, loaded = (np.asarray(pre[k]) for k in ("f_p", "f_c", "loaded"))
+    for d in range(P + n - 1):
+        i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
+        j_lo, j_hi = d - i_hi, d - i_lo
+        if i_lo == 0 and apply[d]:
+            rail[0] += band[d] * _shares(y0[0] + yp[d], b[d], edges)
+        sl = slice(i_lo, i_hi + 1)
+        jj = np.arange(j_hi, j_lo - 1, -1)  # pass of each point i_lo .. i_hi
+        L = i_hi - i_lo + 1
+        if i_lo == 0:
+            w_in[0] = 0.0
+            w_in[1:L] = wout[0:i_hi]
+        else:
+            w_in[:L] = wout[i_lo - 1:i_hi]
+        y = y0[sl] + yp[jj]
+        s = _shares(y, b[jj], edges)
+        s = np.where(loaded[jj][:, None], s, 0.0)  # an unloaded wheel does not interact
+        r, w, dm, mu = _interaction_lanes(rail[sl], w_in[:L], s, N[sl], m0[jj], prod,
+                                          mu_clean, f_p[jj], f_c[jj], lanes.edge_share)
+        mu = np.where(loaded[jj], mu, mu_clean)
+        rail[sl] = r
+        wout[sl] = w
+        dsum = dm.sum(axis=1)
+        consumed.append(math.fsum(dsum))
+        summ["consumed_kg"][jj] += dsum
+        summ["mu_mean"][jj] += mu / n
+        if i_hi == n - 1:
+            carried.append(math.fsum(w[-1]))
+            summ["mu_end"][j_lo] = mu[-1]
+            summ["carried_off_kg"][j_lo] = carried[-1]
+        a_, b_ = np.searchsorted(kept0, [j_lo, j_hi + 1])
+        for kk in range(a_, b_):
+            idx = d - kept0[kk] - i_lo
+            out["mu"][kk, idx + i_lo] = mu[idx]
+            out["band_y"][kk, idx + i_lo] = y[idx]
+            out["m_rail"][kk, idx + i_lo] = r[idx]
+            out["m_wheel"][kk, idx + i_lo] = w[idx]
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
+                     math.fsum(consumed), math.fsum(carried))
+    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
+                      rail_final=rail, summary=summ, ledger=ledger, **out)

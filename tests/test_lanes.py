@@ -1,0 +1,167 @@
+"""Lanes across the rail head: Hertz load shares, reduction to the report's model, ledger."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import torcreep
+from torcreep.physics.lanes import (
+    hertz_lane_shares,
+    hertz_lateral_line_load,
+    lane_edges,
+    lane_interaction,
+)
+from torcreep.physics.tor import wheel_rail_interaction
+from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
+from torcreep.sim.lateral import (
+    Lanes,
+    Segment,
+    TrackLayout,
+    simulate_lanes,
+    simulate_lanes_reference,
+)
+
+FMA = torcreep.get_product("FM-A")
+
+
+def scenario(P=12, length=60.0, dose=2e-4, every=1, **traffic):
+    return FieldScenario(FMA, Applicator(dose, every), Traffic(P, **traffic), length)
+
+
+def quiet(fn, *a, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
+        return fn(*a, **kw)
+
+
+# --- the Hertz lateral load distribution ----------------------------------------------
+
+def test_line_load_integrates_to_one():
+    # q(y)/Q = 3/(4b)(1 - (y/b)^2): its integral over [-b, b] is 3/(4b) * 4b/3 = 1;
+    # trapezoid on 20001 points, error ~ b^3 q''/12 / n^2 ~ 1e-9
+    b = 5e-3
+    y = np.linspace(-b, b, 20001)
+    assert np.trapezoid(hertz_lateral_line_load(y, b), y) == pytest.approx(1.0, abs=1e-8)
+
+
+def test_lane_shares_hand_values():
+    # b = 5 mm centred at 0, lanes 2 mm wide: lane [0, 2 mm] spans u = 0 .. 0.4,
+    # share = (3/4)(0.4 - 0.4^3/3) = 0.75 * 0.378666... = 0.284; lane [4, 6 mm] spans
+    # u = 0.8 .. 1 (clipped): (3/4)((1 - 1/3) - (0.8 - 0.512/3)) = 0.75 * 0.037333 = 0.028
+    e = lane_edges(72e-3, 2e-3)
+    s = hertz_lane_shares(0.0, 5e-3, e)
+    mid = e.size // 2  # lane index whose left edge is y = 0
+    assert s[mid] == pytest.approx(0.284, rel=1e-12)
+    assert s[mid + 2] == pytest.approx(0.028, rel=1e-12)
+    assert s[mid - 1] == pytest.approx(0.284, rel=1e-12)  # symmetry
+    assert s.sum() == pytest.approx(1.0, abs=1e-15)
+    assert np.count_nonzero(s) == 6  # [-6, 6] mm: lanes -3 .. 2
+
+
+def test_patch_off_the_lanes_is_rejected():
+    e = lane_edges(72e-3, 2e-3)
+    with pytest.raises(ValueError, match=r"^y = 0.1 m puts the patch \(half-width b = 0.005 m\) "
+                       r"off the lanes \[-0.036, 0.036\] m$"):
+        hertz_lane_shares(0.1, 5e-3, e)
+
+
+# --- one interaction -------------------------------------------------------------------
+
+@settings(max_examples=200, deadline=None)
+@given(M=st.floats(0.0, 1e-3), W=st.floats(0.0, 1e-3), y=st.floats(-0.02, 0.02),
+       N=st.integers(1, 200), m0=st.floats(0.0, 5e-4))
+def test_proportional_lanes_reduce_to_one_lane(M, W, y, N, m0):
+    # lane masses in proportion to the load shares: every lane is s_l times the one-lane
+    # result, so the sums equal wheel_rail_interaction to round-off
+    s = hertz_lane_shares(y, 5e-3, lane_edges())
+    r, w, dm, mu, _ = lane_interaction(M * s, W * s, s, float(N), m0, FMA, 0.58, 1.0, 1.0)
+    r1, w1, dm1, mu1 = wheel_rail_interaction(M, W, float(N), m0, FMA, 0.58, 1.0, 1.0)
+    scale = max(M + W, 1e-30)
+    assert abs(r.sum() - r1) <= 1e-12 * scale
+    assert abs(w.sum() - w1) <= 1e-12 * scale
+    assert abs(dm.sum() - dm1) <= 1e-12 * scale
+    assert mu == pytest.approx(float(mu1), abs=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(r=st.lists(st.floats(0.0, 1e-4), min_size=36, max_size=36),
+       w=st.lists(st.floats(0.0, 1e-4), min_size=36, max_size=36),
+       y=st.floats(-0.03, 0.03), e=st.floats(0.0, 1.0), N=st.integers(1, 50))
+def test_lane_interaction_conserves_mass(r, w, y, e, N):
+    r, w = np.array(r), np.array(w)
+    s = hertz_lane_shares(y, 5e-3, lane_edges())
+    ro, wo, dm, mu, mul = lane_interaction(r, w, s, float(N), 2e-4, FMA, 0.58, 1.0, 1.0, e)
+    total = r.sum() + w.sum()
+    assert abs(ro.sum() + wo.sum() + dm.sum() - total) <= 1e-12 * max(total, 1e-30)
+    assert np.all(ro >= 0) and np.all(wo >= 0) and np.all(dm >= 0)
+    assert FMA.mu_TOR - 1e-15 <= mu <= 0.58 + 1e-15
+    # uncovered lanes do not interact (edge product is only added to the wheel)
+    out = s == 0
+    assert np.array_equal(ro[out], r[out])
+    assert np.all(wo[out] >= w[out])
+
+
+# --- the field simulator with lanes ----------------------------------------------------
+
+def test_fixed_position_reduces_to_report_model():
+    # every product lane covered at a fixed position (y = 0, no wander): the application
+    # goes in by the load shares, lane masses stay proportional to them, the contact
+    # friction and the summed masses equal simulate_field to round-off (bound 1e-12)
+    sc = scenario(P=20, length=100.0)
+    ref = quiet(simulate_field, sc, keep="all", engine="diagonal")
+    for sim in (simulate_lanes, simulate_lanes_reference):
+        res = quiet(sim, sc, Lanes(), keep="all")
+        assert np.max(np.abs(res.mu - ref.mu)) <= 1e-12
+        assert np.max(np.abs(res.m_rail.sum(-1) - ref.m_rail)) <= 1e-12 * 2e-4
+        assert np.max(np.abs(res.m_wheel.sum(-1) - ref.m_wheel)) <= 1e-12 * 2e-4
+
+
+CURVE = TrackLayout(segments=(Segment("tangent", 20.0), Segment("transition", 15.0),
+                              Segment("curve", 100.0, radius=300.0, direction="right")),
+                    wander=3e-3, seed=4)
+
+
+@pytest.mark.parametrize("edge", [0.0, 0.15])
+def test_numpy_engine_equals_reference_loop(edge):
+    # the anti-diagonal engine evaluates the same interactions in another order:
+    # equal to round-off (1e-12 of the dose)
+    sc = scenario(P=10, length=70.0, every=3)
+    ln = Lanes(edge_share=edge, layout=CURVE)
+    a = quiet(simulate_lanes, sc, ln, keep=[1, 5, 10])
+    b = quiet(simulate_lanes_reference, sc, ln, keep=[1, 5, 10])
+    assert np.max(np.abs(a.mu - b.mu)) <= 1e-12
+    assert np.max(np.abs(a.m_rail - b.m_rail)) <= 1e-12 * 2e-4
+    assert np.max(np.abs(a.m_wheel - b.m_wheel)) <= 1e-12 * 2e-4
+    assert np.allclose(a.summary["consumed_kg"], b.summary["consumed_kg"], rtol=1e-10, atol=0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(edge=st.floats(0.0, 1.0), wander=st.floats(0.0, 8e-3), seed=st.integers(0, 99),
+       y_high=st.floats(-0.02, 0.02), every=st.integers(1, 4))
+def test_ledger_closes_with_lanes(edge, wander, seed, y_high, every):
+    # applied = on rail + consumed + carried off, exact to round-off (R15)
+    layout = TrackLayout(segments=(Segment("tangent", 10.0), Segment("transition", 10.0),
+                                   Segment("curve", 30.0, y_high=y_high)),
+                         rail="right", wander=wander, seed=seed)
+    res = quiet(simulate_lanes, scenario(P=8, length=40.0, every=every),
+                Lanes(edge_share=edge, layout=layout))
+    assert res.ledger["closure_rel"] <= 1e-13
+    assert math.isclose(res.ledger["applied_kg"], math.fsum(
+        [res.ledger["on_rail_kg"], res.ledger["consumed_kg"], res.ledger["carried_off_kg"]]),
+        rel_tol=1e-13)
+
+
+def test_band_position_of_a_layout():
+    # tangent 0, transition linear to the curve's value, the high rail of a right-hand
+    # curve is the left rail
+    lay = TrackLayout(segments=(Segment("tangent", 10.0), Segment("transition", 10.0),
+                                Segment("curve", 10.0, direction="right", y_high=0.01,
+                                        y_low=-0.005)), rail="left")
+    y = lay.band_position([0.0, 9.9, 15.0, 25.0, 40.0])
+    assert np.allclose(y, [0.0, 0.0, 0.005, 0.01, 0.01], atol=1e-15)
+    low = TrackLayout(segments=lay.segments, rail="right")
+    assert low.band_position([25.0])[0] == pytest.approx(-0.005)
