@@ -83,6 +83,9 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
     g.add_argument("--wheel-radius", type=float, help="wheel rolling radius [m] (default 0.46)")
     g.add_argument("--rail-radius", type=float, help="rail head profile radius [m] (default 0.30)")
     g.add_argument("--mu-clean", type=float, help="clean-rail friction coefficient (default 0.58)")
+    g.add_argument("--layout", metavar="FILE",
+                   help="track layout with lanes (TOML: a [track] table, or its keys at the top "
+                   "level: rail, wander, seed, [[segments]]); runs the lane model")
     g.add_argument("--model", metavar="MODEL.toml",
                    help="apply the extensions a diagnosis found (its model.toml, [simulation])")
     g = p.add_argument_group("output")
@@ -127,6 +130,16 @@ def _overrides(args) -> dict:
     put("geometry", "rail_profile_radius", args.rail_radius)
     put("model", "mu_clean", args.mu_clean)
     put("output", "keep", args.keep)
+    if getattr(args, "layout", None):
+        from torcreep._validation import read_toml
+
+        doc = read_toml(args.layout, "layout")
+        track = doc.get("track", doc)
+        o.setdefault("track", {}).update({k: v for k, v in track.items() if k != "length"}
+                                         | ({"length": track["length"]} if "length" in track
+                                            else {}))
+        if "lanes" in doc:
+            o["lanes"] = dict(doc["lanes"])
     if args.compare_products:
         put("compare", "products", [t.strip() for t in args.compare_products.split(",") if t.strip()])
     if args.compare_creepages:
@@ -156,6 +169,8 @@ def _cmd_field(args) -> int:
         study = load_study(args.scenario, overrides)
     else:
         study = study_from_dict(overrides, where="command line")
+    if study.lanes is not None:
+        return _cmd_lanes(study, Path(args.out))
     from torcreep.sim.field import _load_engine
 
     _load_engine("auto", study.scenario.product)  # not part of the rate below
@@ -179,4 +194,32 @@ def _cmd_field(args) -> int:
     if t_sim > 1.0 or work >= 1e7:  # a rate worth reading: not for a quick run
         print(f"  simulated {work:.3g} interactions in {t_sim:.2f} s "
               f"({work / t_sim:.3g} interactions/s)")
+    return 0
+
+
+def _cmd_lanes(study, out: Path) -> int:
+    from torcreep.studies.curves import run_lane_study, survey_friction, write_lane_outputs
+
+    t_sim = time.perf_counter()
+    runs = run_lane_study(study)
+    t_sim = time.perf_counter() - t_sim
+    written = write_lane_outputs(study, runs, out)
+    sc, lg = study.scenario, runs["study"].ledger
+    nl = study.lanes.edges.size - 1
+    print(f"{sc.product.name}: {sc.applicator.dose * 1e3:g} g every {sc.applicator.every} axle(s), "
+          f"{sc.traffic.n_passes} passes over {sc.n_points} points x {nl} lanes "
+          f"({sc.x[-1]:.0f} m), edge share {study.lanes.edge_share:g}")
+    mu_clean = sc.polach.mu0
+    for label, r in runs.items():
+        mu = survey_friction(r)
+        marks = ", ".join(f"{x:.0f} m: {mu_clean - mu[min(r.x.searchsorted(x), mu.size - 1)]:.3f}"
+                          for x in (100, 300, 600, 1000, 1500, 1900) if x <= r.x[-1])
+        print(f"  {label:>16}: friction reduction (mean of kept passes) at {marks}")
+    print(f"  ledger: applied {lg['applied_kg'] * 1e3:.4g} g = on rail {lg['on_rail_kg'] * 1e3:.4g} g"
+          f" + consumed {lg['consumed_kg'] * 1e3:.4g} g + carried off "
+          f"{lg['carried_off_kg'] * 1e3:.4g} g (closure {lg['closure_rel']:.1e})")
+    work = sc.traffic.n_passes * sc.n_points * nl * len(runs)
+    print(f"  simulated {work:.3g} lane-interactions in {t_sim:.2f} s "
+          f"({work / t_sim:.3g} lane-interactions/s, numpy engine)")
+    print(f"  wrote {', '.join(str(p.name) for p in written)} to {out}")
     return 0

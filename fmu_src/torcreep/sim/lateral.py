@@ -57,6 +57,12 @@ class Segment:
         the gauge corner. [m]
     y : float
         Band position on tangent track (both rails). [m]
+    sway : float
+        Amplitude of a lateral oscillation of the band along the segment,
+        A sin(2 pi x / sway_wavelength + phase of the pass) (the wheelset's
+        lateral motion in a curve; an illustrative assumption). [m]
+    sway_wavelength : float
+        Wavelength of the sway. [m]
     """
 
     kind: str
@@ -66,9 +72,13 @@ class Segment:
     y_high: float = Y_HIGH
     y_low: float = Y_LOW
     y: float = 0.0
+    sway: float = 0.0
+    sway_wavelength: float = 30.0
 
     def __post_init__(self):
         check_choice("kind", self.kind, KINDS)
+        check_range("sway", self.sway, 0.0, unit="m")
+        check_range("sway_wavelength", self.sway_wavelength, 0.0, lo_open=True, unit="m")
         check_choice("direction", self.direction, ("left", "right"))
         check_range("length", self.length, 0.0, lo_open=True, unit="m")
         check_range("radius", self.radius, 0.0, lo_open=True, unit="m", allow_inf=True)
@@ -127,6 +137,24 @@ class TrackLayout:
                 y[inside] = ys[k]
         return y
 
+    def _per_point(self, x, attr):
+        x = np.asarray(x, dtype=float)
+        ends = np.cumsum([s.length for s in self.segments])
+        k = np.minimum(np.searchsorted(ends, x, side="right"), len(self.segments) - 1)
+        return np.array([getattr(s, attr) for s in self.segments])[k]
+
+    def sway_amplitude(self, x) -> np.ndarray:
+        """Sway amplitude [m] at track positions ``x`` [m] (that of the segment there)."""
+        return self._per_point(x, "sway")
+
+    def sway_angle(self, x) -> np.ndarray:
+        """2 pi x / sway_wavelength at track positions ``x`` [m] (the pass's phase added later)."""
+        return 2.0 * np.pi * np.asarray(x, dtype=float) / self._per_point(x, "sway_wavelength")
+
+    def phases(self, n_passes: int) -> np.ndarray:
+        """Per-pass sway phases [rad], uniform, seeded (seed + 1)."""
+        return np.random.default_rng(self.seed + 1).uniform(0.0, 2.0 * np.pi, n_passes)
+
     def offsets(self, n_passes: int) -> np.ndarray:
         """Per-pass wander offsets [m] (seeded normal, clipped at 3 sigma)."""
         if self.wander == 0.0:
@@ -139,7 +167,7 @@ class TrackLayout:
         """From a ``[track]``-style table: ``rail``, ``wander`` [m], ``seed``, ``segments``
         (a list of tables with ``kind``, ``length`` [m], ``radius`` [m], ``direction``,
         ``y_high``, ``y_low``, ``y`` [m])."""
-        known = {"rail", "wander", "seed", "segments", "length"}
+        known = {"rail", "wander", "seed", "segments"}
         for k in doc:
             if k not in known:
                 raise ValueError(f"layout key {k!r} is unknown; accepted: {sorted(known)}")
@@ -224,9 +252,17 @@ def _setup(sc: FieldScenario, lanes: Lanes):
     P = sc.traffic.n_passes
     _, b = sc.geometry.semi_axes(sc.traffic.per_pass("Q"))
     b = np.broadcast_to(np.where(b > 0, b, 1.0), (P,))
-    y0 = lanes.layout.band_position(sc.x)
-    yp = lanes.layout.offsets(P)
-    return pre, np.asarray(b, dtype=float), y0, yp
+    lay = lanes.layout
+    y0 = lay.band_position(sc.x)
+    yp = lay.offsets(P)
+    sway = (lay.sway_amplitude(sc.x), lay.sway_angle(sc.x), lay.phases(P))
+    return pre, np.asarray(b, dtype=float), y0, yp, sway
+
+
+def _band_y(y0, yp, sway, i, j):
+    """Band centre [m] of pass(es) j at point(s) i: layout + wander + sway."""
+    amp, ang, ph = sway
+    return y0[i] + yp[j] + amp[i] * np.sin(ang[i] + ph[j])
 
 
 def _shares(y, b, edges):
@@ -260,7 +296,7 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     """
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
-    pre, b, y0, yp = _setup(sc, lanes)
+    pre, b, y0, yp, sway = _setup(sc, lanes)
     edges = lanes.edges
     nl = edges.size - 1
     prod, mu_clean = sc.product, sc.polach.mu0
@@ -271,13 +307,13 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
                 carried_off_kg=np.zeros(P))
     consumed, carried = [], []
     for j in range(P):
-        s0 = _shares(y0[0] + yp[j], b[j], edges)
+        s0 = _shares(_band_y(y0, yp, sway, 0, j), b[j], edges)
         if pre["apply"][j]:
             rail[0] += pre["band"][j] * s0
         wheel = np.zeros(nl)
         mus = []
         for i in range(n):
-            y = y0[i] + yp[j]
+            y = _band_y(y0, yp, sway, i, j)
             if pre["loaded"][j]:
                 s = _shares(y, b[j], edges)
                 r, w, dm, mu, _ = lane_interaction(rail[i], wheel, s, i + 1.0, pre["m0"][j],
@@ -340,7 +376,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
     kept0 = np.array(kept, dtype=np.int64) - 1
-    pre, b, y0, yp = _setup(sc, lanes)
+    pre, b, y0, yp, sway = _setup(sc, lanes)
     edges = lanes.edges
     nl = edges.size - 1
     prod, mu_clean = sc.product, sc.polach.mu0
@@ -357,7 +393,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
         j_lo, j_hi = d - i_hi, d - i_lo
         if i_lo == 0 and apply[d]:
-            rail[0] += band[d] * _shares(y0[0] + yp[d], b[d], edges)
+            rail[0] += band[d] * _shares(_band_y(y0, yp, sway, 0, d), b[d], edges)
         sl = slice(i_lo, i_hi + 1)
         jj = np.arange(j_hi, j_lo - 1, -1)  # pass of each point i_lo .. i_hi
         L = i_hi - i_lo + 1
@@ -366,7 +402,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
             w_in[1:L] = wout[0:i_hi]
         else:
             w_in[:L] = wout[i_lo - 1:i_hi]
-        y = y0[sl] + yp[jj]
+        y = _band_y(y0, yp, sway, sl, jj)
         s = _shares(y, b[jj], edges)
         s = np.where(loaded[jj][:, None], s, 0.0)  # an unloaded wheel does not interact
         r, w, dm, mu = _interaction_lanes(rail[sl], w_in[:L], s, N[sl], m0[jj], prod,

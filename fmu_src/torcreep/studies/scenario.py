@@ -10,7 +10,13 @@ Layout (every section and key optional; defaults in brackets, R21)::
     [traffic]       passes [100], load [80000 N], speed [10 m/s],
                     creepage [0.05], lateral_creepage [0], spin [0 1/m]
                     (each a number or a list with one value per pass)
-    [track]         length [300 m]
+    [track]         length [300 m]; lateral layout (torcreep.sim.lateral, an extension):
+                    rail ["left"], wander [0 m], seed [0], segments [[]] (a list of
+                    {kind, length, radius, direction, y_high, y_low, y, sway,
+                    sway_wavelength}); ``torcreep field --layout FILE`` reads the same
+                    keys from FILE's [track] table (or its top level)
+    [lanes]         head_width [0.072 m], lane_width [0.002 m], edge_share [0];
+                    a study with [lanes] or track segments runs with lanes
     [geometry]      wheel_radius [0.46 m], rail_profile_radius [0.30 m],
                     wheel_transverse_radius ["inf"], E [210e9 Pa], nu [0.3]
     [model]         mu_clean [0.58], polach_kA [0.85], polach_kS [0.85],
@@ -51,7 +57,8 @@ DEFAULTS: dict = {
                     "pickup_efficiency": 1.0},
     "traffic": {"passes": 100, "load": 80e3, "speed": 10.0, "creepage": 0.05,
                 "lateral_creepage": 0.0, "spin": 0.0},
-    "track": {"length": 300.0},
+    "track": {"length": 300.0, "rail": "left", "wander": 0.0, "seed": 0, "segments": []},
+    "lanes": {},
     "geometry": {"wheel_radius": DEFAULTS.wheel_radius,
                  "rail_profile_radius": DEFAULTS.rail_profile_radius,
                  "wheel_transverse_radius": "inf", "E": DEFAULTS.E, "nu": DEFAULTS.nu},
@@ -104,6 +111,7 @@ class Study:
     compare_patterns: list = field(default_factory=list)  # list of (label, Applicator)
     compare_keep: list = field(default_factory=list)
     source: dict = field(default_factory=dict)  # the resolved dictionary (for saving)
+    lanes: object = None  # torcreep.sim.lateral.Lanes, or None: the report's one lane
 
     def variant(self, **changes) -> FieldScenario:
         """The scenario with some parts replaced (product, applicator, traffic)."""
@@ -117,7 +125,7 @@ def _merge(doc: dict, where: str) -> dict:
             raise ValueError(f"{where}: unknown section [{section}]; known: {', '.join(DEFAULTS)}")
         if not isinstance(table, dict):
             raise ValueError(f"{where}: [{section}] must be a table")
-        if section == "extensions":  # checked by Extensions.from_dict
+        if section in ("extensions", "lanes"):  # checked by Extensions.from_dict, _lanes
             out[section] = dict(table)
             continue
         for key, value in table.items():
@@ -213,9 +221,26 @@ def study_from_dict(doc: dict, where: str = "scenario") -> Study:
         if not 1 <= k <= P:
             raise ValueError(f"compare.keep = {k} is outside the accepted range [1, {P}] (passes)")
     return Study(scenario=scenario, keep=sorted(set(keep)), name=str(d["scenario"]["name"]),
+                 lanes=_lanes(d, where),
                  description=str(d["scenario"]["description"]),
                  compare_products=[str(p) for p in c["products"]], compare_creepages=creepages,
                  compare_patterns=patterns, compare_keep=sorted(set(ckeep)), source=d)
+
+
+def _lanes(d: dict, where: str):
+    """The lateral model of a resolved scenario, or None without [lanes] and segments."""
+    tr, ln = d["track"], d["lanes"]
+    if not ln and not tr["segments"]:
+        return None
+    from torcreep.sim.lateral import Lanes, TrackLayout
+
+    known = {"head_width", "lane_width", "edge_share"}
+    for k in ln:
+        if k not in known:
+            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(sorted(known))}")
+    layout = TrackLayout.from_dict({k: tr[k] for k in ("rail", "wander", "seed")}
+                                   | ({"segments": tr["segments"]} if tr["segments"] else {}))
+    return Lanes(layout=layout, **{k: _num(v, f"lanes.{k}") for k, v in ln.items()})
 
 
 def load_study(path, overrides: dict | None = None) -> Study:

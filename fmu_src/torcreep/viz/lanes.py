@@ -1,0 +1,60 @@
+"""Figures of the lane model: friction over distance and lateral position. matplotlib, Agg."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from torcreep.physics.tor import tor_friction_coefficient  # noqa: E402
+
+__all__ = ["lane_friction_map", "plot_lane_map"]
+
+
+def lane_friction_map(rail, lane_width, b, product, mu_clean):
+    """Friction a contact would see at each (point, lane) from the rail's product there.
+
+    Parameters
+    ----------
+    rail : ndarray, shape (n_points, n_lanes)
+        Rail product per lane. [kg]
+    lane_width : float
+        Lane width. [m]
+    b : float
+        Lateral semi-axis of the patch. [m]
+    product : Product
+        mu_TOR, km, kx (Table 7).
+    mu_clean : float
+        Clean friction. [-]
+
+    Returns
+    -------
+    ndarray, shape (n_points, n_lanes)
+        Eq. 8 at the lane's mass scaled to a whole band, m_l / s*, with
+        s* = 3 w / (4 b) the load share of a lane at the patch centre, capped
+        at kx (Eq. 4). Wheel product is not included. [-]
+    """
+    s_star = 0.75 * lane_width / b
+    m = np.minimum(np.asarray(rail) / s_star, product.kx)
+    return tor_friction_coefficient(m, mu_clean, product.mu_TOR, product.km)
+
+
+def plot_lane_map(result, path, title, product, mu_clean, lane_width, b):
+    """Heat map of :func:`lane_friction_map` after the last pass, with the kept passes' band."""
+    mu = lane_friction_map(result.rail_final, lane_width, b, product, mu_clean)
+    fig, ax = plt.subplots(figsize=(8.0, 4.2))
+    y = result.y * 1e3
+    im = ax.pcolormesh(result.x, y, mu.T, shading="nearest", cmap="viridis_r",
+                       vmin=product.mu_TOR, vmax=mu_clean)
+    ax.plot(result.x, result.band_y[-1] * 1e3, color="w", lw=0.6, label="band centre, last pass")
+    fig.colorbar(im, ax=ax, label="friction from the rail's product [-]")
+    ax.set_xlabel("distance from applicator [m]")
+    ax.set_ylabel("lateral position on the rail head [mm]")
+    ax.set_title(title)
+    ax.legend(fontsize="small", loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
