@@ -75,7 +75,7 @@ def test_field_cli_with_layout_file(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "x 36 lanes" in out and "edge share 0.1" in out
     for f in ("profiles.csv", "lanes.csv", "summary.csv", "ledger.json", "scenario.toml",
-              "track.png", "lanes.png"):
+              "track.png", "lanes.png", "damage.png"):
         assert (tmp_path / "o" / f).exists(), f
     # the written scenario reruns
     again = load_study(tmp_path / "o" / "scenario.toml")

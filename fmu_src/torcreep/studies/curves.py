@@ -72,9 +72,11 @@ def _write_lanes(path: Path, r: LaneResult):
             w.writerow([f"{x:.6g}"] + [f"{m:.6g}" for m in r.rail_final[i]])
 
 
-def _write_summary(path: Path, r: LaneResult):
-    s = r.summary
-    cols = ["mu_mean", "mu_end", "consumed_kg", "carried_off_kg"]
+def _write_summary(path: Path, r: LaneResult, sc):
+    from torcreep.sim.damage import pass_damage_summary
+
+    s = dict(r.summary) | pass_damage_summary(sc, r.summary)
+    cols = ["mu_mean", "mu_end", "consumed_kg", "carried_off_kg", "tgamma_mean", "fi_surf_mean"]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["pass"] + cols)
@@ -84,10 +86,12 @@ def _write_summary(path: Path, r: LaneResult):
 
 def write_lane_outputs(study: Study, runs: dict, out: Path) -> list[Path]:
     """Write profiles.csv, lanes.csv (rail mass per lane after the last pass), summary.csv,
-    ledger.json, scenario.toml and the figures (friction along the track for the study and
-    its variants, a heat map of the rail product over distance and lateral position)."""
+    ledger.json, scenario.toml and the figures: friction along the track for the study and
+    its variants (track.png), friction from the rail's product over distance and lateral
+    position (lanes.png), T-gamma and FI_surf with and without product (damage.png)."""
+    from torcreep.sim.damage import clean_damage, field_damage
     from torcreep.viz.figures import plot_curves
-    from torcreep.viz.lanes import plot_lane_map
+    from torcreep.viz.lanes import plot_damage, plot_lane_map
 
     r = runs["study"]
     mu_clean = study.scenario.polach.mu0
@@ -95,7 +99,7 @@ def write_lane_outputs(study: Study, runs: dict, out: Path) -> list[Path]:
     with atomic_output(out) as tmp:
         _write_profiles(tmp / "profiles.csv", r)
         _write_lanes(tmp / "lanes.csv", r)
-        _write_summary(tmp / "summary.csv", r)
+        _write_summary(tmp / "summary.csv", r, study.scenario)
         (tmp / "ledger.json").write_text(json.dumps(dict(r.ledger), indent=2) + "\n")
         with open(tmp / "scenario.toml", "wb") as fh:
             tomli_w.dump(study_to_dict(study), fh)
@@ -107,4 +111,9 @@ def write_lane_outputs(study: Study, runs: dict, out: Path) -> list[Path]:
         b = float(np.max(sc.geometry.semi_axes(sc.traffic.per_pass("Q"))[1]))
         plot_lane_map(r, tmp / "lanes.png", f"{name}: friction from the rail's product, last pass",
                       sc.product, mu_clean, study.lanes.lane_width, b)
+        dmg = [(label, *(np.mean(v, axis=0) for v in field_damage(sc, res)))
+               for label, res in runs.items()]
+        tg0, fi0, _ = clean_damage(sc)
+        plot_damage(r.x, dmg, (float(np.mean(tg0)), float(np.mean(fi0))), tmp / "damage.png",
+                    f"{name}: T-gamma and FI_surf (mean of the kept passes)")
     return tmp.written

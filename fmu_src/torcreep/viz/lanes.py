@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 
 from torcreep.physics.tor import tor_friction_coefficient  # noqa: E402
 
-__all__ = ["lane_friction_map", "plot_lane_map"]
+__all__ = ["lane_friction_map", "plot_lane_map", "plot_damage"]
 
 
 def lane_friction_map(rail, lane_width, b, product, mu_clean):
@@ -54,6 +54,29 @@ def plot_lane_map(result, path, title, product, mu_clean, lane_width, b):
     ax.set_ylabel("lateral position on the rail head [mm]")
     ax.set_title(title)
     ax.legend(fontsize="small", loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_damage(x, curves, clean, path, title):
+    """T-gamma [N] and FI_surf [-] along the track: (label, tgamma, fi) curves and the clean values."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    for label, tg, fi in curves:
+        ax1.plot(x, tg, label=label)
+        ax2.plot(x, fi, label=label)
+    tg0, fi0 = clean
+    ax1.axhline(tg0, ls=":", color="grey", label="without product")
+    ax2.axhline(fi0, ls=":", color="grey", label="without product")
+    ax2.axhline(0.0, color="k", lw=0.5)
+    ax1.set_ylabel("T-gamma [N]")
+    ax2.set_ylabel("FI_surf [-]")
+    ax2.set_xlabel("distance from applicator [m]")
+    ax1.set_title(title)
+    ax1.legend(fontsize="small")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
