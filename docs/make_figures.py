@@ -24,6 +24,12 @@ WANTED = [
     ("fig51", "products.png", "fig51_products.png"),
     ("fig52", "patterns.png", "fig52_patterns.png"),
 ]
+# lane studies (torcreep.studies.curves): (scenario, output figure, file name)
+LANE_WANTED = [
+    ("curve_reach", "track.png", "curve_reach_track.png"),
+    ("curve_reach", "lanes.png", "curve_reach_lanes.png"),
+    ("curve_reach", "damage.png", "curve_reach_damage.png"),
+]
 
 
 def main() -> None:
@@ -34,7 +40,12 @@ def main() -> None:
             study = load_study(name)
             result, comparisons = run_study(study)
             write_outputs(study, result, comparisons, Path(tmp) / name)
-        for name, produced, target in WANTED:
+        from torcreep.studies.curves import run_lane_study, write_lane_outputs
+
+        for name in sorted({s for s, _, _ in LANE_WANTED}):
+            study = load_study(name)
+            write_lane_outputs(study, run_lane_study(study), Path(tmp) / name)
+        for name, produced, target in WANTED + LANE_WANTED:
             shutil.copyfile(Path(tmp) / name / produced, FIGURES / target)
             print(f"docs/figures/{target}  <- scenario {name} ({produced})")
 
