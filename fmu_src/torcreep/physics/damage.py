@@ -88,8 +88,8 @@ def surface_fatigue_index(mu_traction, a, b, Q, k=SHEAR_YIELD):
     -----
     Ekberg A., Kabo E., Andersson H. (2002), An engineering model for
     prediction of rolling contact fatigue of railway wheels, Fatigue &
-    Fracture of Engineering Materials & Structures 25, 899-909,
-    doi 10.1046/j.1460-2695.2002.00535.x. 2 pi a b / (3 Q) = 1 / p0 for a
+    Fracture of Engineering Materials & Structures 25(10), 899-909.
+    2 pi a b / (3 Q) = 1 / p0 for a
     Hertz contact, so FI_surf = mu_traction - k / p0 (the shakedown limit
     of a surface in full slip).
     """
