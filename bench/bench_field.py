@@ -58,7 +58,14 @@ def main() -> None:
     ap.add_argument("--passes", type=int, default=10_000)
     ap.add_argument("--points", type=int, default=500)
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--lane-passes", type=int, default=300,
+                    help="passes of the lane section (curve_reach's layout, issue 10)")
+    ap.add_argument("--lanes-only", action="store_true", help="only the lane section")
     args = ap.parse_args()
+    if args.lanes_only:
+        warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
+        lane_section(args.lane_passes, args.rounds)
+        return
     warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
     P, n = args.passes, args.points
     sc = scenario(P, n)
@@ -104,6 +111,45 @@ def main() -> None:
           "  the exp is portable arithmetic (degree-13 polynomial, ~30 operations) rather than\n"
           "  a tuned vector library; each block of 32 passes pays 31 ramp steps on padding\n"
           "  (6 % at 500 points); and this 2-core machine is shared: rates vary 10-30 %.")
+    lane_section(args.lane_passes, args.rounds)
+
+
+LANE_TARGET = 1e7  # issue 10: lane-interactions/s of the field engine with lanes
+
+
+def lane_section(P: int, rounds: int) -> None:
+    """Lane engines on curve_reach's layout and lanes (36 lanes, edge transfer, sway)."""
+    from torcreep.sim.lateral import simulate_lanes, simulate_lanes_reference
+    from torcreep.studies.scenario import load_study
+
+    study = load_study("curve_reach")
+    sc = FieldScenario(study.scenario.product, study.scenario.applicator,
+                       Traffic(P, cx=0.005), study.scenario.track_length)
+    runs = {}
+    for engine in ("compiled", "numpy"):
+        simulate_lanes(sc, study.lanes, engine=engine)  # compile / warm up
+        best = math.inf
+        for _ in range(rounds if engine == "compiled" else 1):
+            t = time.perf_counter()
+            r = simulate_lanes(sc, study.lanes, engine=engine)
+            best = min(best, time.perf_counter() - t)
+        runs[engine] = (r, best)
+    small = FieldScenario(sc.product, sc.applicator, Traffic(3, cx=0.005), sc.track_length)
+    t = time.perf_counter()
+    ref = simulate_lanes_reference(small, study.lanes)
+    runs["reference"] = (ref, time.perf_counter() - t)
+    print(f"\nLanes (issue 10): curve_reach layout, {P} passes x {sc.n_points} points x "
+          f"{study.lanes.edges.size - 1} lanes; a lane-interaction is one covered lane's "
+          "Eq. 3-9")
+    print(f"{'engine':<38}{'passes':>7}{'lane-inter./s':>16}{'interactions/s':>16}"
+          f"{'lanes/contact':>15}")
+    for engine, (r, dt) in runs.items():
+        n_pass = 3 if engine == "reference" else P
+        print(f"{engine:<38}{n_pass:>7}{r.lane_interactions / dt:>16.3g}"
+              f"{n_pass * sc.n_points / dt:>16.3g}{r.lane_interactions / (n_pass * sc.n_points):>15.2f}")
+    rate = runs["compiled"][0].lane_interactions / runs["compiled"][1]
+    print(f"target (issue 10): >= {LANE_TARGET:.0e} lane-interactions/s: "
+          f"{'met' if rate >= LANE_TARGET else 'NOT met'} ({rate:.3g}/s)")
 
 
 if __name__ == "__main__":

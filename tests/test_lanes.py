@@ -1,5 +1,7 @@
 """Lanes across the rail head: Hertz load shares, reduction to the report's model, ledger."""
 
+import functools
+import importlib.util
 import math
 import warnings
 
@@ -113,7 +115,10 @@ def test_fixed_position_reduces_to_report_model():
     # friction and the summed masses equal simulate_field to round-off (bound 1e-12)
     sc = scenario(P=20, length=100.0)
     ref = quiet(simulate_field, sc, keep="all", engine="diagonal")
-    for sim in (simulate_lanes, simulate_lanes_reference):
+    sims = [functools.partial(simulate_lanes, engine="numpy"), simulate_lanes_reference]
+    if importlib.util.find_spec("numba"):
+        sims.append(functools.partial(simulate_lanes, engine="compiled"))
+    for sim in sims:
         res = quiet(sim, sc, Lanes(), keep="all")
         assert np.max(np.abs(res.mu - ref.mu)) <= 1e-12
         assert np.max(np.abs(res.m_rail.sum(-1) - ref.m_rail)) <= 1e-12 * 2e-4
@@ -121,22 +126,31 @@ def test_fixed_position_reduces_to_report_model():
 
 
 CURVE = TrackLayout(segments=(Segment("tangent", 20.0), Segment("transition", 15.0),
-                              Segment("curve", 100.0, radius=300.0, direction="right")),
+                              Segment("curve", 100.0, radius=300.0, direction="right",
+                                      sway=4e-3, sway_wavelength=20.0)),
                     wander=3e-3, seed=4)
 
 
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
 @pytest.mark.parametrize("edge", [0.0, 0.15])
-def test_numpy_engine_equals_reference_loop(edge):
-    # the anti-diagonal engine evaluates the same interactions in another order:
-    # equal to round-off (1e-12 of the dose)
+def test_engines_equal_reference_loop(edge, engine):
+    # the anti-diagonal engine evaluates the same interactions in another order, the
+    # compiled loop in the same order with sequential sums: equal to round-off
+    # (1e-12 of the dose; measured ~2e-17)
+    if engine == "compiled":
+        pytest.importorskip("numba")
     sc = scenario(P=10, length=70.0, every=3)
     ln = Lanes(edge_share=edge, layout=CURVE)
-    a = quiet(simulate_lanes, sc, ln, keep=[1, 5, 10])
+    a = quiet(simulate_lanes, sc, ln, keep=[1, 5, 10], engine=engine)
     b = quiet(simulate_lanes_reference, sc, ln, keep=[1, 5, 10])
     assert np.max(np.abs(a.mu - b.mu)) <= 1e-12
     assert np.max(np.abs(a.m_rail - b.m_rail)) <= 1e-12 * 2e-4
     assert np.max(np.abs(a.m_wheel - b.m_wheel)) <= 1e-12 * 2e-4
     assert np.allclose(a.summary["consumed_kg"], b.summary["consumed_kg"], rtol=1e-10, atol=0)
+    assert np.allclose(a.summary["mu_mean"], b.summary["mu_mean"], rtol=0, atol=1e-12)
+    assert np.array_equal(a.band_y, b.band_y) or np.max(np.abs(a.band_y - b.band_y)) < 1e-15
+    assert a.lane_interactions == b.lane_interactions
+    assert abs(a.ledger["carried_off_kg"] - b.ledger["carried_off_kg"]) <= 1e-12 * 2e-4
 
 
 @settings(max_examples=15, deadline=None)
@@ -147,9 +161,10 @@ def test_ledger_closes_with_lanes(edge, wander, seed, y_high, every):
     layout = TrackLayout(segments=(Segment("tangent", 10.0), Segment("transition", 10.0),
                                    Segment("curve", 30.0, y_high=y_high)),
                          rail="right", wander=wander, seed=seed)
-    res = quiet(simulate_lanes, scenario(P=8, length=40.0, every=every),
-                Lanes(edge_share=edge, layout=layout))
-    assert res.ledger["closure_rel"] <= 1e-13
+    for engine in ("numpy", "compiled"):
+        res = quiet(simulate_lanes, scenario(P=8, length=40.0, every=every),
+                    Lanes(edge_share=edge, layout=layout), engine=engine)
+        assert res.ledger["closure_rel"] <= 1e-13
     assert math.isclose(res.ledger["applied_kg"], math.fsum(
         [res.ledger["on_rail_kg"], res.ledger["consumed_kg"], res.ledger["carried_off_kg"]]),
         rel_tol=1e-13)

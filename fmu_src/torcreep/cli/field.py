@@ -218,8 +218,8 @@ def _cmd_lanes(study, out: Path) -> int:
     print(f"  ledger: applied {lg['applied_kg'] * 1e3:.4g} g = on rail {lg['on_rail_kg'] * 1e3:.4g} g"
           f" + consumed {lg['consumed_kg'] * 1e3:.4g} g + carried off "
           f"{lg['carried_off_kg'] * 1e3:.4g} g (closure {lg['closure_rel']:.1e})")
-    work = sc.traffic.n_passes * sc.n_points * nl * len(runs)
-    print(f"  simulated {work:.3g} lane-interactions in {t_sim:.2f} s "
-          f"({work / t_sim:.3g} lane-interactions/s, numpy engine)")
+    work = sum(r.lane_interactions for r in runs.values())
+    print(f"  simulated {work:.3g} lane-interactions (covered lanes) in {t_sim:.2f} s "
+          f"({work / t_sim:.3g}/s, {len(runs)} runs, compile time included on a first run)")
     print(f"  wrote {', '.join(str(p.name) for p in written)} to {out}")
     return 0

@@ -233,6 +233,8 @@ class LaneResult:
         ``mu_mean``, ``mu_end``, ``consumed_kg``, ``carried_off_kg``.
     ledger : dict
         As :class:`torcreep.sim.field.FieldResult`'s.
+    lane_interactions : int
+        Covered-lane interactions (one lane's Eq. 3-9) evaluated.
     """
 
     x: np.ndarray
@@ -245,6 +247,7 @@ class LaneResult:
     rail_final: np.ndarray
     summary: dict
     ledger: dict
+    lane_interactions: int = 0
 
 
 def _setup(sc: FieldScenario, lanes: Lanes):
@@ -306,6 +309,7 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     summ = dict(mu_mean=np.zeros(P), mu_end=np.zeros(P), consumed_kg=np.zeros(P),
                 carried_off_kg=np.zeros(P))
     consumed, carried = [], []
+    count = 0
     for j in range(P):
         s0 = _shares(_band_y(y0, yp, sway, 0, j), b[j], edges)
         if pre["apply"][j]:
@@ -316,6 +320,7 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
             y = _band_y(y0, yp, sway, i, j)
             if pre["loaded"][j]:
                 s = _shares(y, b[j], edges)
+                count += int(np.count_nonzero(s > 0.0))
                 r, w, dm, mu, _ = lane_interaction(rail[i], wheel, s, i + 1.0, pre["m0"][j],
                                                    prod, mu_clean, pre["f_p"][j],
                                                    pre["f_c"][j], lanes.edge_share)
@@ -335,7 +340,8 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
-                      rail_final=rail, summary=summ, ledger=ledger, **out)
+                      rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
+                      **out)
 
 
 def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_share):
@@ -365,14 +371,31 @@ def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_shar
     return r_out, w_out, dm_out, mu_c
 
 
-def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
-    """Lane field simulation, numpy over anti-diagonals (fast path).
+#: Engines of :func:`simulate_lanes` ("auto": "compiled" where numba is installed).
+LANE_ENGINES = ("auto", "compiled", "numpy")
 
-    Same parameters and result as :func:`simulate_lanes_reference`; evaluates
-    all interactions of one anti-diagonal j + i = d and all their lanes in
-    one numpy call (their inputs are independent, as in
-    :func:`torcreep.sim.field.simulate_field`).
+
+def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "auto"
+                   ) -> LaneResult:
+    """Lane field simulation (fast paths).
+
+    Same parameters and result as :func:`simulate_lanes_reference`, plus
+    ``engine``: ``"numpy"`` evaluates all interactions of one anti-diagonal
+    j + i = d and all their lanes in one numpy call (their inputs are
+    independent, as in :func:`torcreep.sim.field.simulate_field`);
+    ``"compiled"`` is the reference loop compiled by numba
+    (:mod:`torcreep.sim._lanefield`), covered lanes only; ``"auto"``:
+    ``"compiled"`` where numba is installed. The result's ``lane_interactions``
+    counts the covered-lane interactions evaluated (compiled engine; the
+    numpy engine evaluates every lane and counts the covered ones).
     """
+    check_choice("engine", engine, LANE_ENGINES)
+    if engine == "auto":
+        from torcreep.sim import _fastloop
+
+        engine = "compiled" if _fastloop.available() else "numpy"
+    if engine == "compiled":
+        return _simulate_lanes_compiled(sc, lanes, keep)
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
     kept0 = np.array(kept, dtype=np.int64) - 1
@@ -389,6 +412,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
     consumed, carried = [], []
     apply, band, m0 = pre["apply"], pre["band"], pre["m0"]
     f_p, f_c, loaded = (np.asarray(pre[k]) for k in ("f_p", "f_c", "loaded"))
+    count = 0
     for d in range(P + n - 1):
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
         j_lo, j_hi = d - i_hi, d - i_lo
@@ -405,6 +429,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
         y = _band_y(y0, yp, sway, sl, jj)
         s = _shares(y, b[jj], edges)
         s = np.where(loaded[jj][:, None], s, 0.0)  # an unloaded wheel does not interact
+        count += int(np.count_nonzero(s > 0.0))
         r, w, dm, mu = _interaction_lanes(rail[sl], w_in[:L], s, N[sl], m0[jj], prod,
                                           mu_clean, f_p[jj], f_c[jj], lanes.edge_share)
         mu = np.where(loaded[jj], mu, mu_clean)
@@ -428,4 +453,36 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
-                      rail_final=rail, summary=summ, ledger=ledger, **out)
+                      rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
+                      **out)
+
+
+def _simulate_lanes_compiled(sc, lanes, keep):
+    from torcreep.sim._lanefield import lane_loop
+
+    P, n = sc.traffic.n_passes, sc.n_points
+    kept = _keep_list(keep, P)
+    pre, b, y0, yp, sway = _setup(sc, lanes)
+    edges = np.ascontiguousarray(lanes.edges)
+    nl = edges.size - 1
+    rail = np.zeros((n, nl))
+    out = dict(mu=np.zeros((len(kept), n)), band_y=np.zeros((len(kept), n)),
+               m_rail=np.zeros((len(kept), n, nl)), m_wheel=np.zeros((len(kept), n, nl)))
+    summ = dict(mu_mean=np.zeros(P), mu_end=np.zeros(P), consumed_kg=np.zeros(P),
+                carried_off_kg=np.zeros(P))
+    acc = np.zeros(4)
+    c = lambda k: np.ascontiguousarray(np.broadcast_to(np.asarray(pre[k]), (P,)))  # noqa: E731
+    amp, ang, ph = (np.ascontiguousarray(v, dtype=float) for v in sway)
+    count = lane_loop(P, n, edges, c("apply"), c("band"), c("m0"), c("f_p").astype(float),
+                      c("f_c").astype(float), c("loaded"), np.ascontiguousarray(b),
+                      np.ascontiguousarray(y0, dtype=float), np.ascontiguousarray(yp),
+                      amp, ang, ph, sc.product.params, sc.polach.mu0, float(lanes.edge_share),
+                      rail, np.array(kept, dtype=np.int64) - 1, out["mu"], out["band_y"],
+                      out["m_rail"], out["m_wheel"], summ["mu_mean"], summ["mu_end"],
+                      summ["consumed_kg"], summ["carried_off_kg"], acc, np.zeros(nl),
+                      np.zeros(nl))
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
+                     float(acc[0]), float(acc[2]))
+    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
+                      rail_final=rail, summary=summ, ledger=ledger,
+                      lane_interactions=int(count), **out)

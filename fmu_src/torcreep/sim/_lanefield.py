@@ -1,0 +1,142 @@
+"""The lane field simulator's compiled loop (numba), built from the library's own physics.
+
+The plain pass-by-pass, point-by-point loop of
+:func:`torcreep.sim.lateral.simulate_lanes_reference`, compiled: the Hertz lane
+shares (:func:`torcreep.physics.lanes.hertz_lane_shares`) computed for the
+lanes the patch covers only, and each covered lane's interaction by the
+scalar :func:`torcreep.physics.tor._interaction` compiled from its own source
+(as :mod:`torcreep.sim._fastloop` does), with the per-unit-load-share reading
+and the edge transfer of :func:`torcreep.physics.lanes.lane_interaction`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+from torcreep.sim._fastloop import _jit_rebound
+
+__all__ = ["lane_loop"]
+
+
+@functools.lru_cache(maxsize=1)
+def _kernel():
+    import numba
+
+    from torcreep.physics import tor
+
+    jit = numba.njit(cache=True)
+    fric = jit(tor.tor_friction_coefficient)
+    f_i = jit(tor.interaction_factor)
+    dist = jit(tor.distribution_ratio)
+    cons = _jit_rebound(tor._consumption_rate, interaction_factor=f_i)
+    inter = _jit_rebound(tor._interaction, tor_friction_coefficient=fric,
+                         _consumption_rate=cons, distribution_ratio=dist)
+    g = jit(_G)
+    return _jit_rebound(_lane_loop_source, _interaction=inter, _G=g)
+
+
+def _G(u):
+    # primitive of (3/4)(1 - u^2), clipped to [-1, 1] (torcreep.physics.lanes._G)
+    if u < -1.0:
+        u = -1.0
+    elif u > 1.0:
+        u = 1.0
+    return 0.75 * (u - u * u * u / 3.0)
+
+
+def _lane_loop_source(P, n, edges, apply, band, m0, f_p, f_c, loaded, b, y0, yp, amp, ang,
+                      ph, p, mu_clean, edge_share, rail, kept, out_mu, out_y, out_rail,
+                      out_wheel, s_mu, s_end, s_cons, s_off, acc, s, w):
+    nl = edges.size - 1
+    lw = edges[1] - edges[0]
+    consumed, c_comp, carried, w_comp = acc[0], acc[1], acc[2], acc[3]
+    kptr = 0
+    count = 0.0
+    for j in range(P):
+        row = -1
+        if kptr < kept.size and kept[kptr] == j:
+            row = kptr
+            kptr += 1
+        bj = b[j]
+        for l in range(nl):
+            w[l] = 0.0
+        for i in range(n):
+            y = y0[i] + yp[j] + amp[i] * math.sin(ang[i] + ph[j])
+            # covered lanes [lo, hi] and their shares (hertz_lane_shares)
+            lo = int(math.floor((y - bj - edges[0]) / lw))
+            hi = int(math.floor((y + bj - edges[0]) / lw))
+            lo = min(max(lo - 1, 0), nl - 1)
+            hi = min(max(hi + 1, 0), nl - 1)
+            total = _G((edges[nl] - y) / bj) - _G((edges[0] - y) / bj)  # noqa: F821
+            if total < 2.2250738585072014e-308:
+                total = 2.2250738585072014e-308
+            g0 = _G((edges[lo] - y) / bj)  # noqa: F821
+            first, last = nl, -1
+            for l in range(lo, hi + 1):
+                g1 = _G((edges[l + 1] - y) / bj)  # noqa: F821
+                s[l] = (g1 - g0) / total
+                g0 = g1
+                if s[l] > 0.0:
+                    if l < first:
+                        first = l
+                    last = l
+            if i == 0 and apply[j]:
+                for l in range(lo, hi + 1):
+                    rail[0, l] += band[j] * s[l]
+            mu_c = mu_clean
+            dm_sum = 0.0
+            if loaded[j] and last >= 0:
+                squeezed = 0.0
+                keep = 1.0
+                if edge_share > 0.0:
+                    keep = 1.0 - edge_share
+                    for l in range(first, last + 1):
+                        if s[l] > 0.0:
+                            squeezed += rail[i, l] + w[l]
+                    squeezed *= edge_share
+                mu_c = 0.0
+                for l in range(first, last + 1):
+                    sl = s[l]
+                    if sl > 0.0:
+                        r_in = rail[i, l] * keep if edge_share > 0.0 else rail[i, l]
+                        w_in = w[l] * keep if edge_share > 0.0 else w[l]
+                        r, ww, dm, mu = _interaction(r_in / sl, w_in / sl, i + 1.0,  # noqa: F821
+                                                     m0[j], p, mu_clean, f_p[j], f_c[j])
+                        rail[i, l] = r * sl
+                        w[l] = ww * sl
+                        dm_sum += dm * sl
+                        mu_c += sl * mu
+                        count += 1.0
+                if squeezed > 0.0:
+                    w[max(first - 1, 0)] += 0.5 * squeezed
+                    w[min(last + 1, nl - 1)] += 0.5 * squeezed
+            t_ = dm_sum - c_comp
+            t = consumed + t_
+            c_comp = (t - consumed) - t_
+            consumed = t
+            s_mu[j] += mu_c / n
+            s_cons[j] += dm_sum
+            if row >= 0:
+                out_mu[row, i] = mu_c
+                out_y[row, i] = y
+                for l in range(nl):
+                    out_rail[row, i, l] = rail[i, l]
+                    out_wheel[row, i, l] = w[l]
+            if i == n - 1:
+                s_end[j] = mu_c
+        off = 0.0
+        for l in range(nl):
+            off += w[l]
+        s_off[j] = off
+        t_ = off - w_comp
+        t = carried + t_
+        w_comp = (t - carried) - t_
+        carried = t
+    acc[0], acc[1], acc[2], acc[3] = consumed, c_comp, carried, w_comp
+    return count
+
+
+def lane_loop(*args):
+    """Run the compiled lane loop; see :func:`torcreep.sim.lateral.simulate_lanes`."""
+    return _kernel()(*args)
