@@ -87,12 +87,15 @@ _PARAM_META = {
     "ext_drift_axles": ("1", "extension clean_friction_drift: axles of the drift"),
     "model_file": ("", "a diagnosis's model.toml ([simulation]); replaces the ext_* values "
                    "when given"),
+    "shear_yield": ("Pa", "shear yield strength k of the surface in FI_surf (default 300 MPa, "
+                    "an assumption)"),
 }
 # the host's semi-axes: 0 keeps the FMU's Hertz ellipse, else 1e-6 to 1 m (sim.rail.SEMI_AXIS_RANGE)
 _INPUT_BOUNDS = INPUT_RANGES
 # adhesion: the bound of Polach's |F|/Q (sim.rail.ADHESION_MAX), not a typical value
 _OUTPUT_BOUNDS = {"Fx": (None, None), "Fy": (None, None), "mu": (0.0, 2.0),
-                  "adhesion": (0.0, ADHESION_MAX), "m_rail": (0.0, None), "m_wheel": (0.0, None)}
+                  "adhesion": (0.0, ADHESION_MAX), "m_rail": (0.0, None), "m_wheel": (0.0, None),
+                  "Tgamma": (0.0, None), "FI_surf": (None, ADHESION_MAX)}
 _INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0}
 
 #: Global outputs: name, unit, description
@@ -206,7 +209,7 @@ def _fmt(value) -> str:
 _TRACK_INPUTS = ("Q", "cx", "cy", "x", "a", "b")
 _FORCE_INPUTS = ("Q", "v", "cx", "cy", "spin", "a", "b")
 _OWN_FORCE_OUTPUTS = {"Fx", "Fy", "adhesion", "dFx_dcx", "dFx_dcy", "dFy_dcx", "dFy_dcy",
-                      "dFx_dspin", "dFy_dspin"}
+                      "dFx_dspin", "dFy_dspin", "Tgamma", "FI_surf"}
 
 
 def output_dependencies(name: str, n_wheels: int) -> list[str]:

@@ -27,6 +27,7 @@ from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, _kalker
+from torcreep.physics.damage import SHEAR_YIELD
 from torcreep.physics.polach import PolachParameters, polach_creep_force_jacobian
 from torcreep.physics.tor import (
     calibration_problems,
@@ -72,6 +73,10 @@ OUTPUTS = (
     ("dFy_dcy", "N", "creep stiffness dFy/dcy at this step's working point (friction latched)"),
     ("dFx_dspin", "N.m", "creep stiffness dFx/dspin at this step's working point (friction latched)"),
     ("dFy_dspin", "N.m", "creep stiffness dFy/dspin at this step's working point (friction latched)"),
+    ("Tgamma", "N", "energy dissipated per rolling distance |Fx cx| + |Fy cy| (no spin term; "
+     "torcreep.physics.damage.t_gamma); 0 for a lifted wheel"),
+    ("FI_surf", "1", "surface fatigue index |F|/Q - 2 pi a b shear_yield / (3 Q) (Ekberg, Kabo "
+     "and Andersson 2002; > 0: surface RCF predicted); 0 for a lifted wheel"),
 )
 _ROW = {name: r for r, (name, _, _) in enumerate(INPUTS)}
 
@@ -125,10 +130,11 @@ PARAMETER_RANGES = {
     "ext_exp_creepage": (-1.0, 20.0),
     "ext_drift": (-1.0, 1.0),
     "ext_drift_axles": (1e-6, None),
+    "shear_yield": (1e6, 1e10),
 }
 _PARAM_UNITS = {"dose": "kg", "track_length": "m", "wheel_radius": "m",
                 "rail_profile_radius": "m", "E": "Pa", "polach_B": "s/m", "preceding_Q": "N",
-                "preceding_v": "m/s"}
+                "preceding_v": "m/s", "shear_yield": "Pa"}
 
 
 @dataclass
@@ -172,6 +178,9 @@ class RailParameters:
         Axles over which the clean friction drifts. [-]
     model_file : str
         A diagnosis's model.toml; when given it replaces the ext_* values.
+    shear_yield : float
+        Shear yield strength k of FI_surf (default 300 MPa, an assumption:
+        torcreep.physics.damage.SHEAR_YIELD). [Pa]
     """
 
     product: str = "FM-A"
@@ -202,6 +211,7 @@ class RailParameters:
     ext_drift: float = 0.0
     ext_drift_axles: float = 1000.0
     model_file: str = ""
+    shear_yield: float = SHEAR_YIELD
 
     def extensions(self):
         """The model extensions: from ``model_file`` if given, else the ext_* parameters."""
@@ -686,6 +696,7 @@ class RailCoSimulation:
         problems = []
         Qs, vs, cxs, cys, spins = cols[0], cols[1], cols[2], cols[3], cols[4]
         n, G = self.n_points, self._G
+        k_shear = self.p.shear_yield
         no_drift = self.ext.drift == 0.0
         for k, w in enumerate(self.wheels):
             on_track = 0 <= w.point < n
@@ -708,15 +719,18 @@ class RailCoSimulation:
                     Fx * scale, Fy * scale, kxx * scale, kxy * scale, kyx * scale, kyy * scale,
                     kxs * scale, kys * scale)
                 adh = math.hypot(Fx, Fy) / Q
+                # torcreep.physics.damage.t_gamma and surface_fatigue_index, in scalar math
+                tg = abs(Fx * cxs[k]) + abs(Fy * cys[k])
+                fi = adh - 2.0 * math.pi * a * b * k_shear / (3.0 * Q)
             else:
-                Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = 0.0
+                Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = tg = fi = 0.0
             m_rail, m_wheel = (w.m_rail, w.m) if on_track else (0.0, 0.0)
-            values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys)
+            values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
             out.append(values)
             # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
             if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < math.inf
                     and 0.0 <= m_wheel < math.inf
-                    and math.isfinite(kxx + kxy + kyx + kyy + kxs + kys)):
+                    and math.isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
                 problems.append(self._output_problem(k, values, cols))
         if ledger and not all(0.0 <= m < math.inf for m in (
                 self.applied, self.consumed, self.carried_off, self.mass_on_track)):
