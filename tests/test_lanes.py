@@ -180,3 +180,13 @@ def test_band_position_of_a_layout():
     assert np.allclose(y, [0.0, 0.0, 0.005, 0.01, 0.01], atol=1e-15)
     low = TrackLayout(segments=lay.segments, rail="right")
     assert low.band_position([25.0])[0] == pytest.approx(-0.005)
+
+
+def test_bad_segment_is_rejected():
+    with pytest.raises(ValueError, match=r"^segments\[0\]: unknown key\(s\) radious; accepted: "
+                       r"direction, kind, length, radius, sway, sway_wavelength, y, y_high, "
+                       r"y_low$"):
+        TrackLayout.from_dict({"segments": [{"kind": "curve", "length": 10.0, "radious": 1.0}]})
+    with pytest.raises(ValueError, match=r"^kind = 'bend' is not one of 'tangent', 'transition', "
+                       r"'curve'"):
+        TrackLayout.from_dict({"segments": [{"kind": "bend", "length": 10.0}]})

@@ -59,6 +59,7 @@ def _lane_loop_source(P, n, edges, apply, band, m0, f_p, f_c, loaded, b, y0, yp,
             row = kptr
             kptr += 1
         bj = b[j]
+        ib = 1.0 / bj  # (reciprocals: last-bit differences from the reference, << 1e-12)
         for l in range(nl):
             w[l] = 0.0
         for i in range(n):
@@ -68,14 +69,15 @@ def _lane_loop_source(P, n, edges, apply, band, m0, f_p, f_c, loaded, b, y0, yp,
             hi = int(math.floor((y + bj - edges[0]) / lw))
             lo = min(max(lo - 1, 0), nl - 1)
             hi = min(max(hi + 1, 0), nl - 1)
-            total = _G((edges[nl] - y) / bj) - _G((edges[0] - y) / bj)  # noqa: F821
+            total = _G((edges[nl] - y) * ib) - _G((edges[0] - y) * ib)  # noqa: F821
             if total < 2.2250738585072014e-308:
                 total = 2.2250738585072014e-308
-            g0 = _G((edges[lo] - y) / bj)  # noqa: F821
+            itot = 1.0 / total
+            g0 = _G((edges[lo] - y) * ib)  # noqa: F821
             first, last = nl, -1
             for l in range(lo, hi + 1):
-                g1 = _G((edges[l + 1] - y) / bj)  # noqa: F821
-                s[l] = (g1 - g0) / total
+                g1 = _G((edges[l + 1] - y) * ib)  # noqa: F821
+                s[l] = (g1 - g0) * itot
                 g0 = g1
                 if s[l] > 0.0:
                     if l < first:
@@ -101,7 +103,8 @@ def _lane_loop_source(P, n, edges, apply, band, m0, f_p, f_c, loaded, b, y0, yp,
                     if sl > 0.0:
                         r_in = rail[i, l] * keep if edge_share > 0.0 else rail[i, l]
                         w_in = w[l] * keep if edge_share > 0.0 else w[l]
-                        r, ww, dm, mu = _interaction(r_in / sl, w_in / sl, i + 1.0,  # noqa: F821
+                        inv = 1.0 / sl
+                        r, ww, dm, mu = _interaction(r_in * inv, w_in * inv, i + 1.0,  # noqa: F821
                                                      m0[j], p, mu_clean, f_p[j], f_c[j])
                         rail[i, l] = r * sl
                         w[l] = ww * sl

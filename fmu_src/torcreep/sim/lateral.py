@@ -15,6 +15,7 @@ interactions and lanes, as :func:`torcreep.sim.field.simulate_field`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -171,6 +172,15 @@ class TrackLayout:
         for k in doc:
             if k not in known:
                 raise ValueError(f"layout key {k!r} is unknown; accepted: {sorted(known)}")
+        seg_keys = {f.name for f in dataclasses.fields(Segment)}
+        for i, s in enumerate(doc.get("segments", [])):
+            if not isinstance(s, dict) or "kind" not in s or "length" not in s:
+                raise ValueError(f"segments[{i}] must be a table with at least 'kind' and "
+                                 "'length'")
+            bad = sorted(set(s) - seg_keys)
+            if bad:
+                raise ValueError(f"segments[{i}]: unknown key(s) {', '.join(bad)}; accepted: "
+                                 f"{', '.join(sorted(seg_keys))}")
         segs = tuple(Segment(**s) for s in doc.get("segments", [{"kind": "tangent",
                                                                   "length": 1e9}]))
         return cls(segments=segs, rail=doc.get("rail", "left"),
