@@ -277,13 +277,20 @@ def _exact_add(partials: list, x: float) -> None:
 
 
 def _exact_partials(values: list) -> list:
-    """Partials whose exact sum is the exact sum of ``values`` (repeated math.fsum)."""
+    """Partials whose exact sum is the exact sum of ``values`` (repeated math.fsum).
+
+    Each round takes the correctly rounded remainder; a sum of doubles spans at
+    most 2098 bits, so 40 rounds of 53 bits always end it.
+    """
     parts: list = []
-    while True:
+    for _ in range(42):
         s = math.fsum(values + [-p for p in parts])  # the remainder, rounded
+        if not math.isfinite(s):
+            raise ValueError(f"the masses sum to {s!r}: not a finite number")
         if s == 0.0:
             return parts[::-1]  # increasing magnitude
         parts.append(s)
+    raise AssertionError("an exact sum of doubles did not end")  # pragma: no cover
 
 
 class RailCoSimulation:
@@ -577,12 +584,6 @@ class RailCoSimulation:
             w.x = x
         self.out = tuple(zip(*out))
         return []
-
-    def advance(self, u: np.ndarray) -> None:
-        """:meth:`step`, raising ValueError for its problems (the state is then untouched)."""
-        problems = self.step(u)
-        if problems:
-            raise ValueError("; ".join(problems))
 
     def _save(self, events: list) -> tuple:
         """What a step with these events may change: the wheels, the points touched, the ledger."""
