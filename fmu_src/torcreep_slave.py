@@ -17,6 +17,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
+from torcreep._pythonfmu_exit import order_exit
+from torcreep._threadstate import keep_thread_state
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
 from torcreep.sim.rail import INPUTS, OUTPUTS, RailCoSimulation, RailParameters
 
@@ -34,6 +36,7 @@ class TorCreep(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.n_wheels = n_wheels
         self.params = RailParameters()
         self.model = None
@@ -68,6 +71,7 @@ class TorCreep(Fmi2Slave):
         self._flush()
 
     def do_step(self, current_time, step_size):
+        keep_thread_state()  # C hosts: one Python thread state per OS thread (_threadstate.py)
         try:  # atomic: on any problem or exception the model's state is unchanged
             problems = self.model.step(self.u)
         except Exception:  # never let an exception kill the host's instance
