@@ -20,7 +20,7 @@ class TorCreepEmpty(Fmi2Slave):
         self.params = RailParameters()
         self.specs = variable_specs(n_wheels)
         self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = np.zeros((len(OUTPUTS), n_wheels))
+        self.y = tuple((0.0,) * n_wheels for _ in OUTPUTS)  # rows of tuples, as TorCreep keeps them
         register_variables(self, self.specs)
 
     def global_value(self, name):
