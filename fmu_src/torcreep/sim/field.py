@@ -15,6 +15,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -249,7 +250,38 @@ class FieldResult:
     ledger: dict
 
 
-def _prepare(sc: FieldScenario):
+class PassTable(NamedTuple):
+    """Per-pass constants of a field simulation (one value per pass, arrays of n_passes).
+
+    Attributes
+    ----------
+    apply : ndarray of bool
+        The applicator fires before this pass.
+    band : ndarray
+        Mass into the running band before the pass (dose x pick-up efficiency, R13). [kg]
+    dispensed : ndarray
+        Mass the applicator dispensed before the pass. [kg]
+    m0 : ndarray
+        The most recent application's band mass, m_0 of Eq. 3 (R7); 0 before the first. [kg]
+    f_p, f_c : ndarray
+        Pressure and creepage factors of consumption (Eq. 5, 6 or the power law). [-]
+    adh_clean : ndarray
+        Adhesion of the clean Polach curve at the pass's load, speed and creepages. [-]
+    loaded : ndarray of bool
+        The wheel has load (a lifted wheel does not interact).
+    """
+
+    apply: np.ndarray
+    band: np.ndarray
+    dispensed: np.ndarray
+    m0: np.ndarray
+    f_p: np.ndarray
+    f_c: np.ndarray
+    adh_clean: np.ndarray
+    loaded: np.ndarray
+
+
+def _prepare(sc: FieldScenario) -> PassTable:
     """Per-pass constants: m0, f_p, f_c, clean adhesion; applications."""
     tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
@@ -275,7 +307,7 @@ def _prepare(sc: FieldScenario):
     # A wheel with no load does not interact (FMU behaviour): factors are irrelevant
     # then, but the interaction must not move or consume mass.
     loaded = np.broadcast_to(Q > 0, (tr.n_passes,))
-    return dict(apply=apply, band=band, dispensed=dispensed, m0=m0,
+    return PassTable(apply=apply, band=band, dispensed=dispensed, m0=m0,
                 f_p=np.broadcast_to(f_p, (tr.n_passes,)),
                 f_c=np.broadcast_to(f_c, (tr.n_passes,)),
                 adh_clean=np.broadcast_to(adh_clean, (tr.n_passes,)), loaded=loaded)
@@ -394,15 +426,15 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                                   summaries, bar)
     if bar is not None:
         bar.close()
-    adh = np.asarray(pre["adh_clean"])[np.array(kept, dtype=np.int64) - 1]
+    adh = np.asarray(pre.adh_clean)[np.array(kept, dtype=np.int64) - 1]
     out["adhesion"] = adh[:, None] * out["mu"] / sc.polach.mu0
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0, consumed,
+    ledger = _ledger(math.fsum(pre.band), math.fsum(pre.dispensed), rail, 0.0, consumed,
                      carried)
     summary = None
     if summaries:
         summary = dict(mu_mean=summ["mu_sum"] / n, mu_min=summ["mu_min"], mu_end=summ["mu_end"],
                        consumed_kg=summ["consumed_kg"], carried_off_kg=summ["carried_off_kg"],
-                       applied_kg=np.array(pre["band"]))
+                       applied_kg=np.array(pre.band))
     if sc.mu_clean_drift is not None:
         _apply_drift(sc, pre, kept, out, summary)
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=summary,
@@ -433,7 +465,7 @@ def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
     P, n = sc.traffic.n_passes, sc.n_points
     # one array layout whatever the traffic (constants are broadcast views): one
     # compiled signature per kernel, compiled (and cached) once
-    apply, band, m0, f_p, f_c, loaded = (np.ascontiguousarray(pre[k]) for k in
+    apply, band, m0, f_p, f_c, loaded = (np.ascontiguousarray(getattr(pre, k)) for k in
                                          ("apply", "band", "m0", "f_p", "f_c", "loaded"))
     rail = np.zeros(n)
     acc = np.zeros(4)  # Kahan sums of consumed and carried-off mass
@@ -457,8 +489,8 @@ def _run_diagonals(sc, pre, kept0, out, summ, summaries, bar):
     rail, wout, w_in = np.zeros(n), np.zeros(n), np.zeros(n)
     N = np.arange(1, n + 1, dtype=float)
     consumed, carried = [], []  # per-diagonal partial sums, added exactly (math.fsum)
-    apply, band, m0 = pre["apply"], pre["band"], pre["m0"]
-    f_p, f_c, loaded = pre["f_p"], pre["f_c"], pre["loaded"]
+    apply, band, m0 = pre.apply, pre.band, pre.m0
+    f_p, f_c, loaded = pre.f_p, pre.f_c, pre.loaded
     all_loaded = bool(np.all(loaded))
     for d in range(P + n - 1):
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
@@ -516,14 +548,14 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
     out = {k: np.zeros((len(kept), n)) for k in ("mu", "adhesion", "m_rail", "m_wheel")}
     consumed, carried = [], []
     for j in range(P):
-        if pre["apply"][j]:
-            rail[0] += pre["band"][j]
+        if pre.apply[j]:
+            rail[0] += pre.band[j]
         wheel = 0.0  # every wheel arrives clean (R12)
         for i in range(n):
-            if pre["loaded"][j]:
+            if pre.loaded[j]:
                 r, w, dm, mu = wheel_rail_interaction(
-                    rail[i], wheel, i + 1.0, pre["m0"][j], prod, mu_clean,
-                    pre["f_p"][j], pre["f_c"][j], check=False)
+                    rail[i], wheel, i + 1.0, pre.m0[j], prod, mu_clean,
+                    pre.f_p[j], pre.f_c[j], check=False)
             else:
                 r, w, dm, mu = rail[i], wheel, 0.0, mu_clean
             rail[i], wheel = float(r), float(w)
@@ -531,11 +563,11 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
             if j + 1 in kept:
                 kk = kept.index(j + 1)
                 out["mu"][kk, i] = mu
-                out["adhesion"][kk, i] = pre["adh_clean"][j] * mu / mu_clean
+                out["adhesion"][kk, i] = pre.adh_clean[j] * mu / mu_clean
                 out["m_rail"][kk, i] = rail[i]
                 out["m_wheel"][kk, i] = wheel
         carried.append(wheel)
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0,
+    ledger = _ledger(math.fsum(pre.band), math.fsum(pre.dispensed), rail, 0.0,
                      math.fsum(consumed), math.fsum(carried))
     if sc.mu_clean_drift is not None:
         _apply_drift(sc, pre, kept, out, None)
