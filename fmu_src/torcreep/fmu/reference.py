@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from torcreep.fmu.variables import GLOBAL_OUTPUTS
+
 __all__ = ["Scenario", "SCENARIOS", "scenario_inputs", "simulate_scenario", "write_scenario",
            "read_csv", "band_outside"]
 
@@ -43,7 +45,8 @@ def _wheel_outputs(k):
     return tuple(f"wheel[{k}].{n}" for n in ("Fx", "Fy", "mu", "adhesion", "m_rail", "m_wheel"))
 
 
-_GLOBAL = ("applied_mass", "consumed_mass", "mass_on_track", "mass_carried_off", "axles_counted")
+#: the rail-level outputs, from the variable table
+_GLOBAL = tuple(name for name, _, _ in GLOBAL_OUTPUTS)
 
 SCENARIOS = {
     "one_wheel_fm_a": Scenario(
