@@ -31,6 +31,7 @@ __version__ = "0.1.0"
 #: public name -> the module that defines it
 _API = {
     "CalibrationRangeWarning": "torcreep._validation",
+    "PlausibilityWarning": "torcreep._validation",
     "reset_warnings": "torcreep._validation",
     "Product": "torcreep.products.catalogue",
     "get_product": "torcreep.products.catalogue",
@@ -78,7 +79,7 @@ _API = {
 
 __all__ = [
     "__version__",
-    "CalibrationRangeWarning", "reset_warnings",
+    "CalibrationRangeWarning", "PlausibilityWarning", "reset_warnings",
     "Product", "get_product", "load_catalogue",
     "ContactEllipse", "contact_modulus", "hertz_ellipse", "kalker_coefficients",
     "line_contact_half_width", "line_contact_load", "shear_modulus", "twin_disc_ellipse",

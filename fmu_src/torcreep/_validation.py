@@ -13,7 +13,8 @@ import warnings
 
 import numpy as np
 
-__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module", "check_choice"]
+__all__ = ["CalibrationRangeWarning", "check_range", "warn_once", "reset_warnings", "read_toml", "toml_module", "check_choice",
+           "did_you_mean", "PlausibilityWarning", "warn_plausibility"]
 
 
 def toml_module():
@@ -44,6 +45,15 @@ def read_toml(path, what: str) -> dict:
 
 class CalibrationRangeWarning(UserWarning):
     """An input lies outside the range the report calibrated the model on."""
+
+
+class PlausibilityWarning(UserWarning):
+    """An input is valid but unlikely to be meant (a dose of 200 g, a load of 80 N)."""
+
+
+def warn_plausibility(message: str) -> None:
+    """Emit a :class:`PlausibilityWarning` (the command line prints it as one line)."""
+    warnings.warn(message, PlausibilityWarning, stacklevel=3)
 
 
 _WARNED: set[str] = set()
@@ -151,11 +161,22 @@ def check_choice(name: str, value, choices) -> str:
 
     The message suggests the closest choice ("did you mean ...?") for a typo.
     """
-    import difflib
-
     choices = tuple(choices)
     if value in choices:
         return value
-    near = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
-    hint = f" (did you mean {near[0]!r}?)" if near else ""
-    raise ValueError(f"{name} = {value!r} is not one of {', '.join(repr(c) for c in choices)}{hint}")
+    raise ValueError(f"{name} = {value!r} is not one of {', '.join(repr(c) for c in choices)}"
+                     f"{did_you_mean(value, choices)}")
+
+
+def did_you_mean(text, choices) -> str:
+    """``" (did you mean 'X'?)"`` for the closest of ``choices``, or ``""``.
+
+    A choice that differs only in case wins; else difflib's closest match
+    (ratio 0.6 or more).
+    """
+    import difflib
+
+    choices = [str(c) for c in choices]
+    same = [c for c in choices if c.lower() == str(text).lower()]
+    near = same or difflib.get_close_matches(str(text), choices, n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""

@@ -39,6 +39,12 @@ class Defaults:
         Polach's rate of friction decrease with slip velocity (R4). [s/m]
     rig_factor : float
         Twin-disc applied-mass factor (Eq. 10, R14). [-]
+    product_density : float
+        Density of a TOR product whose catalogue entry gives none, used only to
+        turn a dose given as a volume ("3ml") into a mass. An assumption: the
+        report gives doses in ml and g (Table 2; the rig tests weighed each
+        syringe dose) but no densities; the friction modifiers are water-based
+        suspensions, so water's 1000 kg/m^3 is taken. [kg/m^3]
     """
 
     wheel_radius: float = 0.46
@@ -52,6 +58,7 @@ class Defaults:
     polach_A: float = 1.0
     polach_B: float = 1.0
     rig_factor: float = 5.0
+    product_density: float = 1000.0
 
 
 #: The defaults used throughout torcreep.

@@ -11,6 +11,8 @@ def _cmd_demo(args) -> int:
     """Print creep curves (adhesion against creepage) for clean rail and a product."""
     import numpy as np
 
+    from torcreep._units import to_si
+    from torcreep._validation import check_range
     from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
     from torcreep.physics.polach import POLACH_REPORT
     from torcreep.physics.tor import capped_mass, tor_friction_coefficient
@@ -18,7 +20,8 @@ def _cmd_demo(args) -> int:
 
     product = get_product(args.product, args.catalogue)
     geom = WheelRailGeometry()
-    Q, v = args.load, args.speed
+    Q = check_range("--load", to_si(args.load, "force", "--load"), 0.0, lo_open=True, unit="N")
+    v = check_range("--speed", to_si(args.speed, "speed", "--speed"), 0.0, unit="m/s")
     a, b = geom.semi_axes(Q)
     creepages = np.array([0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1])
     masses_g = [0.0, 0.05, 0.1, 0.2]
@@ -51,6 +54,6 @@ def add_demo_parser(sub) -> None:
     demo.add_argument("--product", default="FM-A", help="product name (default FM-A)")
     demo.add_argument("--catalogue", default=None, metavar="FILE",
                       help="your own product catalogue (TOML), added to the built-in one")
-    demo.add_argument("--load", type=float, default=80e3, help="wheel load Q [N] (default 80000)")
-    demo.add_argument("--speed", type=float, default=10.0, help="speed [m/s] (default 10)")
+    demo.add_argument("--load", default="80000", help="wheel load Q, e.g. 80kN [N] (default 80000)")
+    demo.add_argument("--speed", default="10", help="speed, e.g. 36km/h [m/s] (default 10)")
     demo.set_defaults(func=_cmd_demo)

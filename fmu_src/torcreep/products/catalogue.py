@@ -9,7 +9,8 @@ from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
 
-from torcreep._validation import read_toml, toml_module
+from torcreep._validation import did_you_mean, read_toml, toml_module
+from torcreep.defaults import DEFAULTS
 
 tomllib = toml_module()
 
@@ -35,7 +36,14 @@ PRODUCT_KEYS: dict[str, tuple[str, float | None, bool, float | None, str]] = {
 }
 #: Keys a catalogue may leave out, with their defaults.
 OPTIONAL_KEYS = {"k_transfer": 0.5}
-_UNIT_FACTORS = {"kg": {"kg": 1.0, "g": 1e-3}, "1": {"1": 1.0, "-": 1.0, "": 1.0}}
+_UNIT_FACTORS = {"kg": {"kg": 1.0, "g": 1e-3}, "1": {"1": 1.0, "-": 1.0, "": 1.0},
+                 "kg/m^3": {"kg/m^3": 1.0, "g/cm^3": 1e3, "g/ml": 1e3}}
+#: Optional physical properties (not model parameters, so not in ProductParams):
+#: key -> (SI unit, lower bound (open), upper bound, description, default)
+PROPERTY_KEYS = {
+    "density": ("kg/m^3", 0.0, 30000.0, "density, to turn a dose in ml into a mass",
+                DEFAULTS.product_density),
+}
 
 
 #: The numeric parameters of a :class:`Product` (same names and units, in
@@ -83,6 +91,11 @@ class Product:
         wander share w makes it 0.5 w (``lateral_wander``). [-]
     description, type, k_source : str
         Free text; ``k_source`` says whether k(m, N) was measured (R3).
+    density : float
+        Density of the product, used only to turn a dose given as a volume
+        into a mass; the catalogue key is optional and defaults to
+        ``DEFAULTS.product_density`` (1000 kg/m^3, an assumption: the report
+        gives no densities). [kg/m^3]
     """
 
     name: str
@@ -103,6 +116,7 @@ class Product:
     description: str = ""
     type: str = ""
     k_source: str = ""
+    density: float = DEFAULTS.product_density
 
     @property
     def params(self) -> ProductParams:
@@ -178,10 +192,27 @@ def _parse_doc(doc: dict, path) -> dict[str, Product]:
                     f"{path}: product '{name}' key '{key}' = {raw!r} is outside the "
                     f"accepted range {_bound_text(lo, lo_open, hi, si)}")
             values[key] = v
-        extra = set(table) - set(PRODUCT_KEYS) - {"description", "type", "k_source"}
+        for key, (si, lo, hi, desc, default) in PROPERTY_KEYS.items():
+            declared = units.get(key, si)
+            if declared not in _UNIT_FACTORS[si]:
+                raise ValueError(
+                    f"{path}: [units] {key} = '{declared}' is not accepted; "
+                    f"accepted units: {', '.join(repr(u) for u in _UNIT_FACTORS[si])}")
+            raw = table.get(key, default / _UNIT_FACTORS[si][declared])
+            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+                raise ValueError(f"{path}: product '{name}' key '{key}' = {raw!r} is not a number")
+            v = float(raw) * _UNIT_FACTORS[si][declared]
+            if not (lo < v <= hi):
+                raise ValueError(
+                    f"{path}: product '{name}' key '{key}' = {raw!r} is outside the "
+                    f"accepted range ({lo:g}, {hi:g}] {si} ({desc})")
+            values[key] = v
+        known = set(PRODUCT_KEYS) | set(PROPERTY_KEYS) | {"description", "type", "k_source"}
+        extra = set(table) - known
         if extra:
             raise ValueError(
-                f"{path}: product '{name}' has unknown key(s) {', '.join(sorted(extra))}")
+                f"{path}: product '{name}' has unknown key(s) "
+                f"{', '.join(k + did_you_mean(k, sorted(known)) for k in sorted(extra))}")
         out[name] = Product(name=name, description=str(table.get("description", "")),
                             type=str(table.get("type", "")),
                             k_source=str(table.get("k_source", "")), **values)
@@ -232,5 +263,6 @@ def get_product(name: str, catalogue_file: str | os.PathLike | None = None) -> P
         src = f"{builtin_catalogue_path().name}" + (f" + {catalogue_file}" if catalogue_file else "")
         raise ValueError(
             f"product = {name!r} is not in the catalogue ({src}); "
-            f"known products: {', '.join(cat)}")
+            f"known products: {', '.join(cat)}{did_you_mean(name, cat)}")
     return cat[name]
+

@@ -2,9 +2,11 @@
 
 Layout (every section and key optional; defaults in brackets, R21)::
 
-    [scenario]      name, description
+    [scenario]      name, description, figures [{}: output figure -> the report's
+                    figure it reproduces, e.g. { passes = "Figure 49" }, for titles]
     [product]       name ["FM-A"], catalogue [built-in only]
-    [application]   dose ["0.2g"; number = kg, or "0.2g", "2e-4kg", "200mg"],
+    [application]   dose ["0.2g"; number = kg, or "0.2g", "2e-4kg", "200mg",
+                    "3ml" (with the product's density)],
                     every [1], first_pass [1], last_pass [0 = no limit],
                     pickup_efficiency [1.0]
     [traffic]       passes [100], load [80000 N], speed [10 m/s],
@@ -22,13 +24,18 @@ Layout (every section and key optional; defaults in brackets, R21)::
     [extensions]    mass_scale, wander, exp_pressure, exp_creepage, drift, drift_cycles,
                     polach_A, polach_B: a diagnosis's fitted extensions
                     (torcreep.sim.extensions; ``--model model.toml`` fills this section)
+
+Units: every quantity is a number in SI units (kg, N, m/s, m, Pa, a plain
+fraction for creepages and efficiencies) or text with a unit, read by pint
+(torcreep._units): "80kN", "36km/h", "5%", "1500MPa", "0.2g", "3ml".
+Valid but implausible values (a dose above 10 g per activation, a wheel load
+below 1 kN, a creepage above 20 %) give a PlausibilityWarning.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import re
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -42,10 +49,10 @@ from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic
 
 __all__ = ["parse_mass", "Study", "load_study", "study_from_dict", "study_to_dict",
-           "builtin_scenarios", "DEFAULTS"]
+           "builtin_scenarios", "describe_pattern", "DEFAULTS"]
 
 DEFAULTS: dict = {
-    "scenario": {"name": "", "description": ""},
+    "scenario": {"name": "", "description": "", "figures": {}},
     "product": {"name": "FM-A", "catalogue": ""},
     "application": {"dose": "0.2g", "every": 1, "first_pass": 1, "last_pass": 0,
                     "pickup_efficiency": 1.0},
@@ -62,11 +69,15 @@ DEFAULTS: dict = {
     "extensions": {},
 }
 _PATTERN_KEYS = {"dose", "every", "first_pass", "last_pass", "pickup_efficiency", "label"}
-_MASS = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(kg|g|mg)?\s*$")
-_MASS_UNITS = {"kg": 1.0, "g": 1e-3, "mg": 1e-6, None: 1.0}
+
+#: Plausibility limits (valid input that is probably a slip of the unit).
+MAX_PLAUSIBLE_DOSE = 10e-3   # [kg] per activation: 1-5 ml per rail (report Table 2)
+MIN_PLAUSIBLE_LOAD = 1e3     # [N]: wheel loads are some 50-150 kN
+MAX_PLAUSIBLE_CREEPAGE = 0.2  # [-]: 20 %, far beyond the report's 1-5 % (section 4.4)
+MAX_PLAUSIBLE_SPEED = 100.0  # [m/s] = 360 km/h
 
 
-def parse_mass(value, name: str = "dose") -> float:
+def parse_mass(value, name: str = "dose", density: float | None = None) -> float:
     """A mass with an optional unit: ``0.2g``, ``2e-4kg``, ``200mg``; a plain number is kg.
 
     Parameters
@@ -75,20 +86,17 @@ def parse_mass(value, name: str = "dose") -> float:
         The mass. [kg unless a unit is given]
     name : str
         Field name for the error message.
+    density : float, optional
+        Product density, so that a volume ("3ml") is accepted. [kg/m^3]
 
     Returns
     -------
     float
         Mass. [kg]
     """
-    if isinstance(value, bool):
-        raise ValueError(f"{name} = {value!r} is not a mass (examples: 0.2g, 2e-4kg, 0.0002)")
-    if isinstance(value, (int, float)):
-        return float(value)
-    m = _MASS.match(str(value))
-    if not m:
-        raise ValueError(f"{name} = {value!r} is not a mass (examples: 0.2g, 2e-4kg, 0.0002)")
-    return float(m.group(1)) * _MASS_UNITS[m.group(2)]
+    from torcreep._units import to_si
+
+    return to_si(value, "mass", name, density=density)
 
 
 @dataclass(frozen=True)
@@ -104,17 +112,31 @@ class Study:
     compare_patterns: list = field(default_factory=list)  # list of (label, Applicator)
     compare_keep: list = field(default_factory=list)
     source: dict = field(default_factory=dict)  # the resolved dictionary (for saving)
+    figures: dict = field(default_factory=dict)  # output figure -> report figure ("passes": "Figure 49")
+    notes: list = field(default_factory=list)  # what was adjusted (said on the console)
 
     def variant(self, **changes) -> FieldScenario:
         """The scenario with some parts replaced (product, applicator, traffic)."""
         return replace(self.scenario, **changes)
 
+    def dose_for(self, product) -> float:
+        """The dose [kg] for ``product``: a dose given as a volume takes that product's density."""
+        from torcreep._units import is_volume
+
+        text = self.source.get("application", {}).get("dose")
+        if is_volume(text):
+            return parse_mass(text, "application.dose", density=product.density)
+        return self.scenario.applicator.dose
+
 
 def _merge(doc: dict, where: str) -> dict:
+    from torcreep._validation import did_you_mean
+
     out = copy.deepcopy(DEFAULTS)
     for section, table in doc.items():
         if section not in DEFAULTS:
-            raise ValueError(f"{where}: unknown section [{section}]; known: {', '.join(DEFAULTS)}")
+            raise ValueError(f"{where}: unknown section [{section}]{did_you_mean(section, DEFAULTS)}; "
+                             f"known: {', '.join(DEFAULTS)}")
         if not isinstance(table, dict):
             raise ValueError(f"{where}: [{section}] must be a table")
         if section == "extensions":  # checked by Extensions.from_dict
@@ -122,103 +144,323 @@ def _merge(doc: dict, where: str) -> dict:
             continue
         for key, value in table.items():
             if key not in DEFAULTS[section]:
-                raise ValueError(f"{where}: unknown key '{section}.{key}'; known: "
+                raise ValueError(f"{where}: unknown key '{section}.{key}'"
+                                 f"{did_you_mean(key, DEFAULTS[section])}; known: "
                                  f"{', '.join(DEFAULTS[section])}")
             out[section][key] = value
     return out
 
 
-def _num(value, name):
-    if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
-        return math.inf
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} = {value!r} is not a number")
-    return float(value)
+class _Reader:
+    """Reads and checks the values of a merged scenario dictionary.
+
+    Each value is named as the user wrote it: the command-line option
+    (``names``, e.g. ``{"traffic.creepage": "--creepage"}``) or the TOML key
+    after ``where`` ("scenario 'my.toml': traffic.creepage").
+    """
+
+    def __init__(self, d: dict, where: str, names: dict | None):
+        self.d, self.where, self.names = d, where, dict(names or {})
+
+    def name(self, key: str) -> str:
+        return self.names.get(key) or (f"{self.where}: {key}" if self.where else key)
+
+    def quantity(self, key, kind, lo=None, hi=None, *, lo_open=False, unit="", value=None,
+                 density=None, allow_inf=False, percent_hint=False, extra=""):
+        """One number (or a per-pass list when ``value`` is a list) in SI units, range-checked."""
+        if value is None:
+            section, _, k = key.partition(".")
+            value = self.d[section][k]
+        if isinstance(value, list):
+            return [self.quantity(f"{key}[{i}]", kind, lo, hi, lo_open=lo_open, unit=unit, value=v,
+                                  density=density, allow_inf=allow_inf, percent_hint=percent_hint,
+                                  extra=extra)
+                    for i, v in enumerate(value)]
+        from torcreep._units import to_si
+
+        name = self.name(key)
+        if allow_inf and isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
+            return math.inf
+        v = to_si(value, kind, name, density=density)
+        bad = math.isnan(v) or (math.isinf(v) and not allow_inf)
+        if not bad:
+            bad = ((lo is not None and (v <= lo if lo_open else v < lo))
+                   or (hi is not None and v > hi))
+        if bad:
+            from torcreep._validation import _range_text
+
+            shown = _shown(value, v, unit)
+            hint = ""
+            if percent_hint and _is_bare(value) and 1.0 < abs(v) <= 100.0:
+                hint = f"; percent? write {v:g}%"
+            raise ValueError(f"{name} = {shown} is outside the accepted range "
+                             f"{_range_text(lo, hi, lo_open, False, unit)}{extra}{hint}")
+        return v
+
+    def integer(self, key, lo, *, value=None):
+        if value is None:
+            section, _, k = key.partition(".")
+            value = self.d[section][k]
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, str) and value.strip().lstrip("+-").isdigit():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            raise ValueError(f"{self.name(key)} = {value!r} is outside the accepted range: "
+                             f"whole number >= {lo}")
+        return value
 
 
-def _num_or_list(value, name):
-    if isinstance(value, list):
-        return [_num(v, f"{name}[{i}]") for i, v in enumerate(value)]
-    return _num(value, name)
+def _renamed(exc: ValueError, old: str, new: str) -> ValueError:
+    """``exc`` with its leading parameter name ``old`` replaced by what the user calls it."""
+    text = str(exc)
+    if text.startswith(old + " = ") or text.startswith(old + " '"):
+        return ValueError(new + text[len(old):])
+    return ValueError(f"{new}: {text}")
 
 
-def _int(value, name):
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{name} = {value!r} is outside the accepted range: whole number")
-    return value
+def _is_bare(value) -> bool:
+    from torcreep._units import _NUMBER
+
+    return isinstance(value, (int, float)) or bool(_NUMBER.match(str(value)))
 
 
-def _applicator(tab: dict, where: str) -> Applicator:
-    return Applicator(dose=parse_mass(tab["dose"], f"{where}dose"),
-                      every=_int(tab.get("every", 1), f"{where}every"),
-                      first_pass=_int(tab.get("first_pass", 1), f"{where}first_pass"),
-                      last_pass=_int(tab.get("last_pass", 0), f"{where}last_pass"),
-                      pickup_efficiency=_num(tab.get("pickup_efficiency", 1.0),
-                                             f"{where}pickup_efficiency"))
+def _shown(value, v, unit) -> str:
+    """The value as the user gave it, with its SI value if it had a unit."""
+    if _is_bare(value):
+        return f"{float(value):g}" if not isinstance(value, str) else value.strip()
+    return f"{str(value).strip()} ({v:g}{' ' + unit if unit else ''})"
 
 
-def study_from_dict(doc: dict, where: str = "scenario") -> Study:
+def _plausibility(r: _Reader, key: str, value, v: float) -> None:
+    """Warn about valid input that is probably a unit slip."""
+    from torcreep._validation import warn_plausibility
+
+    name = r.name(key)
+    bare = _is_bare(value)
+    if key.endswith("dose") and v > MAX_PLAUSIBLE_DOSE:
+        hint = f"; a bare number is kg: grams? write {float(value):g}g" if bare else ""
+        warn_plausibility(f"{name} = {_shown(value, v, 'kg')} is {v * 1e3:g} g per activation, "
+                          f"more than the ~{MAX_PLAUSIBLE_DOSE * 1e3:g} g an applicator "
+                          f"dispenses (1-5 ml per rail, report Table 2){hint}")
+    elif key.startswith("traffic.load") and 0.0 <= v < MIN_PLAUSIBLE_LOAD:
+        hint = f"; a bare number is N: kN? write {float(value):g}kN" if bare else ""
+        warn_plausibility(f"{name} = {_shown(value, v, 'N')} is a wheel load below "
+                          f"{MIN_PLAUSIBLE_LOAD / 1e3:g} kN (wheel loads are some 50-150 kN){hint}")
+    elif key.startswith(("traffic.creepage", "traffic.lateral_creepage", "compare.creepages")) \
+            and abs(v) > MAX_PLAUSIBLE_CREEPAGE:
+        warn_plausibility(f"{name} = {_shown(value, v, '')} is a creepage of {v * 100:g} %, above "
+                          f"{MAX_PLAUSIBLE_CREEPAGE * 100:g} % (the report's cases are 1-5 %)")
+    elif key.startswith("traffic.speed") and v > MAX_PLAUSIBLE_SPEED:
+        hint = f"; a bare number is m/s: km/h? write {float(value):g}km/h" if bare else ""
+        warn_plausibility(f"{name} = {_shown(value, v, 'm/s')} is {v * 3.6:g} km/h{hint}")
+
+
+def _plausible(r: _Reader, key: str, values, raw) -> None:
+    if isinstance(values, list):
+        for i, (v, x) in enumerate(zip(values, raw)):
+            _plausibility(r, f"{key}[{i}]", x, v)
+    else:
+        _plausibility(r, key, raw, values)
+
+
+def _applicator(r: _Reader, tab: dict, key: str, density: float) -> Applicator:
+    dose = r.quantity(f"{key}.dose", "mass", 0.0, lo_open=True, unit="kg", value=tab["dose"],
+                      density=density)
+    _plausibility(r, f"{key}.dose", tab["dose"], dose)
+    return Applicator(dose=dose,
+                      every=r.integer(f"{key}.every", 1, value=tab.get("every", 1)),
+                      first_pass=r.integer(f"{key}.first_pass", 1, value=tab.get("first_pass", 1)),
+                      last_pass=r.integer(f"{key}.last_pass", 0, value=tab.get("last_pass", 0)),
+                      pickup_efficiency=r.quantity(f"{key}.pickup_efficiency", "ratio", 0.0, 1.0,
+                                                   lo_open=True,
+                                                   value=tab.get("pickup_efficiency", 1.0),
+                                                   percent_hint=True))
+
+
+def _keep(r: _Reader, key: str, values, P: int) -> list:
+    if isinstance(values, str) and values.strip().lower() == "all":
+        return list(range(1, P + 1))
+    if not isinstance(values, list):
+        raise ValueError(f"{r.name(key)} = {values!r} is not a list of passes such as [1, 10, 100] "
+                         "or \"all\"")
+    out = []
+    for i, k in enumerate(values):
+        k = r.integer(f"{key}[{i}]" if key not in r.names else key, 1, value=k)
+        if k > P:
+            raise ValueError(f"{r.name(key)} = {k} is outside the accepted range [1, {P}] (passes)")
+        out.append(k)
+    return out
+
+
+def study_from_dict(doc: dict, where: str = "scenario", names: dict | None = None) -> Study:
     """Build and validate a :class:`Study` from a scenario dictionary (TOML layout).
+
+    Every quantity may be a number (SI units) or text with a unit ("80kN",
+    "5%", "36km/h", "0.2g", "3ml" with the product's density).
+
+    Parameters
+    ----------
+    doc : dict
+        ``{section: {key: value}}`` (the TOML layout of the module docstring).
+    where : str
+        Where the dictionary comes from, for messages about its keys.
+    names : dict, optional
+        ``"section.key"`` -> the name the user knows it by (a command-line
+        option such as ``"--creepage"``); other keys are named ``section.key``.
 
     Raises
     ------
     ValueError
-        One line naming the field and what is accepted.
+        One line naming the option or key, the value and what is accepted.
+
+    Warns
+    -----
+    PlausibilityWarning
+        A dose above 10 g per activation, a wheel load below 1 kN, a creepage
+        above 20 %, a speed above 100 m/s (each probably a unit slip).
     """
+    from torcreep._validation import did_you_mean
+
     d = _merge(doc, where)
+    r = _Reader(d, where, names)
     cat = d["product"]["catalogue"] or None
-    product = get_product(str(d["product"]["name"]), cat)
-    t, g, mo = d["traffic"], d["geometry"], d["model"]
-    traffic = Traffic(n_passes=_int(t["passes"], "passes"), Q=_num_or_list(t["load"], "load"),
-                      v=_num_or_list(t["speed"], "speed"),
-                      cx=_num_or_list(t["creepage"], "creepage"),
-                      cy=_num_or_list(t["lateral_creepage"], "lateral_creepage"),
-                      spin=_num_or_list(t["spin"], "spin"))
-    geometry = WheelRailGeometry(_num(g["wheel_radius"], "wheel_radius"),
-                                 _num(g["rail_profile_radius"], "rail_profile_radius"),
-                                 _num(g["wheel_transverse_radius"], "wheel_transverse_radius"),
-                                 _num(g["E"], "E"), _num(g["nu"], "nu"))
-    polach = PolachParameters(_num(mo["mu_clean"], "mu_clean"), _num(mo["polach_kA"], "polach_kA"),
-                              _num(mo["polach_kS"], "polach_kS"), _num(mo["polach_A"], "polach_A"),
-                              _num(mo["polach_B"], "polach_B"))
-    scenario = FieldScenario(product=product, applicator=_applicator(d["application"], ""),
-                             traffic=traffic, track_length=_num(d["track"]["length"], "length"),
-                             geometry=geometry, polach=polach)
+    try:
+        product = get_product(str(d["product"]["name"]), cat)
+    except ValueError as exc:
+        if str(exc).startswith("catalogue_file"):
+            raise _renamed(exc, "catalogue_file", r.name("product.catalogue")) from None
+        raise _renamed(exc, "product", r.name("product.name")) from None
+    t = d["traffic"]
+    passes = r.integer("traffic.passes", 1)
+    traffic_values = {}
+    for key, kind, lo, hi, unit, hint in (("load", "force", 0.0, None, "N", False),
+                                          ("speed", "speed", 0.0, None, "m/s", False),
+                                          ("creepage", "ratio", -1.0, 1.0, "", True),
+                                          ("lateral_creepage", "ratio", -1.0, 1.0, "", True),
+                                          ("spin", "inverse_length", None, None, "1/m", False)):
+        v = r.quantity(f"traffic.{key}", kind, lo, hi, unit=unit, percent_hint=hint)
+        if isinstance(v, list) and len(v) != passes:
+            raise ValueError(f"{r.name('traffic.' + key)} has {len(v)} values; accepted: one value "
+                             f"or one per pass ({passes})")
+        _plausible(r, f"traffic.{key}", v, t[key])
+        traffic_values[key] = v
+    traffic = Traffic(n_passes=passes, Q=traffic_values["load"], v=traffic_values["speed"],
+                      cx=traffic_values["creepage"], cy=traffic_values["lateral_creepage"],
+                      spin=traffic_values["spin"])
+    wheel_radius = r.quantity("geometry.wheel_radius", "length", 0.0, lo_open=True, unit="m")
+    geometry = WheelRailGeometry(
+        wheel_radius,
+        r.quantity("geometry.rail_profile_radius", "length", 0.0, lo_open=True, unit="m"),
+        r.quantity("geometry.wheel_transverse_radius", "length", 0.0, lo_open=True, unit="m",
+                   allow_inf=True),
+        r.quantity("geometry.E", "pressure", 0.0, lo_open=True, unit="Pa"),
+        r.quantity("geometry.nu", "ratio", 0.0, 0.5))
+    mu_clean = r.quantity("model.mu_clean", "ratio", product.mu_TOR, 2.0, lo_open=True,
+                          extra=f" (above the product's mu_TOR = {product.mu_TOR:g})")
+    polach = PolachParameters(
+        mu_clean,
+        r.quantity("model.polach_kA", "ratio", 0.0, 1.0, lo_open=True),
+        r.quantity("model.polach_kS", "ratio", 0.0, 1.0, lo_open=True),
+        r.quantity("model.polach_A", "ratio", 0.0, 1.0),
+        _slowness(r, "model.polach_B"))
+    dx = 2.0 * math.pi * wheel_radius
+    length = r.quantity("track.length", "length", dx, unit="m",
+                        extra=f" (one wheel circumference 2*pi*{wheel_radius:g} m or more)")
+    scenario = FieldScenario(product=product,
+                             applicator=_applicator(r, d["application"], "application",
+                                                    product.density),
+                             traffic=traffic, track_length=length, geometry=geometry, polach=polach)
     ext = Extensions.from_dict(d["extensions"], where=f"{where}: [extensions]")
     if ext.active:
         scenario = apply_to_scenario(scenario, ext)
     P = traffic.n_passes
-    keep = [_int(k, "keep") for k in d["output"]["keep"]] or [P]
-    for k in keep:
-        if not 1 <= k <= P:
-            raise ValueError(f"keep = {k} is outside the accepted range [1, {P}] (passes)")
+    keep = _keep(r, "output.keep", d["output"]["keep"], P) or [P]
     c = d["compare"]
-    for name in c["products"]:
-        get_product(str(name), cat)
+    for i, name in enumerate(c["products"]):
+        try:
+            get_product(str(name), cat)
+        except ValueError as exc:
+            raise _renamed(exc, "product", f"{r.name('compare.products')}[{i}]") from None
     patterns = []
     for i, pat in enumerate(c["patterns"]):
+        key = f"compare.patterns[{i}]"
+        pname = r.names.get("compare.patterns", f"{where}: compare.patterns") + f"[{i}]"
         if not isinstance(pat, dict) or "dose" not in pat:
-            raise ValueError(f"compare.patterns[{i}] must be a table with at least 'dose'")
+            raise ValueError(f"{pname} must be a table with at least 'dose'")
         unknown = set(pat) - _PATTERN_KEYS
         if unknown:
-            raise ValueError(f"compare.patterns[{i}]: unknown key(s) {', '.join(sorted(unknown))}")
-        app = _applicator(pat, f"compare.patterns[{i}].")
-        label = str(pat.get("label") or f"{app.dose * 1e3:g} g every {app.every}")
+            raise ValueError(f"{pname}: unknown key(s) "
+                             + ", ".join(k + did_you_mean(k, sorted(_PATTERN_KEYS)) for k in sorted(unknown)))
+        if "compare.patterns" in r.names:
+            r.names.update({f"{key}.{k}": f"{pname}.{k}" for k in _PATTERN_KEYS})
+        app = _applicator(r, pat, key, product.density)
+        label = str(pat.get("label") or describe_pattern(app))
         patterns.append((label, app))
-    creepages = [_num(v, f"compare.creepages[{i}]") for i, v in enumerate(c["creepages"])]
-    for i, v in enumerate(creepages):
-        Traffic(1, cx=v)  # validates the range
-    ckeep = [_int(k, "compare.keep") for k in c["keep"]] or keep
-    for k in ckeep:
-        if not 1 <= k <= P:
-            raise ValueError(f"compare.keep = {k} is outside the accepted range [1, {P}] (passes)")
+    creepages = r.quantity("compare.creepages", "ratio", -1.0, 1.0, value=list(c["creepages"]),
+                           percent_hint=True)
+    _plausible(r, "compare.creepages", creepages, list(c["creepages"]))
+    ckeep = _keep(r, "compare.keep", c["keep"], P) or keep
+    figures = d["scenario"].get("figures") or {}
+    if not isinstance(figures, dict):
+        raise ValueError(f"{r.name('scenario.figures')} must be a table such as "
+                         "{ passes = \"Figure 49\" }")
     return Study(scenario=scenario, keep=sorted(set(keep)), name=str(d["scenario"]["name"]),
                  description=str(d["scenario"]["description"]),
                  compare_products=[str(p) for p in c["products"]], compare_creepages=creepages,
-                 compare_patterns=patterns, compare_keep=sorted(set(ckeep)), source=d)
+                 compare_patterns=patterns, compare_keep=sorted(set(ckeep)), source=d,
+                 figures={str(k): str(v) for k, v in figures.items()})
 
 
-def load_study(path, overrides: dict | None = None) -> Study:
+def _slowness(r: _Reader, key: str) -> float:
+    """Polach's B [s/m]: a number, or text with a unit of time per length ("1 s/m")."""
+    section, _, k = key.partition(".")
+    value = r.d[section][k]
+    if _is_bare(value):
+        v = float(value)
+    else:
+        from torcreep._units import unit_registry
+
+        try:
+            v = float(unit_registry().Quantity(str(value)).to("s/m").magnitude)
+        except Exception:
+            raise ValueError(f"{r.name(key)} = {value!r} is not a time per length "
+                             "(examples: 1, 1s/m)") from None
+    if not v >= 0.0 or math.isinf(v):
+        raise ValueError(f"{r.name(key)} = {value!r} is outside the accepted range >= 0 s/m")
+    return v
+
+
+def describe_pattern(app: Applicator, n_passes: int | None = None) -> str:
+    """The application pattern in words: "0.2 g before every axle", "0.2 g only before pass 1".
+
+    Parameters
+    ----------
+    app : Applicator
+        Dose and pattern.
+    n_passes : int, optional
+        Passes simulated; with it, a pattern that applies once within them says so.
+    """
+    dose = f"{app.dose * 1e3:g} g"
+    last = app.last_pass or math.inf
+    if n_passes is not None:
+        last = min(last, n_passes)
+    if last < app.first_pass:
+        return f"{dose} from pass {app.first_pass}: never applied (no pass gets it)"
+    if last < app.first_pass + app.every:
+        return f"{dose} only before pass {app.first_pass}"
+    every = "every axle" if app.every == 1 else f"every {_ordinal(app.every)} axle"
+    if app.last_pass:
+        return f"{dose} before {every}, passes {app.first_pass} to {app.last_pass}"
+    return f"{dose} before {every}" + (f" from pass {app.first_pass}" if app.first_pass > 1 else "")
+
+
+def _ordinal(n: int) -> str:
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
+def load_study(path, overrides: dict | None = None, names: dict | None = None) -> Study:
     """Load a scenario TOML file (or a built-in name such as ``fig47``), apply overrides.
 
     Parameters
@@ -227,20 +469,52 @@ def load_study(path, overrides: dict | None = None) -> Study:
         A TOML file, or the name of a built-in scenario (:func:`builtin_scenarios`).
     overrides : dict, optional
         ``{section: {key: value}}`` applied over the file (the command line's options).
+        Overriding ``traffic.passes`` without ``output.keep`` adjusts the file's
+        kept passes: those beyond the new last pass are dropped and the last
+        pass is always kept (likewise ``compare.keep``); :attr:`Study.notes` says so.
+    names : dict, optional
+        What the user calls each overridden key (see :func:`study_from_dict`).
     """
+    from torcreep._validation import did_you_mean
+
     p = Path(path)
-    if not p.exists() and str(path) in builtin_scenarios():
-        p = builtin_scenarios()[str(path)]
+    builtin = builtin_scenarios()
+    if not p.exists() and str(path) in builtin:
+        p = builtin[str(path)]
     if not p.exists():
         raise ValueError(f"scenario = '{path}' does not exist (built-in: "
-                         f"{', '.join(builtin_scenarios())})")
+                         f"{', '.join(builtin)}){did_you_mean(path, builtin)}")
     doc = read_toml(p, "scenario")
-    for section, table in (overrides or {}).items():
+    overrides = overrides or {}
+    for section, table in overrides.items():
         doc.setdefault(section, {})
         if not isinstance(doc[section], dict):
             raise ValueError(f"scenario '{path}': [{section}] must be a table")
         doc[section].update(table)
-    return study_from_dict(doc, where=f"scenario '{path}'")
+    notes = _adjust_keep(doc, overrides)
+    study = study_from_dict(doc, where=f"scenario '{path}'", names=names)
+    return replace(study, notes=notes) if notes else study
+
+
+def _adjust_keep(doc: dict, overrides: dict) -> list:
+    """Fit the file's kept passes to an overridden number of passes (in place); the notes."""
+    P = overrides.get("traffic", {}).get("passes")
+    if not isinstance(P, int) or isinstance(P, bool) or P < 1:
+        return []  # not overridden, or invalid (study_from_dict says so)
+    notes = []
+    for section, what in (("output", "kept passes"), ("compare", "passes compared")):
+        if "keep" in overrides.get(section, {}):
+            continue
+        old = doc.get(section, {}).get("keep")
+        if not isinstance(old, list) or not old or not all(isinstance(k, int) for k in old):
+            continue
+        new = sorted({k for k in old if k <= P} | {P})
+        if new != sorted(set(old)):
+            dropped = sorted(k for k in set(old) if k > P)
+            why = (f"{', '.join(map(str, dropped))} beyond the last pass dropped; " if dropped else "")
+            notes.append(f"{what} {', '.join(map(str, new))} ({why}pass {P} is the last)")
+            doc[section]["keep"] = new
+    return notes
 
 
 def study_to_dict(study: Study) -> dict:

@@ -1,0 +1,151 @@
+"""Quantities with units on the command line and in scenario files (pint).
+
+Every quantity a user types may carry a unit: ``80kN``, ``5%``, ``1500MPa``,
+``0.2g``, ``3ml`` (a volume of product, turned into a mass with the product's
+density), ``10m/s``, ``36km/h``. A bare number is in SI units (kg, N, m, m/s,
+Pa; a ratio such as a creepage is a plain fraction, 0.05 = 5 %).
+
+pint parses the text against a small registry of the units this field uses
+(metre, second, gram with the SI prefixes micro to giga; newton, pascal, bar,
+litre, tonne, minute, hour, percent). pint is imported on the first text with
+a unit, never for a bare number, so ``torcreep --help`` and the FMU (which does
+not use this module) do not pay for it.
+"""
+
+from __future__ import annotations
+
+import re
+
+__all__ = ["QUANTITIES", "to_si", "parse_quantity", "unit_registry", "is_volume"]
+
+#: kind -> (SI unit in pint's syntax, SI unit as printed, examples for messages)
+QUANTITIES: dict[str, tuple[str, str, str]] = {
+    "mass": ("kg", "kg", "0.2g, 200mg, 2e-4kg, 3ml (with the product's density)"),
+    "force": ("N", "N", "80kN, 80000"),
+    "speed": ("m/s", "m/s", "10m/s, 36km/h, 10"),
+    "length": ("m", "m", "300m, 1.5km, 0.46"),
+    "pressure": ("Pa", "Pa", "1500MPa, 1.5GPa, 1.5e9"),
+    "ratio": ("", "", "5%, 0.05"),
+    "inverse_length": ("1/m", "1/m", "0.1/m, 0.1"),
+}
+
+_DEFINITIONS = """\
+meter = [length] = m = metre
+second = [time] = s = sec
+gram = [mass] = g
+micro- = 1e-6 = µ- = u-
+milli- = 1e-3 = m-
+centi- = 1e-2 = c-
+kilo- = 1e3 = k-
+mega- = 1e6 = M-
+giga- = 1e9 = G-
+minute = 60 * second = min
+hour = 3600 * second = h = hr
+newton = kilogram * meter / second ** 2 = N
+pascal = newton / meter ** 2 = Pa
+bar = 1e5 * pascal
+liter = 1e-3 * meter ** 3 = l = L = litre
+tonne = 1000 * kilogram = t
+percent = 0.01 = %
+"""
+
+_NUMBER = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*$")
+_REGISTRY = None
+
+
+def unit_registry():
+    """The shared pint registry (built on first use: about 10 ms after pint's import)."""
+    global _REGISTRY
+    if _REGISTRY is None:
+        import pint
+
+        reg = pint.UnitRegistry(None)
+        for line in _DEFINITIONS.splitlines():
+            reg.define(line)
+        _REGISTRY = reg
+    return _REGISTRY
+
+
+def _kind_of(dim) -> str | None:
+    reg = unit_registry()
+    for kind, (si, _, _) in QUANTITIES.items():
+        if reg.Quantity(1, si).dimensionality == dim:
+            return kind
+    if dim == reg.Quantity(1, "m**3").dimensionality:
+        return "volume"
+    return None
+
+
+def parse_quantity(value, kind: str, name: str, *, density: float | None = None):
+    """Parse a quantity; return ``(value_in_SI, was_volume)``.
+
+    See :func:`to_si`; ``was_volume`` is True when a mass was given as a volume.
+    """
+    if kind not in QUANTITIES:
+        raise ValueError(f"kind = {kind!r} is not one of {', '.join(QUANTITIES)}")
+    si, si_text, examples = QUANTITIES[kind]
+    what = "a number" if kind == "ratio" else f"a {kind.replace('_', ' ')}"
+    if isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r} is not {what} (examples: {examples})")
+    if isinstance(value, (int, float)):
+        return float(value), False
+    text = str(value).strip()
+    if _NUMBER.match(text):
+        return float(text), False
+    try:
+        q = unit_registry().Quantity(text.replace("%", " percent"))
+    except Exception:  # pint's parser raises many types (undefined unit, syntax, tokenizer)
+        raise ValueError(f"{name} = {str(value)!r} is not {what} (examples: {examples})") from None
+    reg = unit_registry()
+    if kind == "mass" and q.dimensionality == reg.Quantity(1, "m**3").dimensionality:
+        if density is None:
+            raise ValueError(f"{name} = {text!r} is a volume; a mass is needed here "
+                             f"(examples: 0.2g, 200mg)")
+        return float(q.to("m**3").magnitude) * float(density), True
+    if q.dimensionality != reg.Quantity(1, si).dimensionality:
+        got = _kind_of(q.dimensionality)
+        got_text = f"a {got.replace('_', ' ')}" if got else f"in {q.units:~}"
+        raise ValueError(f"{name} = {text!r} is {got_text}, not {what} "
+                         f"(examples: {examples}; a bare number is in {si_text or 'plain fractions'})")
+    return float(q.to(si).magnitude) if si else float(q.to("").magnitude), False
+
+
+def to_si(value, kind: str, name: str, *, density: float | None = None) -> float:
+    """A quantity as a float in SI units; a bare number is already SI.
+
+    Parameters
+    ----------
+    value : str, int or float
+        The quantity: a number (SI) or text with a unit ("80kN", "5%", "36km/h").
+    kind : str
+        One of :data:`QUANTITIES`: mass, force, speed, length, pressure, ratio,
+        inverse_length.
+    name : str
+        What the user called it (``--dose`` or ``application.dose``), for messages.
+    density : float, optional
+        Density of the product, so that a mass may be given as a volume ("3ml"). [kg/m^3]
+
+    Returns
+    -------
+    float
+        The value in kg, N, m/s, m, Pa, a fraction or 1/m.
+
+    Raises
+    ------
+    ValueError
+        Text that is not a quantity, or a quantity of another kind; the message
+        names ``name``, the value and examples.
+    """
+    return parse_quantity(value, kind, name, density=density)[0]
+
+
+def is_volume(value) -> bool:
+    """True when ``value`` is text with a unit of volume ("3ml")."""
+    if not isinstance(value, str) or _NUMBER.match(value):
+        return False
+    try:
+        q = unit_registry().Quantity(value.strip().replace("%", " percent"))
+    except Exception:
+        return False
+    return hasattr(q, "dimensionality") and \
+        q.dimensionality == unit_registry().Quantity(1, "m**3").dimensionality
