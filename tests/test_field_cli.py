@@ -19,8 +19,8 @@ def test_field_writes_profiles_ledger_figures(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(BASE + ["--keep", "1,10,20", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["ledger.json", "passes.png", "profiles.csv", "scenario.toml", "summary.csv",
-                     "track.png"]
+    assert names == [".torcreep-manifest.json", "ledger.json", "passes.png", "profiles.csv",
+                     "scenario.toml", "summary.csv", "track.png"]
     with open(out / "profiles.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["pass", "x_m", "mu", "adhesion", "m_rail_kg", "m_wheel_kg"]
@@ -58,6 +58,7 @@ def test_builtin_scenarios_load(name):
 @pytest.mark.parametrize("text,kg", [("0.2g", 2e-4), ("2e-4kg", 2e-4), ("200mg", 2e-4),
                                      ("0.0002", 2e-4), (" 0.05 g ", 5e-5)])
 def test_dose_units(text, kg):
+    # 1 g = 1e-3 kg exactly; rel 1e-15: one rounding of the product
     assert parse_mass(text) == pytest.approx(kg, rel=1e-15)
 
 
@@ -79,28 +80,29 @@ def _with_dose(text):
 
 def test_bad_dose(tmp_path, capsys):
     args = _with_dose("-0.1g")
-    _fails(args, tmp_path, capsys, "dose = -0.0001 is outside the accepted range > 0 kg")
+    _fails(args, tmp_path, capsys, "--dose = -0.1g (-0.0001 kg) is outside the accepted range > 0 kg")
     args = [a if a != "0.2g" else "0" for a in BASE]
-    _fails(args, tmp_path, capsys, "dose = 0.0 is outside the accepted range > 0 kg")
+    _fails(args, tmp_path, capsys, "--dose = 0 is outside the accepted range > 0 kg")
     args = [a if a != "0.2g" else "lots" for a in BASE]
-    _fails(args, tmp_path, capsys, "dose = 'lots' is not a mass (examples: 0.2g, 2e-4kg, 0.0002)")
+    _fails(args, tmp_path, capsys, "--dose = 'lots' is not a mass (examples: 0.2g, 200mg, 2e-4kg, "
+           "3ml (with the product's density))")
 
 
 def test_bad_pattern(tmp_path, capsys):
     args = BASE[:BASE.index("--every") + 1] + ["0"] + BASE[BASE.index("--every") + 2:]
-    _fails(args, tmp_path, capsys, "every = 0 is outside the accepted range: whole number >= 1")
+    _fails(args, tmp_path, capsys, "--every = 0 is outside the accepted range: whole number >= 1")
 
 
 def test_track_shorter_than_a_wheel_circumference(tmp_path, capsys):
     args = BASE[:BASE.index("--length") + 1] + ["2.0"] + BASE[BASE.index("--length") + 2:]
-    _fails(args, tmp_path, capsys, "track_length = 2.0 is outside the accepted range >= 2.89027 "
+    _fails(args, tmp_path, capsys, "--length = 2.0 is outside the accepted range >= 2.89027 "
            "m (one wheel circumference 2*pi*0.46 m or more)")
 
 
 def test_unknown_product(tmp_path, capsys):
     args = [a if a != "FM-A" else "FM-Q" for a in BASE]
-    _fails(args, tmp_path, capsys, "product = 'FM-Q' is not in the catalogue (products.toml); "
-           "known products: FM-A, FM-B, TOR-oil, TOR-grease, TOR-hybrid")
+    _fails(args, tmp_path, capsys, "--product = 'FM-Q' is not in the catalogue (products.toml); "
+           "known products: FM-A, FM-B, TOR-oil, TOR-grease, TOR-hybrid (did you mean 'FM-B'?)")
 
 
 def test_malformed_toml(tmp_path, capsys):
@@ -117,8 +119,8 @@ def test_unknown_key_in_scenario(tmp_path, capsys):
     bad = tmp_path / "typo.toml"
     bad.write_text("[traffic]\nsped = 3\n")
     _fails(["field", "--scenario", str(bad)], tmp_path, capsys,
-           f"scenario '{bad}': unknown key 'traffic.sped'; known: passes, load, speed, creepage, "
-           "lateral_creepage, spin")
+           f"scenario '{bad}': unknown key 'traffic.sped' (did you mean 'speed'?); known: passes, "
+           "load, speed, creepage, lateral_creepage, spin")
 
 
 def test_existing_output_folder_is_kept_on_error(tmp_path, capsys):
@@ -134,7 +136,7 @@ def test_command_line_entry_point_exit_code(tmp_path):
     r = subprocess.run([sys.executable, "-m", "torcreep.cli", "field", "--passes", "0",
                         "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 1
-    assert r.stderr.strip() == ("torcreep field: error: passes = 0 is outside the accepted "
+    assert r.stderr.strip() == ("torcreep field: error: --passes = 0 is outside the accepted "
                                 "range: whole number >= 1")
     r = subprocess.run([sys.executable, "-m", "torcreep.cli", "field", "--help"],
                        capture_output=True, text=True)

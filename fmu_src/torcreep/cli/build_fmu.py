@@ -11,7 +11,18 @@ __all__ = ["add_build_fmu_parser"]
 def _cmd(args) -> int:
     from torcreep.fmu.build import build_fmu
 
-    path = build_fmu(args.wheels, Path(args.out))
+    out = Path(args.out)
+    if out.is_dir():
+        raise ValueError(f"--out = '{out}' is a folder; give the FMU file to write, e.g. "
+                         f"{out / 'TorCreep.fmu'}")
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out = '{out}': '{parent}' is a file, not a folder")
+    if args.wheels < 1:
+        raise ValueError(f"--wheels = {args.wheels} is outside the accepted range: whole number >= 1")
+    path = build_fmu(args.wheels, out)
     try:
         from fmpy.validation import validate_fmu
     except ModuleNotFoundError:  # validation is optional: fmpy is the [fmu] extra

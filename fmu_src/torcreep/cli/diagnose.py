@@ -11,14 +11,17 @@ __all__ = ["add_diagnose_parser"]
 
 
 def _cmd(args) -> int:
+    from torcreep._files import atomic_output
     from torcreep.diagnosis.diagnose import diagnose
     from torcreep.diagnosis.measured import load_experiment
     from torcreep.diagnosis.report import write_report
 
     exp = load_experiment(args.data, args.meta)
-    d = diagnose(exp, progress=(lambda name: print(f"  fitting {name} ...", flush=True))
-                 if args.verbose else None)
-    written = write_report(exp, d, Path(args.out))
+    with atomic_output(Path(args.out), force=args.force) as tmp:  # --out checked before the fits
+        d = diagnose(exp, progress=(lambda name: print(f"  fitting {name} ...", flush=True))
+                     if args.verbose else None)
+        write_report(exp, d, tmp)
+    written = tmp.written
     print(f"{exp.path.name}: cause {d.cause}" + (f" ({', '.join(d.causes)})" if len(d.causes) > 1 else ""))
     print(f"  held-out RMSE {d.baseline_heldout_rmse:.5f} (baseline) -> {d.extended_heldout_rmse:.5f}")
     for a in d.accepted:
@@ -38,5 +41,7 @@ def add_diagnose_parser(sub) -> None:
     p.add_argument("--meta", required=True, help="what is fixed: kind, product, geometry (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for report.md, "
                    "diagnosis.json, model.toml and figures")
+    p.add_argument("--force", action="store_true",
+                   help="write into a folder that holds files torcreep did not write (they stay)")
     p.add_argument("--verbose", action="store_true", help="say which candidate is being fitted")
     p.set_defaults(func=_cmd)

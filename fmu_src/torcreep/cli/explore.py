@@ -9,18 +9,34 @@ def add_explore_parser(sub) -> None:
     p = sub.add_parser("explore", help="a local web app to explore the model",
                        description="Start the torcreep explorer on 127.0.0.1 and open it in the "
                                    "browser.")
-    p.add_argument("--port", type=int, default=None, help="port (default: a free one)")
+    p.add_argument("--port", default=None, help="port, 1-65535 (default: a free one)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.set_defaults(func=_cmd)
 
+
+def check_port(text) -> int | None:
+    """The --port value as an int in [1, 65535] (None: a free one); else a ValueError."""
+    if text is None:
+        return None
+    try:
+        port = int(str(text).strip())
+    except ValueError:
+        raise ValueError(f"--port = {text!r} is not a whole number; accepted: 1 to 65535") from None
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--port = {port} is outside the accepted range [1, 65535]")
+    return port
 
 
 def _cmd(args) -> int:
     import webbrowser
 
+    from torcreep._extras import require
+
+    port = check_port(args.port)
+    require("dash")  # the [explore] extra: a one-line message if it is missing
     from torcreep.viz.explore import HOST, serve
 
-    srv = serve(args.port, block=False)
+    srv = serve(port, block=False)
     url = f"http://{HOST}:{srv.port}/"
     print(f"torcreep explorer at {url} (Ctrl-C to stop)", flush=True)
     if not args.no_browser:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from torcreep.studies.scenario import builtin_scenarios, load_study, parse_mass, study_from_dict
+from torcreep.studies.scenario import builtin_scenarios, load_study, study_from_dict
 
 __all__ = ["add_field_parser"]
 
@@ -31,11 +31,14 @@ Examples:
 """
 
 
-def _csv_ints(text: str, name: str) -> list[int]:
+def _csv_ints(text: str, name: str):
+    if text.strip().lower() == "all":
+        return "all"
     try:
         return [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{name} = {text!r}: expected whole numbers such as 1,10,100")
+        raise argparse.ArgumentTypeError(f"{name} = {text!r}: expected whole numbers such as "
+                                         "1,10,100, or all") from None
 
 
 def _patterns(text: str) -> list[dict]:
@@ -50,123 +53,175 @@ def _patterns(text: str) -> list[dict]:
     return out
 
 
+#: (argparse dest, scenario section, key, option)
+_OPTIONS = [
+    ("product", "product", "name", "--product"),
+    ("catalogue", "product", "catalogue", "--catalogue"),
+    ("dose", "application", "dose", "--dose"),
+    ("every", "application", "every", "--every"),
+    ("first_pass", "application", "first_pass", "--first-pass"),
+    ("last_pass", "application", "last_pass", "--last-pass"),
+    ("pickup", "application", "pickup_efficiency", "--pickup"),
+    ("passes", "traffic", "passes", "--passes"),
+    ("load", "traffic", "load", "--load"),
+    ("speed", "traffic", "speed", "--speed"),
+    ("creepage", "traffic", "creepage", "--creepage"),
+    ("lateral_creepage", "traffic", "lateral_creepage", "--lateral-creepage"),
+    ("spin", "traffic", "spin", "--spin"),
+    ("length", "track", "length", "--length"),
+    ("wheel_radius", "geometry", "wheel_radius", "--wheel-radius"),
+    ("rail_radius", "geometry", "rail_profile_radius", "--rail-radius"),
+    ("mu_clean", "model", "mu_clean", "--mu-clean"),
+    ("keep", "output", "keep", "--keep"),
+    ("compare_patterns", "compare", "patterns", "--compare-patterns"),
+]
+
+
 def add_field_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("field", help="friction along the track behind a wayside applicator",
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("study")
     g.add_argument("--scenario", metavar="FILE", help="a scenario TOML file or a built-in study "
                    f"({', '.join(builtin_scenarios())}); options below override it")
-    g.add_argument("--out", metavar="DIR", required=True, help="output folder (created or updated)")
+    g.add_argument("--out", metavar="DIR", required=True,
+                   help="output folder: new, empty or one torcreep wrote before (its files from "
+                        "the earlier run are replaced or removed)")
+    g.add_argument("--force", action="store_true",
+                   help="write into a folder that holds files torcreep did not write (they stay)")
     g = p.add_argument_group("product and application")
     g.add_argument("--product", help="product name: FM-A, FM-B, TOR-oil, TOR-grease, TOR-hybrid "
                    "or one from --catalogue (default FM-A)")
     g.add_argument("--catalogue", metavar="FILE", help="your own product catalogue (TOML)")
-    g.add_argument("--dose", help="product per activation, e.g. 0.2g, 2e-4kg, 200mg; "
-                   "a plain number is kg (default 0.2g)")
+    g.add_argument("--dose", help="product per activation, e.g. 0.2g, 200mg, 3ml (a volume "
+                   "uses the product's density); a plain number is kg (default 0.2g)")
     g.add_argument("--every", type=int, help="apply before every n-th axle (default 1)")
     g.add_argument("--first-pass", type=int, help="first axle that gets an application (default 1)")
     g.add_argument("--last-pass", type=int,
                    help="last axle that may get an application, 0 = no limit (default 0)")
-    g.add_argument("--pickup", type=float, metavar="ETA",
-                   help="share of the dose that lands in the running band, 0-1 (default 1)")
-    g = p.add_argument_group("traffic and track")
+    g.add_argument("--pickup", metavar="ETA",
+                   help="share of the dose that lands in the running band, e.g. 0.9 or 90%% "
+                        "(default 1)")
+    g = p.add_argument_group("traffic and track (a number is SI; units such as 80kN, 36km/h, "
+                             "5% are accepted)")
     g.add_argument("--passes", type=int, help="number of wheel passes (axles) (default 100)")
-    g.add_argument("--length", type=float, help="track length behind the applicator [m] "
+    g.add_argument("--length", help="track length behind the applicator, e.g. 300 or 1.5km [m] "
                    "(default 300)")
-    g.add_argument("--load", type=float, help="vertical wheel load Q [N] (default 80000)")
-    g.add_argument("--speed", type=float, help="speed [m/s] (default 10)")
-    g.add_argument("--creepage", type=float, help="longitudinal creepage, e.g. 0.05 for 5 %% "
-                   "(default 0.05)")
-    g.add_argument("--lateral-creepage", type=float, help="lateral creepage (default 0)")
-    g.add_argument("--spin", type=float, help="spin creepage [1/m] (default 0)")
-    g.add_argument("--wheel-radius", type=float, help="wheel rolling radius [m] (default 0.46)")
-    g.add_argument("--rail-radius", type=float, help="rail head profile radius [m] (default 0.30)")
-    g.add_argument("--mu-clean", type=float, help="clean-rail friction coefficient (default 0.58)")
+    g.add_argument("--load", help="vertical wheel load Q, e.g. 80kN [N] (default 80000)")
+    g.add_argument("--speed", help="speed, e.g. 10 or 36km/h [m/s] (default 10)")
+    g.add_argument("--creepage", help="longitudinal creepage, e.g. 0.05 or 5%% (default 0.05)")
+    g.add_argument("--lateral-creepage", help="lateral creepage, e.g. 0 or 0.1%% (default 0)")
+    g.add_argument("--spin", help="spin creepage [1/m] (default 0)")
+    g.add_argument("--wheel-radius", help="wheel rolling radius, e.g. 0.46 or 460mm [m] "
+                   "(default 0.46)")
+    g.add_argument("--rail-radius", help="rail head profile radius [m] (default 0.30)")
+    g.add_argument("--mu-clean", help="clean-rail friction coefficient (default 0.58)")
     g.add_argument("--model", metavar="MODEL.toml",
                    help="apply the extensions a diagnosis found (its model.toml, [simulation])")
     g = p.add_argument_group("output")
     g.add_argument("--keep", type=lambda t: _csv_ints(t, "--keep"),
-                   help="passes whose profiles are written and plotted, e.g. 1,10,100 "
+                   help="passes whose profiles are written and plotted, e.g. 1,10,100 or all "
                    "(default: the last pass)")
     g.add_argument("--compare-products", metavar="A,B,..",
                    help="also compare these products on the same scenario (Figure 51)")
     g.add_argument("--compare-creepages", metavar="C1,C2,..",
-                   help="also compare these creepages (Figure 48)")
+                   help="also compare these creepages, e.g. 1%%,5%% (Figure 48)")
     g.add_argument("--compare-patterns", type=_patterns, metavar="DOSE/EVERY,..",
                    help="also compare application patterns, e.g. 0.05g/1,0.2g/4 (Figure 52)")
+    g.add_argument("--fig-format", choices=("png", "svg", "pdf"), default="png",
+                   help="figure format (default png, 200 dpi)")
+    g.add_argument("--format", choices=("csv", "parquet"), default="csv", dest="table_format",
+                   help="profiles and summary as CSV (default) or Parquet (needs pyarrow: "
+                        "pip install 'torcreep[studies]')")
     g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar (default: on for long runs)")
     p.set_defaults(func=_cmd_field)
     return p
 
 
-def _overrides(args) -> dict:
+def _overrides(args) -> tuple[dict, dict]:
+    """The scenario keys the options set, and what the user calls each ("--creepage")."""
     o: dict = {}
+    names: dict = {}
 
-    def put(section, key, value):
+    def put(section, key, value, option):
         if value is not None:
             o.setdefault(section, {})[key] = value
+            names[f"{section}.{key}"] = option
 
-    put("product", "name", args.product)
-    put("product", "catalogue", args.catalogue)
-    if args.dose is not None:
-        put("application", "dose", parse_mass(args.dose, "dose"))
-    put("application", "every", args.every)
-    put("application", "first_pass", args.first_pass)
-    put("application", "last_pass", args.last_pass)
-    put("application", "pickup_efficiency", args.pickup)
-    put("traffic", "passes", args.passes)
-    put("traffic", "load", args.load)
-    put("traffic", "speed", args.speed)
-    put("traffic", "creepage", args.creepage)
-    put("traffic", "lateral_creepage", args.lateral_creepage)
-    put("traffic", "spin", args.spin)
-    put("track", "length", args.length)
-    put("geometry", "wheel_radius", args.wheel_radius)
-    put("geometry", "rail_profile_radius", args.rail_radius)
-    put("model", "mu_clean", args.mu_clean)
-    put("output", "keep", args.keep)
+    for dest, section, key, option in _OPTIONS:
+        put(section, key, getattr(args, dest), option)
     if args.compare_products:
-        put("compare", "products", [t.strip() for t in args.compare_products.split(",") if t.strip()])
+        put("compare", "products", [t.strip() for t in args.compare_products.split(",") if t.strip()],
+            "--compare-products")
     if args.compare_creepages:
-        try:
-            put("compare", "creepages", [float(t) for t in args.compare_creepages.split(",")])
-        except ValueError:
-            raise ValueError(f"compare-creepages = {args.compare_creepages!r}: expected numbers "
-                             "such as 0.01,0.05") from None
-    put("compare", "patterns", args.compare_patterns)
+        put("compare", "creepages", [t.strip() for t in args.compare_creepages.split(",")
+                                     if t.strip()], "--compare-creepages")
     if args.model:
         from torcreep.sim.extensions import read_model_file
 
         ext = read_model_file(args.model)
         o["extensions"] = {k: v for k, v in vars(ext).items() if v is not None}
-    return o
+    return o, names
 
 
-
-
+#: at most this many kept passes get a console line each
+MAX_PASS_LINES = 12
 
 
 def _cmd_field(args) -> int:
+    from torcreep._files import atomic_output
     from torcreep.studies.run import run_study, transfer_end, write_outputs
+    from torcreep.studies.scenario import describe_pattern
 
-    overrides = _overrides(args)
+    overrides, names = _overrides(args)
     if args.scenario:
-        study = load_study(args.scenario, overrides)
+        study = load_study(args.scenario, overrides, names=names)
     else:
-        study = study_from_dict(overrides, where="command line")
-    result, comparisons = run_study(study, args.progress)
-    written = write_outputs(study, result, comparisons, Path(args.out))
+        study = study_from_dict(overrides, where="", names=names)
+    if args.table_format == "parquet":
+        from torcreep._extras import require
+
+        require("pyarrow")  # before the computation: a missing extra is one line, at once
+    out = Path(args.out)
+    with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation
+        result, comparisons = run_study(study, args.progress)
+        write_outputs(study, result, comparisons, tmp, fig_format=args.fig_format,
+                      table_format=args.table_format)
     sc, lg = study.scenario, result.ledger
-    print(f"{sc.product.name}: {sc.applicator.dose * 1e3:g} g every {sc.applicator.every} axle(s), "
+    volume = study.source["application"]["dose"]
+    from torcreep._units import is_volume
+
+    how = (f" ({str(volume).strip()} at {sc.product.density:g} kg/m^3"
+           + (", the assumed density)" if sc.product.density == _default_density() else ")")
+           if is_volume(volume) else "")
+    print(f"{sc.product.name}: {describe_pattern(sc.applicator, sc.traffic.n_passes)}{how}, "
           f"{sc.traffic.n_passes} passes over {sc.n_points} points ({sc.x[-1]:.0f} m)")
-    for row, p in enumerate(result.kept_passes):
-        mu = result.mu[row]
+    for note in study.notes:
+        print(f"  note: {note}")
+    rows = list(range(len(result.kept_passes)))
+    if len(rows) > MAX_PASS_LINES:
+        half = MAX_PASS_LINES // 2
+        print(f"  {len(rows)} kept passes; the first and last {half} (all in profiles.{args.table_format}):")
+        rows = rows[:half] + [None] + rows[-half:]
+    for row in rows:
+        if row is None:
+            print("  ...")
+            continue
+        p, mu = result.kept_passes[row], result.mu[row]
         print(f"  pass {p:>6}: friction {mu.min():.3f} (lowest) to {mu.max():.3f}, "
               f"mean {mu.mean():.3f}; rail product falls below 10 % at "
               f"{transfer_end(result, row):.0f} m")
     print(f"  ledger: applied {lg['applied_kg'] * 1e3:.4g} g = on rail {lg['on_rail_kg'] * 1e3:.4g} g"
           f" + consumed {lg['consumed_kg'] * 1e3:.4g} g + carried off "
           f"{lg['carried_off_kg'] * 1e3:.4g} g (closure {lg['closure_rel']:.1e})")
-    print(f"  wrote {', '.join(str(p.name) for p in written)} to {args.out}")
+    print(f"  wrote {', '.join(str(p.name) for p in tmp.written)} to {args.out}")
+    if tmp.removed:
+        print(f"  removed {', '.join(p.name for p in tmp.removed)} (from an earlier run, not "
+              "written this time)")
     return 0
+
+
+def _default_density() -> float:
+    from torcreep.defaults import DEFAULTS
+
+    return DEFAULTS.product_density

@@ -10,20 +10,31 @@ __all__ = ["add_fmu_parser"]
 
 
 def _cmd(args) -> int:
-    from torcreep.fmu.reference import SCENARIOS, band_outside, read_csv, simulate_scenario
-    from torcreep.viz.figures import plot_fmu_run
+    import contextlib
+
+    from torcreep._files import atomic_output
+    from torcreep._validation import check_choice
+    from torcreep.fmu.reference import SCENARIOS
 
     fmu = Path(args.fmu)
     if not fmu.is_file():
-        raise ValueError(f"fmu = '{fmu}' does not exist (build it: python build_fmu.py)")
-    if args.scenario not in SCENARIOS:
-        raise ValueError(f"scenario = {args.scenario!r} is not one of {', '.join(SCENARIOS)}")
+        raise ValueError(f"--fmu = '{fmu}' does not exist (build it: torcreep build-fmu)")
+    check_choice("--scenario", args.scenario, SCENARIOS)
     sc = SCENARIOS[args.scenario]
+    with (atomic_output(Path(args.out), force=args.force) if args.out
+          else contextlib.nullcontext()) as tmp:  # --out is checked before the simulation
+        return _run(args, fmu, sc, tmp)
+
+
+def _run(args, fmu, sc, tmp) -> int:
+    from torcreep.fmu.reference import band_outside, read_csv, scenario_inputs, simulate_scenario
+
     res = simulate_scenario(fmu, sc)
     print(f"{fmu.name}: scenario {sc.name} - {sc.description}")
     print(f"{'time [s]':>9} {'x1 [m]':>8} {'mu':>7} {'Fx [N]':>10} {'m_rail [g]':>11} "
           f"{'m_wheel [g]':>12} {'consumed [g]':>13}")
-    x1 = -1.0 + 10.0 * res["time"] if sc.name == "one_wheel_fm_a" else np.full(len(res), np.nan)
+    inputs = scenario_inputs(sc)  # wheel 1's position is an input of every scenario
+    x1 = np.interp(res["time"], inputs["time"], inputs["wheel[1].x"])
     for i in range(0, len(res), max(1, len(res) // 12)):
         r = res[i]
         print(f"{r['time']:9.2f} {x1[i]:8.1f} {r['wheel[1].mu']:7.3f} {r['wheel[1].Fx']:10.0f} "
@@ -40,15 +51,15 @@ def _cmd(args) -> int:
     else:
         print(f"no reference results at {ref_file} (they are in a source checkout's "
               "reference_results/): ran the scenario without comparing it")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        with open(out / "results.csv", "w") as fh:
-            fh.write(",".join(f'"{n}"' for n in res.dtype.names) + "\n")
-            for r in res:
-                fh.write(",".join(f"{float(v):.12g}" for v in r) + "\n")
-        plot_fmu_run(res, out / "fmu_run.png", title=f"TorCreep FMU: {sc.name}")
-        print(f"wrote results.csv, fmu_run.png to {out}")
+    if tmp is not None:
+        from torcreep.studies.run import write_table
+        from torcreep.viz.figures import plot_fmu_run
+
+        # quoted names as in modelDescription.xml (the FMI cross-check CSV layout)
+        write_table(tmp / "results.csv", {f'"{n}"': res[n] for n in res.dtype.names})
+        plot_fmu_run(res, tmp / f"fmu_run.{args.fig_format}", title=f"TorCreep FMU: {sc.name}",
+                     caption=sc.description)
+        print(f"wrote results.csv, fmu_run.{args.fig_format} to {args.out}")
     return status
 
 
@@ -64,4 +75,8 @@ def add_fmu_parser(sub) -> None:
     p.add_argument("--references", default="reference_results", metavar="DIR",
                    help="reference results folder (default reference_results)")
     p.add_argument("--out", metavar="DIR", help="write results.csv and a figure here")
+    p.add_argument("--force", action="store_true",
+                   help="write into a folder that holds files torcreep did not write (they stay)")
+    p.add_argument("--fig-format", choices=("png", "svg", "pdf"), default="png",
+                   help="figure format (default png, 200 dpi)")
     p.set_defaults(func=_cmd)

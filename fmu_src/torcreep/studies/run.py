@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
@@ -32,13 +31,19 @@ def run_study(study: Study, progress: bool | None = None):
     comparisons: dict = {}
     keep = study.compare_keep
     if study.compare_products:
+        from dataclasses import replace as _replace
+
         from torcreep.products.catalogue import get_product
 
         cat = study.source["product"]["catalogue"] or None
-        comparisons["products"] = [
-            (name, simulate_field(study.variant(product=get_product(name, cat)), keep=keep,
-                                  summaries=False, progress=show))
-            for name in study.compare_products]
+        runs = []
+        for name in study.compare_products:
+            product = get_product(name, cat)
+            # a dose given as a volume is a different mass for a product of another density
+            app = _replace(sc.applicator, dose=study.dose_for(product))
+            runs.append((name, simulate_field(study.variant(product=product, applicator=app),
+                                              keep=keep, summaries=False, progress=show)))
+        comparisons["products"] = runs
     if study.compare_creepages:
         from dataclasses import replace
 
@@ -56,59 +61,148 @@ def run_study(study: Study, progress: bool | None = None):
 
 
 
-def _write_profiles(path: Path, r: FieldResult):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["pass", "x_m", "mu", "adhesion", "m_rail_kg", "m_wheel_kg"])
-        for row, p in enumerate(r.kept_passes):
-            for i, x in enumerate(r.x):
-                w.writerow([p, f"{x:.6g}", f"{r.mu[row, i]:.12g}", f"{r.adhesion[row, i]:.12g}",
-                            f"{r.m_rail[row, i]:.12g}", f"{r.m_wheel[row, i]:.12g}"])
+#: columns of profiles.csv: (name, unit) -- the header is "name" with the unit in the name
+PROFILE_COLUMNS = ("pass", "x_m", "mu", "adhesion", "m_rail_kg", "m_wheel_kg")
+SUMMARY_COLUMNS = ("pass", "applied_kg", "mu_mean", "mu_min", "mu_end", "consumed_kg",
+                   "carried_off_kg")
 
 
+def profile_table(r: FieldResult) -> dict:
+    """The kept passes' profiles as columns (one row per pass and point)."""
+    n_rows, n = len(r.kept_passes), len(r.x)
+    return {"pass": np.repeat(np.asarray(r.kept_passes, dtype=np.int64), n),
+            "x_m": np.tile(np.asarray(r.x, dtype=float), n_rows),
+            "mu": np.asarray(r.mu, dtype=float).ravel(),
+            "adhesion": np.asarray(r.adhesion, dtype=float).ravel(),
+            "m_rail_kg": np.asarray(r.m_rail, dtype=float).ravel(),
+            "m_wheel_kg": np.asarray(r.m_wheel, dtype=float).ravel()}
 
-def _write_summary(path: Path, r: FieldResult):
+
+def summary_table(r: FieldResult) -> dict:
+    """One row per pass: applied mass, friction statistics, consumption, carried off."""
     s = r.summary
+    cols = {"pass": np.arange(1, len(s["mu_mean"]) + 1, dtype=np.int64)}
+    cols.update({c: np.asarray(s[c], dtype=float) for c in SUMMARY_COLUMNS[1:]})
+    return cols
+
+
+def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
+    """Write columns as CSV (numpy, one formatted block) or Parquet (pyarrow), by suffix.
+
+    Parameters
+    ----------
+    path : Path
+        ``*.csv`` or ``*.parquet``.
+    columns : dict
+        Column name -> 1-d array, all of one length.
+    formats : dict, optional
+        Column name -> printf format for CSV (default ``%.12g``; integers ``%d``).
+    """
+    if path.suffix == ".parquet":
+        from torcreep._extras import require
+
+        pa = require("pyarrow")
+        pq = require("pyarrow.parquet")
+        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), str(path))
+        return path
+    formats = formats or {}
+    names = list(columns)
+    fmt = ",".join(formats.get(c, "%d" if np.asarray(columns[c]).dtype.kind in "iu" else "%.12g")
+                   for c in names)
+    block = np.column_stack([np.asarray(columns[c], dtype=float) for c in names]) if names else \
+        np.empty((0, 0))
     with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        cols = ["applied_kg", "mu_mean", "mu_min", "mu_end", "consumed_kg", "carried_off_kg"]
-        w.writerow(["pass"] + cols)
-        for j in range(len(s["mu_mean"])):
-            w.writerow([j + 1] + [f"{s[c][j]:.12g}" for c in cols])
+        fh.write(",".join(names) + "\n")
+        # one %-format per block of rows: some 5x faster than csv.writer row by row
+        line, step = fmt + "\n", 20_000
+        for i in range(0, len(block), step):
+            part = block[i:i + step]
+            fh.write((line * len(part)) % tuple(part.ravel().tolist()))
+    return path
 
 
-
-def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Path) -> list[Path]:
+def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Path, *,
+                  force: bool = False, fig_format: str = "png", table_format: str = "csv"
+                  ) -> list[Path]:
     """Write every output into ``out`` atomically: all files or none.
 
     Files are written into a temporary folder beside ``out`` and moved in
     only when all are complete; on any error the temporary folder is removed
-    and ``out`` is left as it was.
+    and ``out`` is left as it was. Files of an earlier run into ``out`` that
+    are not written again are removed (``torcreep._files``); a folder holding
+    files torcreep did not write is refused unless ``force``.
+
+    Parameters
+    ----------
+    fig_format : {"png", "svg", "pdf"}
+        Figure format (PNG at 200 dpi).
+    table_format : {"csv", "parquet"}
+        Format of profiles and summary; Parquet needs pyarrow (the studies extra).
     """
+    from torcreep._validation import check_choice
+    from torcreep.studies.scenario import describe_pattern
     from torcreep.viz.figures import plot_curves, plot_passes, plot_track
 
-    mu_clean = study.scenario.polach.mu0
-    name = study.name or study.scenario.product.name
-    with atomic_output(out) as tmp:
-        _write_profiles(tmp / "profiles.csv", result)
-        _write_summary(tmp / "summary.csv", result)
+    check_choice("fig_format", fig_format, ("png", "svg", "pdf"))
+    check_choice("table_format", table_format, ("csv", "parquet"))
+    sc = study.scenario
+    mu_clean = sc.polach.mu0
+    caption = study_caption(study)
+    ext = fig_format
+
+    def title(fig: str, what: str) -> str:
+        label = study.figures.get(fig)
+        if label and study.name:
+            return f"{label} ({study.name}): {what}"
+        return f"{label or study.name}: {what}" if (label or study.name) else what
+
+    with atomic_output(out, force=force) as tmp:
+        fmt = {"x_m": "%.6g"}
+        write_table(tmp / f"profiles.{table_format}", profile_table(result), fmt)
+        write_table(tmp / f"summary.{table_format}", summary_table(result))
         (tmp / "ledger.json").write_text(json.dumps(dict(result.ledger), indent=2) + "\n")
         with open(tmp / "scenario.toml", "wb") as fh:
             tomli_w.dump(study_to_dict(study), fh)
-        plot_track(result, tmp / "track.png", mu_clean=mu_clean,
-                   title=f"{name}: {study.scenario.product.name}, "
-                         f"{study.scenario.applicator.dose * 1e3:g} g every "
-                         f"{study.scenario.applicator.every} axle(s)")
-        plot_passes(result, tmp / "passes.png", mu_clean=mu_clean,
-                    title=f"{name}: friction along the track for selected passes")
+        pattern = describe_pattern(sc.applicator, sc.traffic.n_passes)
+        plot_track(result, tmp / f"track.{ext}", mu_clean=mu_clean, caption=caption,
+                   title=title("track", f"{sc.product.name}, {pattern}"))
+        plot_passes(result, tmp / f"passes.{ext}", mu_clean=mu_clean, caption=caption,
+                    title=title("passes", "friction along the track for selected passes"))
         titles = {"products": "products compared", "creepages": "creepages compared",
                   "patterns": "application patterns compared"}
         for kind, runs in comparisons.items():
             curves = [(f"{label}, pass {p}", r.x, r.mu[row]) for label, r in runs
                       for row, p in enumerate(r.kept_passes)]
-            plot_curves(curves, tmp / f"{kind}.png", f"{name}: {titles[kind]}", mu_clean=mu_clean)
+            plot_curves(curves, tmp / f"{kind}.{ext}", title(kind, titles[kind]), mu_clean=mu_clean,
+                        caption=study_caption(study, vary=kind))
     return tmp.written
 
+
+def study_caption(study: Study, vary: str = "") -> str:
+    """One line for a figure: load, speed, creepage, product, dose and pattern.
+
+    ``vary`` ("products", "creepages", "patterns") leaves out what the figure compares.
+    """
+    from torcreep.studies.scenario import describe_pattern
+
+    sc = study.scenario
+    t = sc.traffic
+
+    def value(name, scale, unit, digits="g"):
+        v = np.ravel(t.per_pass(name)) * scale
+        if v.size > 1 and np.ptp(v) > 0:
+            return f"{v.min():{digits}}-{v.max():{digits}} {unit} (per pass)"
+        return f"{v[0]:{digits}} {unit}"
+
+    parts = [f"Q = {value('Q', 1e-3, 'kN')}", f"v = {value('v', 1.0, 'm/s')}"]
+    if vary != "creepages":
+        parts.append(f"creepage {value('cx', 100.0, '%')}")
+    if vary != "products":
+        parts.append(sc.product.name)
+    if vary != "patterns":
+        parts.append(describe_pattern(sc.applicator, t.n_passes))
+    parts.append(f"{t.n_passes} passes, {sc.x[-1]:.0f} m")
+    return "; ".join(parts)
 
 
 def transfer_end(result: FieldResult, row: int = -1, share: float = 0.1) -> float:

@@ -1,4 +1,11 @@
-"""Figures in the report's style (section 4.4, Figures 47-52). matplotlib, Agg backend."""
+"""Figures in the report's style (section 4.4, Figures 47-52). matplotlib, Agg backend.
+
+Every figure can carry a caption line (load, speed, creepage, product, dose and
+pattern: :func:`torcreep.studies.run.study_caption`); the clean-rail friction
+is a legend entry; curves that coincide are drawn in different line styles
+and say so in the legend; many passes are drawn with a colour scale instead
+of a legend entry each. PNG at 200 dpi; SVG or PDF by the file's suffix.
+"""
 
 from __future__ import annotations
 
@@ -8,71 +15,151 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_track", "plot_passes", "plot_curves"]
+__all__ = ["plot_track", "plot_passes", "plot_curves", "plot_fmu_run", "DPI", "MAX_LEGEND_LINES",
+           "coinciding"]
+
+#: resolution of PNG figures [dots per inch]
+DPI = 200
+#: more kept passes than this are drawn with a colour scale, not one legend entry each
+MAX_LEGEND_LINES = 12
+#: curves closer than this everywhere are drawn as coinciding (about 1/500 of the axis) [-]
+COINCIDE_ATOL = 5e-4
+_STYLES = ("-", "--", ":", "-.")
 
 
-def _finish(fig, path):
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+def _finish(fig, path, caption: str = ""):
+    if caption:
+        fig.text(0.5, 0.008, caption, ha="center", va="bottom", fontsize="small", color="0.25",
+                 wrap=True)
+    fig.tight_layout(rect=(0, 0.045 if caption else 0, 1, 1))
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
-def plot_track(result, path, row: int = -1, mu_clean: float | None = None, title: str = ""):
+def _clean_line(ax, mu_clean):
+    if mu_clean is not None:
+        ax.axhline(mu_clean, ls=":", color="grey", label=f"clean rail (mu = {mu_clean:g})")
+
+
+def coinciding(curves, atol: float = COINCIDE_ATOL) -> list:
+    """For each curve, the index of an earlier curve it coincides with (or None).
+
+    Parameters
+    ----------
+    curves : list of (label, x, y)
+        The curves.
+    atol : float
+        Largest difference of y, everywhere, for two curves on the same x to coincide. [-]
+    """
+    out = []
+    for i, (_, x, y) in enumerate(curves):
+        match = None
+        for j in range(i):
+            _, xj, yj = curves[j]
+            if len(xj) == len(x) and np.allclose(xj, x) and np.allclose(yj, y, rtol=0, atol=atol):
+                match = out[j] if out[j] is not None else j
+                break
+        out.append(match)
+    return out
+
+
+def _short(other: str, label: str) -> str:
+    """``other`` without the part before ", " that it shares with ``label``."""
+    head, sep, tail = other.rpartition(", ")
+    return tail if sep and label.startswith(head + sep) else other
+
+
+def _plot_lines(ax, curves, colors=None):
+    """Lines with a legend entry each; a coinciding one gets the next line style and a note."""
+    same = coinciding(curves)
+    depth = [0] * len(curves)
+    for i, ((label, x, y), j) in enumerate(zip(curves, same)):
+        style = "-"
+        if j is not None:
+            depth[j] += 1
+            style = _STYLES[depth[j] % len(_STYLES)]
+            label = f"{label} (same as {_short(curves[j][0], label)})"
+        kw = {"color": colors[i]} if colors is not None else {}
+        ax.plot(x, y, ls=style, lw=1.6 if j is None else 1.3, label=label, **kw)
+
+
+def plot_track(result, path, row: int = -1, mu_clean: float | None = None, title: str = "",
+               caption: str = ""):
     """Figure 47: a) product mass on wheel and rail, b) friction along the track, one pass."""
     p = result.kept_passes[row]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True)
     ax1.plot(result.x, result.m_wheel[row] * 1e3, label="wheel", color="tab:red")
     ax1.plot(result.x, result.m_rail[row] * 1e3, label="rail", color="tab:blue")
     ax1.set_ylabel("TOR product mass [g]")
     ax1.set_title(f"a) product on wheel and rail after pass {p}")
     ax1.legend()
     ax1.grid(alpha=0.3)
-    ax2.plot(result.x, result.mu[row], color="k")
-    if mu_clean is not None:
-        ax2.axhline(mu_clean, ls=":", color="grey", label="clean")
-        ax2.legend()
+    ax2.plot(result.x, result.mu[row], color="k", label=f"pass {p}")
+    _clean_line(ax2, mu_clean)
+    ax2.legend()
     ax2.set_ylabel("coefficient of friction [-]")
     ax2.set_xlabel("distance from applicator [m]")
     ax2.set_title(f"b) friction, pass {p}")
     ax2.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _finish(fig, path)
+    return _finish(fig, path, caption)
 
 
-def plot_passes(result, path, title: str = "", mu_clean: float | None = None):
-    """Figures 49 and 50: friction along the track for several passes."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    colors = plt.cm.viridis(np.linspace(0, 0.9, len(result.kept_passes)))
-    for row, (p, c) in enumerate(zip(result.kept_passes, colors)):
-        ax.plot(result.x, result.mu[row], color=c, label=f"pass {p}")
-    if mu_clean is not None:
-        ax.axhline(mu_clean, ls=":", color="grey")
+def plot_passes(result, path, title: str = "", mu_clean: float | None = None, caption: str = ""):
+    """Figures 49 and 50: friction along the track for several passes.
+
+    Up to :data:`MAX_LEGEND_LINES` passes get a legend entry each; more are
+    drawn as one line collection coloured by pass number, with a colour bar.
+    """
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    passes = list(result.kept_passes)
+    mu = np.asarray(result.mu)
+    x = np.asarray(result.x)
+    if len(passes) > MAX_LEGEND_LINES:
+        from matplotlib.collections import LineCollection
+        from matplotlib.colors import Normalize
+
+        norm = Normalize(min(passes), max(passes))
+        segs = np.empty((len(passes), len(x), 2))
+        segs[:, :, 0] = x
+        segs[:, :, 1] = mu
+        lc = LineCollection(segs, cmap="viridis", norm=norm, linewidths=0.8)
+        lc.set_array(np.asarray(passes, dtype=float))
+        ax.add_collection(lc)
+        ax.autoscale_view()
+        cb = fig.colorbar(lc, ax=ax, pad=0.02)
+        cb.set_label(f"pass ({len(passes)} passes drawn)")
+        _clean_line(ax, mu_clean)
+        if mu_clean is not None:
+            ax.legend(fontsize="small", loc="lower right")
+    else:
+        colors = plt.cm.viridis(np.linspace(0, 0.9, len(passes)))
+        _plot_lines(ax, [(f"pass {p}", x, mu[row]) for row, p in enumerate(passes)], colors)
+        _clean_line(ax, mu_clean)
+        ax.legend(ncol=2, fontsize="small")
     ax.set_xlabel("distance from applicator [m]")
     ax.set_ylabel("coefficient of friction [-]")
     ax.set_title(title or "friction along the track")
-    ax.legend(ncol=2, fontsize="small")
     ax.grid(alpha=0.3)
-    return _finish(fig, path)
+    return _finish(fig, path, caption)
 
 
-def plot_curves(curves, path, title: str, mu_clean: float | None = None):
+def plot_curves(curves, path, title: str, mu_clean: float | None = None, caption: str = ""):
     """Figures 48, 51, 52: friction along the track, one line per (label, x, mu)."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for label, x, mu in curves:
-        ax.plot(x, mu, label=label)
-    if mu_clean is not None:
-        ax.axhline(mu_clean, ls=":", color="grey")
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    _plot_lines(ax, list(curves))
+    _clean_line(ax, mu_clean)
     ax.set_xlabel("distance from applicator [m]")
     ax.set_ylabel("coefficient of friction [-]")
     ax.set_title(title)
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
-    return _finish(fig, path)
+    return _finish(fig, path, caption)
 
 
-def plot_fmu_run(res, path, title: str = ""):
+def plot_fmu_run(res, path, title: str = "", caption: str = ""):
     """Friction, creep force and product masses of wheel 1 against time (an FMU run)."""
     t = res["time"]
     fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
@@ -89,4 +176,4 @@ def plot_fmu_run(res, path, title: str = ""):
         ax.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _finish(fig, path)
+    return _finish(fig, path, caption)
