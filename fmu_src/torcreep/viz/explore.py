@@ -35,19 +35,113 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+# --- input reading: units, ranges, friendly messages ------------------------------------
+
+#: Track page field -> (scenario key, label the user sees); the labels name the messages
+TRACK_KEYS = {"product": ("product.name", "product"),
+              "dose": ("application.dose", "dose"),
+              "every": ("application.every", "every n-th axle"),
+              "first": ("application.first_pass", "first pass"),
+              "last": ("application.last_pass", "last pass"),
+              "pickup": ("application.pickup_efficiency", "pick-up efficiency"),
+              "passes": ("traffic.passes", "passes"),
+              "load": ("traffic.load", "load"),
+              "speed": ("traffic.speed", "speed"),
+              "creepage": ("traffic.creepage", "creepage"),
+              "length": ("track.length", "track length")}
+
+
+class InputError(ValueError):
+    """A value typed on a page that cannot be used (the message names the field)."""
+
+
+def _blank(value) -> bool:
+    return value is None or (isinstance(value, str) and not value.strip())
+
+
+def _quantity(value, kind, name, *, scale=1.0, lo=None, hi=None, lo_open=False, unit="",
+              percent_hint=False, bare_unit=""):
+    """A field's value in SI: a bare number times ``scale`` (the label's unit), or text with a unit."""
+    from torcreep._units import _NUMBER, to_si
+    from torcreep._validation import _range_text
+
+    if _blank(value):
+        raise InputError(f"{name} is empty")
+    bare = isinstance(value, (int, float)) or bool(_NUMBER.match(str(value)))
+    v = float(value) * scale if bare else to_si(value, kind, name)
+    bad = not np.isfinite(v) or (lo is not None and (v <= lo if lo_open else v < lo)) or \
+        (hi is not None and v > hi)
+    if bad:
+        shown = (f"{float(value):g}" if bare else str(value).strip()) + \
+            (f" {bare_unit}" if bare and bare_unit else "")
+        hint = ""
+        if percent_hint and bare and 1.0 < abs(v) <= 100.0:
+            hint = f"; percent? write {v:g}%"
+        elif kind == "pressure" and bare and hi is not None and v > hi:
+            hint = f"; a bare number is {bare_unit} here: Pa? write {float(value) / scale:g}{bare_unit}"
+        lo_s, hi_s = (None if lo is None else lo / scale), (None if hi is None else hi / scale)
+        raise InputError(f"{name} = {shown} is outside the accepted range "
+                         f"{_range_text(lo_s, hi_s, lo_open, False, bare_unit or unit)}{hint}")
+    return v
+
+
+def _whole(value, name, lo):
+    """A whole number >= lo from a text field."""
+    if _blank(value):
+        raise InputError(f"{name} is empty")
+    try:
+        f = float(str(value).strip())
+    except ValueError:
+        raise InputError(f"{name} = {value!r} is not a whole number") from None
+    if not f.is_integer() or f < lo:
+        raise InputError(f"{name} = {value} is outside the accepted range: whole number >= {lo}")
+    return int(f)
+
+
+def _passes_list(text, name="passes shown"):
+    try:
+        return [int(t) for t in str(text or "").replace(" ", "").split(",") if t]
+    except ValueError:
+        raise InputError(f"{name} = {text!r}: expected whole numbers such as 1,10,100") from None
+
+
+def collect_warnings(fn, *args, **kw):
+    """Call ``fn``; return ``(result, messages)`` of the warnings it raised (each once)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args, **kw)
+    seen = []
+    for w in caught:
+        text = str(w.message)
+        if text not in seen:
+            seen.append(text)
+    return out, seen
+
+
+def friendly(exc: Exception, what: str = "Cannot simulate") -> str:
+    """A one-line message for the page: ours as they are, anything else without Python's words."""
+    if isinstance(exc, ValueError):
+        return f"{what}: {exc}"
+    import logging
+
+    logging.getLogger("torcreep.explore").exception("unexpected error in a callback")
+    return f"{what}: an internal error occurred ({type(exc).__name__}); the server's log has the details"
+
+
 # --- pure figure builders (also used by bench/bench_explore.py) --------------------------
 
 def _study(values: dict):
     from torcreep.studies.scenario import study_from_dict
 
-    doc = {"product": {"name": values["product"]},
-           "application": {"dose": values["dose"], "every": int(values["every"]),
-                           "first_pass": int(values["first"]), "last_pass": int(values["last"]),
-                           "pickup_efficiency": float(values["pickup"])},
-           "traffic": {"passes": int(values["passes"]), "load": float(values["load"]),
-                       "speed": float(values["speed"]), "creepage": float(values["creepage"])},
-           "track": {"length": float(values["length"])}}
-    return study_from_dict(doc, where="track page")
+    doc: dict = {}
+    for field_, (key, _label) in TRACK_KEYS.items():
+        section, _, k = key.partition(".")
+        value = values.get(field_)
+        if _blank(value):
+            raise InputError(f"{TRACK_KEYS[field_][1]} is empty")
+        doc.setdefault(section, {})[k] = value
+    names = {key: label for key, label in TRACK_KEYS.values()}
+    return study_from_dict(doc, where="", names=names)
 
 
 def track_figures(values: dict, show_pass: int, keep_text: str):
@@ -59,20 +153,21 @@ def track_figures(values: dict, show_pass: int, keep_text: str):
 
     study = _study(values)
     P = study.scenario.traffic.n_passes
-    keep = sorted({int(k) for k in str(keep_text).replace(" ", "").split(",") if k} | {P})
+    keep = sorted(set(_passes_list(keep_text)) | {P})
     keep = [k for k in keep if 1 <= k <= P]
     show = min(max(int(show_pass or P), 1), P)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = simulate_field(study.scenario, keep=sorted(set(keep) | {show}), summaries=False)
+    r = simulate_field(study.scenario, keep=sorted(set(keep) | {show}), summaries=False)
     row = r.kept_passes.index(show)
     f1 = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.1,
                        subplot_titles=(f"a) product on wheel and rail after pass {show}",
                                        f"b) friction, pass {show}"))
     x = r.x.tolist()
-    f1.add_trace(go.Scatter(x=x, y=(r.m_wheel[row] * 1e3).tolist(), name="wheel [g]"), 1, 1)
-    f1.add_trace(go.Scatter(x=x, y=(r.m_rail[row] * 1e3).tolist(), name="rail [g]"), 1, 1)
-    f1.add_trace(go.Scatter(x=x, y=r.mu[row].tolist(), name="mu"), 2, 1)
+    f1.add_trace(go.Scatter(x=x, y=(r.m_wheel[row] * 1e3).tolist(), name="wheel"), 1, 1)
+    f1.add_trace(go.Scatter(x=x, y=(r.m_rail[row] * 1e3).tolist(), name="rail"), 1, 1)
+    f1.add_trace(go.Scatter(x=x, y=r.mu[row].tolist(), name=f"pass {show}"), 2, 1)
+    mu0 = study.scenario.polach.mu0
+    f1.add_trace(go.Scatter(x=[x[0], x[-1]], y=[mu0, mu0], name=f"clean rail (mu = {mu0:g})",
+                            mode="lines", line=dict(dash="dot", color="grey")), 2, 1)
     f1.update_yaxes(title_text="TOR product mass [g]", row=1, col=1)
     f1.update_yaxes(title_text="coefficient of friction [-]", row=2, col=1)
     f1.update_xaxes(title_text="distance from applicator [m]", row=2, col=1)
@@ -80,10 +175,28 @@ def track_figures(values: dict, show_pass: int, keep_text: str):
     f2 = go.Figure()
     for k in keep:
         f2.add_trace(go.Scatter(x=x, y=r.mu[r.kept_passes.index(k)].tolist(), name=f"pass {k}"))
+    f2.add_trace(go.Scatter(x=[x[0], x[-1]], y=[mu0, mu0], name=f"clean rail (mu = {mu0:g})",
+                            mode="lines", line=dict(dash="dot", color="grey")))
     f2.update_layout(height=360, xaxis_title="distance from applicator [m]",
                      yaxis_title="coefficient of friction [-]",
                      title="friction along the track for selected passes", margin=dict(t=40))
     return f1, f2, study
+
+
+def _patterns(text: str, density: float):
+    from torcreep.sim.field import Applicator
+    from torcreep.studies.scenario import parse_mass
+
+    out = []
+    for item in [t for t in (text or "").split(",") if t.strip()]:
+        dose, _, every = item.strip().partition("/")
+        n = _whole(every or 1, f"pattern {item.strip()!r}: every", 1)
+        m = parse_mass(dose.strip(), f"pattern {item.strip()!r}: dose", density=density)
+        if not m > 0:
+            raise InputError(f"pattern {item.strip()!r}: dose = {dose.strip()} is outside the "
+                             "accepted range > 0 kg")
+        out.append(Applicator(m, n))
+    return out
 
 
 def compare_figure(values: dict, products, patterns_text: str, show_pass: int):
@@ -93,63 +206,78 @@ def compare_figure(values: dict, products, patterns_text: str, show_pass: int):
     import plotly.graph_objects as go
 
     from torcreep.products.catalogue import get_product
-    from torcreep.sim.field import Applicator, simulate_field
-    from torcreep.studies.scenario import parse_mass
+    from torcreep.sim.field import simulate_field
 
     study = _study(values)
     sc = study.scenario
     P = sc.traffic.n_passes
-    show = min(max(int(show_pass or P), 1), P)
+    show = _whole(show_pass if not _blank(show_pass) else P, "pass", 1)
+    if show > P:
+        raise InputError(f"pass = {show} is outside the accepted range [1, {P}] (the Track "
+                         "page's passes)")
+    apps = _patterns(patterns_text, sc.product.density)
     fig = go.Figure()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for name in products or []:
-            r = simulate_field(dataclasses.replace(sc, product=get_product(name)), keep=[show],
-                               summaries=False)
-            fig.add_trace(go.Scatter(x=r.x.tolist(), y=r.mu[0].tolist(), name=f"{name}, pass {show}"))
-        for item in [t for t in (patterns_text or "").split(",") if t.strip()]:
-            dose, _, every = item.strip().partition("/")
-            app = Applicator(parse_mass(dose, "pattern dose"), int(every or 1))
-            r = simulate_field(dataclasses.replace(sc, applicator=app), keep=[show], summaries=False)
-            fig.add_trace(go.Scatter(x=r.x.tolist(), y=r.mu[0].tolist(),
-                                     name=f"{app.dose * 1e3:g} g every {app.every}, pass {show}"))
+    for name in products or []:
+        product = get_product(name)
+        app = dataclasses.replace(sc.applicator, dose=study.dose_for(product))
+        r = simulate_field(dataclasses.replace(sc, product=product, applicator=app), keep=[show],
+                           summaries=False)
+        fig.add_trace(go.Scatter(x=r.x.tolist(), y=r.mu[0].tolist(), name=f"{name}, pass {show}"))
+    for app in apps:
+        r = simulate_field(dataclasses.replace(sc, applicator=app), keep=[show], summaries=False)
+        fig.add_trace(go.Scatter(x=r.x.tolist(), y=r.mu[0].tolist(),
+                                 name=f"{app.dose * 1e3:g} g every {app.every}, pass {show}"))
     fig.update_layout(height=420, xaxis_title="distance from applicator [m]",
                       yaxis_title="coefficient of friction [-]", title="compared", margin=dict(t=40))
     return fig
 
 
 def twin_disc_figure(product, dose_text, interval, apps, dry, p0_mpa, creepage, rig_factor):
-    """Figures 37 and 41: friction and adhesion against load cycles for an application schedule."""
+    """Figures 37 and 41: friction and adhesion against load cycles for an application schedule.
+
+    ``p0_mpa`` is in MPa when it is a bare number ("1500"); text with a unit is
+    read as such ("1.5GPa").
+    """
     import plotly.graph_objects as go
 
     from torcreep.products.catalogue import get_product
     from torcreep.sim.twindisc import TwinDiscRig, simulate_twin_disc
     from torcreep.studies.scenario import parse_mass
 
-    dose = parse_mass(dose_text, "dose")
-    if dose <= 0:
-        raise ValueError(f"dose = {dose!r} is outside the accepted range > 0 kg")
-    interval, apps, dry = int(interval), int(apps), int(dry)
-    if interval < 1 or apps < 1 or dry < 0:
-        raise ValueError("interval and applications must be >= 1, dry cycles >= 0")
+    prod = get_product(product)
+    if _blank(dose_text):
+        raise InputError("dose is empty")
+    dose = parse_mass(dose_text, "dose", density=prod.density)
+    if not dose > 0:
+        raise InputError(f"dose = {dose_text} is outside the accepted range > 0 kg")
+    interval = _whole(interval, "every [cycles]", 1)
+    apps = _whole(apps, "applications", 1)
+    dry = _whole(dry, "dry cycles first", 0)
+    p0 = _quantity(p0_mpa, "pressure", "p0", scale=1e6, lo=0.0, hi=1e10, lo_open=True,
+                   bare_unit="MPa")
+    cx = _quantity(creepage, "ratio", "creepage", lo=-1.0, hi=1.0, percent_hint=True)
+    rig = _quantity(rig_factor, "ratio", "rig factor on mass", lo=0.0, lo_open=True)
     n = dry + interval * apps + 3 * interval
     applied = np.zeros(n)
     applied[dry + interval * np.arange(apps)] = dose
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = simulate_twin_disc(get_product(product), applied, float(creepage), float(p0_mpa) * 1e6,
-                               rig=TwinDiscRig(rig_factor=float(rig_factor)))
+    r = simulate_twin_disc(prod, applied, cx, p0, rig=TwinDiscRig(rig_factor=rig))
     fig = go.Figure()
     cycles = np.arange(n).tolist()
     fig.add_trace(go.Scatter(x=cycles, y=r.mu.tolist(), name="coefficient of friction"))
     fig.add_trace(go.Scatter(x=cycles, y=r.adhesion.tolist(), name="adhesion T/N"))
-    fig.update_layout(height=420, xaxis_title="load cycles", yaxis_title="[-]",
-                      title=f"{product}: {dose * 1e3:g} g every {interval} cycles", margin=dict(t=40))
+    fig.update_layout(height=420, xaxis_title="load cycles [-]",
+                      yaxis_title="coefficient of friction, adhesion [-]",
+                      title=f"{product}: {dose * 1e3:g} g every {interval} cycles, "
+                            f"p0 = {p0 / 1e6:g} MPa", margin=dict(t=40))
     return fig
 
 
 def creep_figure(product, mass_g, load, speed, mu_clean, kA, kS, A, B):
-    """Figure 33: clean and product creep curves (Eq. 2) at a product mass and load."""
+    """Figure 33: clean and product creep curves (Eq. 2) at a product mass and load.
+
+    ``mass_g`` is in grams when a bare number, ``load`` in N, ``speed`` in m/s;
+    text with a unit is read as such.
+    """
     import plotly.graph_objects as go
 
     from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
@@ -158,28 +286,66 @@ def creep_figure(product, mass_g, load, speed, mu_clean, kA, kS, A, B):
     from torcreep.products.catalogue import get_product
 
     p = get_product(product)
-    params = PolachParameters(float(mu_clean), float(kA), float(kS), float(A), float(B))
-    a, b = WheelRailGeometry().semi_axes(float(load))
+    mass = _quantity(mass_g, "mass", "product mass", scale=1e-3, lo=0.0, bare_unit="g")
+    Q = _quantity(load, "force", "load", lo=0.0, lo_open=True, unit="N")
+    v = _quantity(speed, "speed", "speed", lo=0.0, unit="m/s")
+    params = PolachParameters(*(_quantity(val, "ratio", name) for val, name in
+                                ((mu_clean, "mu_clean"), (kA, "kA"), (kS, "kS"), (A, "A"))),
+                              _quantity(B, "ratio", "B", lo=0.0, unit="s/m"))
+    a, b = WheelRailGeometry().semi_axes(Q)
     s = np.linspace(0.0, 0.06, 121)
-    mu = tor_friction_coefficient(capped_mass(float(mass_g) * 1e-3, p.kx), params.mu0, p.mu_TOR, p.km)
+    mu = tor_friction_coefficient(capped_mass(mass, p.kx), params.mu0, p.mu_TOR, p.km)
     fig = go.Figure()
-    for label, m in (("clean", params.mu0), (f"{product} {float(mass_g):g} g (mu = {mu:.3f})", mu)):
-        Fx, Fy = tor_creep_force_vec(float(load), float(speed), s, 0.0, 0.0, m, a, b, params=params)
+    for label, m in (("clean", params.mu0), (f"{product} {mass * 1e3:g} g (mu = {mu:.3f})", mu)):
+        Fx, Fy = tor_creep_force_vec(Q, v, s, 0.0, 0.0, m, a, b, params=params)
         fig.add_trace(go.Scatter(x=(s * 100).tolist(),
-                                 y=adhesion_coefficient(Fx, Fy, float(load)).tolist(), name=label))
+                                 y=adhesion_coefficient(Fx, Fy, Q).tolist(), name=label))
     fig.update_layout(height=420, xaxis_title="creepage [%]", yaxis_title="adhesion T/N [-]",
                       title="creep curves (Polach, scaled by Eq. 2)", margin=dict(t=40))
     return fig
 
 
+def _axis_title(layout: dict, axis: str) -> str:
+    t = (layout.get(axis) or {}).get("title")
+    if isinstance(t, dict):
+        t = t.get("text")
+    return str(t or "")
+
+
 def figure_csv(figure: dict) -> str:
-    """The traces of a figure as CSV: trace,x,y."""
+    """The traces of a figure as CSV with named columns and units.
+
+    Traces on one x (every figure of the explorer) give a wide table: the x
+    axis's title ("distance from applicator [m]") then one column per trace,
+    "<trace>: <its y axis title>" ("pass 100: coefficient of friction [-]").
+    Traces on different x give a long table: trace, x title, y title.
+    """
+    import csv
+
+    fig = figure or {}
+    layout = fig.get("layout", {})
+    traces = [t for t in fig.get("data", []) if len(t.get("x", [])) > 2]  # not the clean line
     out = io.StringIO()
-    out.write("trace,x,y\n")
-    for tr in (figure or {}).get("data", []):
-        name = str(tr.get("name", "")).replace(",", ";")
-        for x, y in zip(tr.get("x", []), tr.get("y", [])):
-            out.write(f"{name},{x},{y}\n")
+    w = csv.writer(out, lineterminator="\n")
+    if not traces:
+        return ""
+
+    def ytitle(tr):
+        axis = "yaxis" + str(tr.get("yaxis", "y"))[1:]
+        return _axis_title(layout, axis) or "y"
+
+    xs = [list(t.get("x", [])) for t in traces]
+    xaxis = "xaxis" + str(traces[-1].get("xaxis", "x"))[1:]
+    xtitle = _axis_title(layout, xaxis) or _axis_title(layout, "xaxis") or "x"
+    if all(x == xs[0] for x in xs):
+        w.writerow([xtitle] + [f"{t.get('name', '')}: {ytitle(t)}" for t in traces])
+        for i, x in enumerate(xs[0]):
+            w.writerow([x] + [t["y"][i] for t in traces])
+    else:
+        w.writerow(["trace", xtitle, "value"])
+        for t in traces:
+            for x, y in zip(t.get("x", []), t.get("y", [])):
+                w.writerow([f"{t.get('name', '')}: {ytitle(t)}", x, y])
     return out.getvalue()
 
 
@@ -190,10 +356,13 @@ TRACK_DEFAULTS = dict(product="FM-A", dose="0.2g", every=1, first=1, last=0, pic
 _TRACK_FIELDS = list(TRACK_DEFAULTS)
 
 
-def _num_input(id_, value, label, **kw):
+def _num_input(id_, value, label, width: int | None = None, **kw):
+    """A labelled text input wide enough for its value (units may be typed: "80kN", "5%")."""
     from dash import dcc, html
 
-    return html.Label([label, dcc.Input(id=id_, value=value, debounce=True, **kw)],
+    chars = max(width or 0, len(str(value)) + 2, 6)
+    return html.Label([label, dcc.Input(id=id_, value=value, debounce=True, type="text",
+                                        style={"width": f"{chars + 2}ch"}, **kw)],
                       style={"display": "inline-block", "margin": "4px 10px 4px 0"})
 
 
@@ -203,6 +372,19 @@ def _graph(id_):
     return html.Div([dcc.Graph(id=id_, config={"displaylogo": False,
                                                "toImageButtonOptions": {"format": "png"}}),
                      html.Button("CSV", id=f"{id_}-csv"), dcc.Download(id=f"{id_}-dl")])
+
+
+def _messages(prefix):
+    from dash import html
+
+    return [html.Div(id=f"{prefix}-error", role="alert", style={"color": "#b00", "min-height": "1.4em"}),
+            html.Div(id=f"{prefix}-warn", role="status", style={"color": "#8a5a00"})]
+
+
+def _warn_list(messages):
+    from dash import html
+
+    return [html.Div(f"Warning: {m}") for m in messages]
 
 
 def create_app():
@@ -219,19 +401,19 @@ def create_app():
             html.Label(["product ", dcc.Dropdown(products, d["product"], id="t-product",
                                                  clearable=False, style={"width": "180px"})],
                        style={"display": "inline-block", "margin-right": "10px"}),
-            _num_input("t-dose", d["dose"], "dose ", type="text", size="8"),
-            _num_input("t-every", d["every"], "every n-th axle ", type="number"),
-            _num_input("t-first", d["first"], "first pass ", type="number"),
-            _num_input("t-last", d["last"], "last pass (0: none) ", type="number"),
-            _num_input("t-pickup", d["pickup"], "pick-up efficiency ", type="number", step=0.05),
-            _num_input("t-passes", d["passes"], "passes ", type="number"),
-            _num_input("t-load", d["load"], "load [N] ", type="number"),
-            _num_input("t-speed", d["speed"], "speed [m/s] ", type="number"),
-            _num_input("t-creepage", d["creepage"], "creepage ", type="number", step=0.005),
-            _num_input("t-length", d["length"], "track [m] ", type="number"),
-            _num_input("t-keep", "1,10,50,100", "passes shown ", type="text"),
+            _num_input("t-dose", d["dose"], "dose (0.2g, 200mg, 3ml) ", width=8),
+            _num_input("t-every", d["every"], "every n-th axle "),
+            _num_input("t-first", d["first"], "first pass "),
+            _num_input("t-last", d["last"], "last pass (0: none) "),
+            _num_input("t-pickup", d["pickup"], "pick-up efficiency [-] (or 90%) "),
+            _num_input("t-passes", d["passes"], "passes ", width=7),
+            _num_input("t-load", d["load"], "load [N] (or 80kN) ", width=8),
+            _num_input("t-speed", d["speed"], "speed [m/s] (or 36km/h) ", width=8),
+            _num_input("t-creepage", d["creepage"], "creepage [-] (or 5%) "),
+            _num_input("t-length", d["length"], "track [m] (or 1.5km) ", width=7),
+            _num_input("t-keep", "1,10,50,100", "passes shown ", width=14),
         ]),
-        html.Div(id="t-error", role="alert", style={"color": "#b00", "min-height": "1.4em"}),
+        *_messages("t"),
         html.Label(["pass shown in a) and b): ", dcc.Slider(1, 100, 1, value=100, id="t-pass",
                                                             marks=None, tooltip={"always_visible": False})]),
         _graph("t-track-graph"), _graph("t-passes-graph"),
@@ -240,40 +422,45 @@ def create_app():
     ])
     compare = html.Div([
         dcc.Checklist(products, ["FM-A", "FM-B", "TOR-oil"], id="c-products", inline=True),
-        _num_input("c-patterns", "0.05g/1, 0.2g/4", "patterns (dose/every) ", type="text", size="30"),
-        _num_input("c-pass", 100, "pass ", type="number"),
-        html.Div(id="c-error", role="alert", style={"color": "#b00"}),
+        _num_input("c-patterns", "0.05g/1, 0.2g/4", "patterns (dose/every) ", width=30),
+        _num_input("c-pass", 100, "pass ", width=7),
+        *_messages("c"),
         html.P("Uses the Track page's traffic and track."), _graph("c-graph")])
     twin = html.Div([
         html.Label(["product ", dcc.Dropdown(products, "FM-A", id="d-product", clearable=False,
                                              style={"width": "180px"})]),
-        _num_input("d-dose", "0.05g", "dose ", type="text", size="8"),
-        _num_input("d-interval", 3000, "every [cycles] ", type="number"),
-        _num_input("d-apps", 5, "applications ", type="number"),
-        _num_input("d-dry", 1000, "dry cycles first ", type="number"),
-        _num_input("d-p0", 1500, "p0 [MPa] ", type="number"),
-        _num_input("d-creepage", 0.01, "creepage ", type="number", step=0.005),
-        _num_input("d-rig", 5, "rig factor on mass ", type="number"),
-        html.Div(id="d-error", role="alert", style={"color": "#b00"}), _graph("d-graph")])
+        _num_input("d-dose", "0.05g", "dose (0.05g, 50mg) ", width=8),
+        _num_input("d-interval", 3000, "every [cycles] ", width=8),
+        _num_input("d-apps", 5, "applications "),
+        _num_input("d-dry", 1000, "dry cycles first ", width=8),
+        _num_input("d-p0", 1500, "p0 [MPa] (or 1.5GPa) ", width=8),
+        _num_input("d-creepage", 0.01, "creepage [-] (or 1%) "),
+        _num_input("d-rig", 5, "rig factor on mass [-] "),
+        *_messages("d"), _graph("d-graph")])
     creep = html.Div([
         html.Label(["product ", dcc.Dropdown(products, "FM-A", id="k-product", clearable=False,
                                              style={"width": "180px"})]),
-        _num_input("k-mass", 0.1, "product mass [g] ", type="number", step=0.01),
-        _num_input("k-load", 80000, "load [N] ", type="number"),
-        _num_input("k-speed", 10, "speed [m/s] ", type="number"),
-        _num_input("k-mu", 0.58, "mu_clean ", type="number", step=0.01),
-        _num_input("k-kA", 0.85, "kA ", type="number", step=0.05),
-        _num_input("k-kS", 0.85, "kS ", type="number", step=0.05),
-        _num_input("k-A", 1.0, "A ", type="number", step=0.05),
-        _num_input("k-B", 1.0, "B [s/m] ", type="number", step=0.1),
-        html.Div(id="k-error", role="alert", style={"color": "#b00"}), _graph("k-graph")])
+        _num_input("k-mass", 0.1, "product mass [g] (or 100mg) "),
+        _num_input("k-load", 80000, "load [N] (or 80kN) ", width=8),
+        _num_input("k-speed", 10, "speed [m/s] (or 36km/h) ", width=8),
+        _num_input("k-mu", 0.58, "mu_clean [-] "),
+        _num_input("k-kA", 0.85, "kA [-] "),
+        _num_input("k-kS", 0.85, "kS [-] "),
+        _num_input("k-A", 1.0, "A [-] "),
+        _num_input("k-B", 1.0, "B [s/m] "),
+        *_messages("k"), _graph("k-graph")])
     measured = html.Div([
         html.P("Upload a measured CSV and its TOML (docs/measured.md), then run the diagnosis."),
         dcc.Upload(html.Button("Measurements (CSV)"), id="m-csv"), html.Span(id="m-csv-name"),
         dcc.Upload(html.Button("Meta (TOML)"), id="m-toml"), html.Span(id="m-toml-name"),
         html.Button("Run diagnosis", id="m-run"),
+        dcc.Store(id="m-files"),
         dcc.Loading(html.Div([html.H3(id="m-cause"),
-                              html.Div(id="m-error", role="alert", style={"color": "#b00"}),
+                              *_messages("m"),
+                              html.Div([html.Button(f"Download {name}", id=f"m-dl-{i}")
+                                        for i, name in enumerate(DIAGNOSIS_FILES)],
+                                       id="m-downloads", style={"display": "none"}),
+                              *[dcc.Download(id=f"m-dl-{i}-data") for i in range(len(DIAGNOSIS_FILES))],
                               dcc.Markdown(id="m-report"), html.Div(id="m-figures")]))])
     app.layout = html.Div([
         html.H2("torcreep explorer: top-of-rail products on the wheel-rail contact"),
@@ -289,79 +476,94 @@ def create_app():
     track_states = [State(f"t-{k}", "value") for k in _TRACK_FIELDS]
 
     @app.callback(Output("t-track-graph", "figure"), Output("t-passes-graph", "figure"),
-                  Output("t-error", "children"), Output("t-pass", "max"),
+                  Output("t-error", "children"), Output("t-warn", "children"),
+                  Output("t-pass", "max"),
                   *track_inputs, Input("t-pass", "value"), Input("t-keep", "value"))
     def _track(*args):
         values = dict(zip(_TRACK_FIELDS, args[:len(_TRACK_FIELDS)]))
         try:
-            f1, f2, study = track_figures(values, args[-2], args[-1])
-        except (ValueError, TypeError) as exc:
-            return no_update, no_update, f"Cannot simulate: {exc}", no_update
-        return f1, f2, "", study.scenario.traffic.n_passes
+            (f1, f2, study), warns = collect_warnings(track_figures, values, args[-2], args[-1])
+        except Exception as exc:  # a message on the page, never a traceback
+            return no_update, no_update, friendly(exc), [], no_update
+        return f1, f2, "", _warn_list(warns), study.scenario.traffic.n_passes
 
     @app.callback(Output("c-graph", "figure"), Output("c-error", "children"),
+                  Output("c-warn", "children"),
                   Input("c-products", "value"), Input("c-patterns", "value"),
                   Input("c-pass", "value"), *track_states)
     def _compare(products, patterns, show, *args):
         try:
-            return compare_figure(dict(zip(_TRACK_FIELDS, args)), products, patterns, show), ""
-        except (ValueError, TypeError) as exc:
-            return no_update, f"Cannot simulate: {exc}"
+            fig, warns = collect_warnings(compare_figure, dict(zip(_TRACK_FIELDS, args)), products,
+                                          patterns, show)
+        except Exception as exc:
+            return no_update, friendly(exc), []
+        return fig, "", _warn_list(warns)
 
     @app.callback(Output("d-graph", "figure"), Output("d-error", "children"),
+                  Output("d-warn", "children"),
                   *[Input(f"d-{k}", "value") for k in ("product", "dose", "interval", "apps", "dry",
                                                        "p0", "creepage", "rig")])
     def _twin(*args):
         try:
-            return twin_disc_figure(*args), ""
-        except (ValueError, TypeError) as exc:
-            return no_update, f"Cannot simulate: {exc}"
+            fig, warns = collect_warnings(twin_disc_figure, *args)
+        except Exception as exc:
+            return no_update, friendly(exc), []
+        return fig, "", _warn_list(warns)
 
     @app.callback(Output("k-graph", "figure"), Output("k-error", "children"),
+                  Output("k-warn", "children"),
                   *[Input(f"k-{k}", "value") for k in ("product", "mass", "load", "speed", "mu", "kA",
                                                        "kS", "A", "B")])
     def _creep(*args):
         try:
-            return creep_figure(*args), ""
-        except (ValueError, TypeError) as exc:
-            return no_update, f"Cannot compute: {exc}"
+            fig, warns = collect_warnings(creep_figure, *args)
+        except Exception as exc:
+            return no_update, friendly(exc, "Cannot compute"), []
+        return fig, "", _warn_list(warns)
 
     for gid in ("t-track-graph", "t-passes-graph", "c-graph", "d-graph", "k-graph"):
         @app.callback(Output(f"{gid}-dl", "data"), Input(f"{gid}-csv", "n_clicks"),
                       State(gid, "figure"), prevent_initial_call=True)
         def _csv(n, fig, gid=gid):
-            return dict(content=figure_csv(fig), filename=f"{gid}.csv")
+            return dict(content=figure_csv(fig), filename=f"{gid.removesuffix('-graph')}.csv")
 
-    @app.callback(Output("t-save-dl", "data"), Input("t-save", "n_clicks"), *track_states,
-                  prevent_initial_call=True)
+    @app.callback(Output("t-save-dl", "data"), Output("t-error", "children", allow_duplicate=True),
+                  Input("t-save", "n_clicks"), *track_states, prevent_initial_call=True)
     def _save(n, *args):
         import tomli_w
 
         from torcreep.studies.scenario import study_to_dict
 
         try:
-            study = _study(dict(zip(_TRACK_FIELDS, args)))
-        except (ValueError, TypeError):
-            return no_update
-        return dict(content=tomli_w.dumps(study_to_dict(study)), filename="scenario.toml")
+            study, _ = collect_warnings(_study, dict(zip(_TRACK_FIELDS, args)))
+        except Exception as exc:
+            return no_update, friendly(exc, "Cannot save the scenario")
+        return dict(content=tomli_w.dumps(study_to_dict(study)), filename="scenario.toml"), ""
 
     @app.callback(*[Output(f"t-{k}", "value") for k in _TRACK_FIELDS],
                   Output("t-error", "children", allow_duplicate=True),
-                  Input("t-load-toml", "contents"), prevent_initial_call=True)
-    def _load(contents):
+                  Input("t-load-toml", "contents"), State("t-load-toml", "filename"),
+                  prevent_initial_call=True)
+    def _load(contents, filename):
         from torcreep.studies.scenario import study_from_dict
 
+        where = f"scenario '{filename or 'upload'}'"
         try:
-            text = base64.b64decode(contents.split(",", 1)[1]).decode()
+            text = base64.b64decode(contents.split(",", 1)[1]).decode("utf-8")
             doc = tomllib.loads(text)
-            st = study_from_dict(doc, where="uploaded scenario")
+            st, _ = collect_warnings(study_from_dict, doc, where=where)
+        except UnicodeDecodeError:
+            return (*[no_update] * len(_TRACK_FIELDS), f"Cannot load {where}: not a text file")
+        except tomllib.TOMLDecodeError as exc:
+            return (*[no_update] * len(_TRACK_FIELDS), f"Cannot load {where}: not valid TOML ({exc})")
         except Exception as exc:  # a bad upload is a message, never a traceback
-            return (*[no_update] * len(_TRACK_FIELDS), f"Cannot load the scenario: {exc}")
+            return (*[no_update] * len(_TRACK_FIELDS), friendly(exc, "Cannot load the scenario"))
         sc = st.scenario
         q, v, c = (np.ravel(sc.traffic.per_pass(k))[0] for k in ("Q", "v", "cx"))
         return (sc.product.name, f"{sc.applicator.dose * 1e3:g}g", sc.applicator.every,
                 sc.applicator.first_pass, sc.applicator.last_pass, sc.applicator.pickup_efficiency,
-                sc.traffic.n_passes, float(q), float(v), float(c), sc.track_length, "")
+                sc.traffic.n_passes, f"{float(q):g}", f"{float(v):g}", f"{float(c):g}",
+                f"{sc.track_length:g}", "")
 
     @app.callback(Output("m-csv-name", "children"), Input("m-csv", "filename"))
     def _csv_name(name):
@@ -373,35 +575,67 @@ def create_app():
 
     @app.callback(Output("m-cause", "children"), Output("m-report", "children"),
                   Output("m-figures", "children"), Output("m-error", "children"),
+                  Output("m-warn", "children"), Output("m-files", "data"),
+                  Output("m-downloads", "style"),
                   Input("m-run", "n_clicks"), State("m-csv", "contents"), State("m-csv", "filename"),
-                  State("m-toml", "contents"), prevent_initial_call=True)
-    def _diagnose(n, csv_b64, csv_name, toml_b64):
-        from torcreep.diagnosis.diagnose import diagnose
-        from torcreep.diagnosis.measured import load_experiment
-        from torcreep.diagnosis.report import write_report
-
+                  State("m-toml", "contents"), State("m-toml", "filename"), prevent_initial_call=True)
+    def _diagnose(n, csv_b64, csv_name, toml_b64, toml_name):
+        hidden = {"display": "none"}
         if not csv_b64 or not toml_b64:
-            return "", "", [], "Upload both the CSV and the TOML first."
-        with tempfile.TemporaryDirectory() as tmp:
-            tmp = Path(tmp)
-            (tmp / (csv_name or "data.csv")).write_bytes(base64.b64decode(csv_b64.split(",", 1)[1]))
-            (tmp / "meta.toml").write_bytes(base64.b64decode(toml_b64.split(",", 1)[1]))
-            try:
-                exp = load_experiment(tmp / (csv_name or "data.csv"), tmp / "meta.toml")
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    dg = diagnose(exp)
-                write_report(exp, dg, tmp / "out")
-            except ValueError as exc:
-                return "", "", [], f"Cannot diagnose: {exc}"
-            report = (tmp / "out" / "report.md").read_text()
-            report = "\n".join(line for line in report.splitlines() if not line.startswith("!["))
-            imgs = [html.Img(src="data:image/png;base64," + base64.b64encode(p.read_bytes()).decode(),
-                             style={"max-width": "48%", "margin": "4px"})
-                    for p in sorted((tmp / "out").glob("*.png"))]
-        return f"Cause: {dg.cause}", report, imgs, ""
+            return "", "", [], "Upload both the CSV and the TOML first.", [], None, hidden
+        try:
+            result, warns = collect_warnings(diagnose_upload, csv_b64, csv_name, toml_b64, toml_name)
+        except Exception as exc:
+            return "", "", [], friendly(exc, "Cannot diagnose"), [], None, hidden
+        cause, files, pngs = result
+        report = "\n".join(line for line in files["report.md"].splitlines()
+                           if not line.startswith("!["))
+        imgs = [html.Img(src="data:image/png;base64," + b64, style={"max-width": "48%", "margin": "4px"})
+                for b64 in pngs]
+        return (f"Cause: {cause}", report, imgs, "", _warn_list(warns), files,
+                {"display": "block", "margin": "6px 0"})
+
+    for i, name in enumerate(DIAGNOSIS_FILES):
+        @app.callback(Output(f"m-dl-{i}-data", "data"), Input(f"m-dl-{i}", "n_clicks"),
+                      State("m-files", "data"), prevent_initial_call=True)
+        def _download(n, files, name=name):
+            if not files or name not in files:
+                return no_update
+            return dict(content=files[name], filename=name)
 
     return app
+
+
+#: the diagnosis files the Measured data page offers for download
+DIAGNOSIS_FILES = ("report.md", "model.toml", "diagnosis.json")
+
+
+def diagnose_upload(csv_b64: str, csv_name: str | None, toml_b64: str, toml_name: str | None):
+    """Diagnose uploaded files; returns (cause, {report.md, model.toml, diagnosis.json: text}, [PNG base64]).
+
+    Messages name the uploaded files, never the server's temporary folder.
+    """
+    from torcreep.diagnosis.diagnose import diagnose
+    from torcreep.diagnosis.measured import load_experiment
+    from torcreep.diagnosis.report import write_report
+
+    csv_name = Path(csv_name or "data.csv").name
+    toml_name = Path(toml_name or "meta.toml").name
+    with tempfile.TemporaryDirectory(prefix="torcreep-upload-") as tmp:
+        folder = Path(tmp)
+        try:
+            (folder / csv_name).write_bytes(base64.b64decode(csv_b64.split(",", 1)[1]))
+            (folder / toml_name).write_bytes(base64.b64decode(toml_b64.split(",", 1)[1]))
+            exp = load_experiment(folder / csv_name, folder / toml_name)
+            dg = diagnose(exp)
+            write_report(exp, dg, folder / "out")
+        except ValueError as exc:
+            text = str(exc).replace(str(folder) + "/", "").replace(str(folder), "")
+            raise InputError(text) from None
+        files = {name: (folder / "out" / name).read_text() for name in DIAGNOSIS_FILES}
+        pngs = [base64.b64encode(p.read_bytes()).decode()
+                for p in sorted((folder / "out").glob("*.png"))]
+    return dg.cause, files, pngs
 
 
 class _Server(threading.Thread):
@@ -424,6 +658,9 @@ def serve(port: int | None = None, *, block: bool = True):
     import logging
 
     logging.getLogger("werkzeug").setLevel(logging.WARNING)  # no line per request
+    if port is not None and (isinstance(port, bool) or not isinstance(port, int)
+                             or not 1 <= port <= 65535):
+        raise ValueError(f"port = {port!r} is outside the accepted range [1, 65535]")
     srv = _Server(create_app(), port or free_port())
     srv.start()
     if block:
