@@ -150,6 +150,7 @@ def atomic_output(out, *, force: bool = False, option: str = "--out"):
         part.write_text(json.dumps({"written_by": "torcreep", "files": new}, indent=1) + "\n")
         os.replace(part, out / MANIFEST)
     except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
         if not existed and out.exists() and not any(out.iterdir()):
             out.rmdir()
         _remove_empty(created)

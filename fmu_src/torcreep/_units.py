@@ -101,13 +101,23 @@ def parse_quantity(value, kind: str, name: str, *, density: float | None = None)
         if density is None:
             raise ValueError(f"{name} = {text!r} is a volume; a mass is needed here "
                              f"(examples: 0.2g, 200mg)")
-        return float(q.to("m**3").magnitude) * float(density), True
+        return _tidy(float(q.to("m**3").magnitude) * float(density)), True
     if q.dimensionality != reg.Quantity(1, si).dimensionality:
         got = _kind_of(q.dimensionality)
         got_text = f"a {got.replace('_', ' ')}" if got else f"in {q.units:~}"
         raise ValueError(f"{name} = {text!r} is {got_text}, not {what} "
                          f"(examples: {examples}; a bare number is in {si_text or 'plain fractions'})")
-    return float(q.to(si).magnitude) if si else float(q.to("").magnitude), False
+    return _tidy(float(q.to(si).magnitude) if si else float(q.to("").magnitude)), False
+
+
+def _tidy(v: float) -> float:
+    """``v`` rounded to 15 significant digits: '0.2g' gives 0.0002 exactly as typed in kg.
+
+    A conversion multiplies by decimal factors that binary floating point cannot
+    hold exactly (0.2 g -> 0.00020000000000000001 kg); no typed value has more
+    than 15 significant digits, so rounding there removes only that artefact.
+    """
+    return float(f"{v:.15g}")
 
 
 def to_si(value, kind: str, name: str, *, density: float | None = None) -> float:

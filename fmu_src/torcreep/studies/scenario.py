@@ -163,7 +163,12 @@ class _Reader:
         self.d, self.where, self.names = d, where, dict(names or {})
 
     def name(self, key: str) -> str:
-        return self.names.get(key) or (f"{self.where}: {key}" if self.where else key)
+        if key in self.names:
+            return self.names[key]
+        for k in sorted(self.names, key=len, reverse=True):  # "--load" + "[3]", "--x" + "[0].dose"
+            if key.startswith(k) and key[len(k)] in "[.":
+                return self.names[k] + key[len(k):]
+        return f"{self.where}: {key}" if self.where else key
 
     def quantity(self, key, kind, lo=None, hi=None, *, lo_open=False, unit="", value=None,
                  density=None, allow_inf=False, percent_hint=False, extra=""):
@@ -286,7 +291,7 @@ def _keep(r: _Reader, key: str, values, P: int) -> list:
                          "or \"all\"")
     out = []
     for i, k in enumerate(values):
-        k = r.integer(f"{key}[{i}]" if key not in r.names else key, 1, value=k)
+        k = r.integer(key if key in r.names else f"{key}[{i}]", 1, value=k)
         if k > P:
             raise ValueError(f"{r.name(key)} = {k} is outside the accepted range [1, {P}] (passes)")
         out.append(k)
@@ -385,15 +390,13 @@ def study_from_dict(doc: dict, where: str = "scenario", names: dict | None = Non
     patterns = []
     for i, pat in enumerate(c["patterns"]):
         key = f"compare.patterns[{i}]"
-        pname = r.names.get("compare.patterns", f"{where}: compare.patterns") + f"[{i}]"
+        pname = r.name(key)
         if not isinstance(pat, dict) or "dose" not in pat:
             raise ValueError(f"{pname} must be a table with at least 'dose'")
         unknown = set(pat) - _PATTERN_KEYS
         if unknown:
             raise ValueError(f"{pname}: unknown key(s) "
                              + ", ".join(k + did_you_mean(k, sorted(_PATTERN_KEYS)) for k in sorted(unknown)))
-        if "compare.patterns" in r.names:
-            r.names.update({f"{key}.{k}": f"{pname}.{k}" for k in _PATTERN_KEYS})
         app = _applicator(r, pat, key, product.density)
         label = str(pat.get("label") or describe_pattern(app))
         patterns.append((label, app))
