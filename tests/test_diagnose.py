@@ -6,6 +6,7 @@ import re
 import numpy as np
 import pytest
 
+import torcreep
 from torcreep.cli import main
 from torcreep.diagnosis.diagnose import BIC_THRESHOLD, block_split, diagnose
 from torcreep.diagnosis.synthetic import make_experiment, write_experiment
@@ -249,16 +250,29 @@ from torcreep.diagnosis.synthetic import make_field_experiment  # noqa: E402
 ])
 def test_field_survey_effect_found(cause, knobs, truth, rtol):
     # 60 passes measured at every 3rd point over 150 m: 1080 rows, noise 0.005
-    d = diagnose(make_field_experiment(knobs, NOISE, seed=3))
+    with expect_low_pressure():
+        d = diagnose(make_field_experiment(knobs, NOISE, seed=3))
     check_found(d, cause, truth, rtol)
 
 
 def test_field_covariate_and_null():
-    d = diagnose(make_field_experiment({"cov_mu_clean": [("temperature", 0.015)]}, NOISE, seed=5,
-                                       covariates=("temperature", "humidity")))
+    with expect_low_pressure():
+        d = diagnose(make_field_experiment({"cov_mu_clean": [("temperature", 0.015)]}, NOISE,
+                                           seed=5, covariates=("temperature", "humidity")))
     check_found(d, "covariate:temperature", {"beta": 0.015}, {"beta": 0.1})
-    d = diagnose(make_field_experiment(None, NOISE, seed=6, covariates=("temperature",)))
+    torcreep.reset_warnings()
+    with expect_low_pressure():
+        d = diagnose(make_field_experiment(None, NOISE, seed=6, covariates=("temperature",)))
     assert d.cause == "none"
+
+
+def expect_low_pressure():
+    """The synthetic surveys' loads (some 50-100 kN) put the mean contact pressure partly below
+    the consumption model's calibration range (707-1414 MPa): an intended, asserted warning."""
+    from torcreep._validation import CalibrationRangeWarning
+
+    return pytest.warns(CalibrationRangeWarning, match=r"^mean contact pressure \d+-\d+ MPa "
+                        r"\(field\) lies outside the range the consumption model was calibrated on")
 
 
 FIELD_OK = ("pass,x,mu,Q,speed,creepage,applied_mass\n1,0,0.3,8e4,10,0.05,2e-4\n"

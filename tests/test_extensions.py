@@ -26,7 +26,8 @@ KNOBS = {"mass_scale": 0.7, "wander": 0.5, "exp_pressure": 0.8, "exp_creepage": 
 def test_field_simulator_with_extensions_equals_the_diagnosis_prediction():
     # The diagnosis predicts a survey with knobs; the field simulator with the same
     # extensions (what model.toml carries) must give the same friction there.
-    exp = make_field_experiment(None, 0.0, seed=4, passes=20)
+    with expect_low_pressure():
+        exp = make_field_experiment(None, 0.0, seed=4, passes=20)
     pred = FieldPredictor(exp)
     want = pred.predict(KNOBS)
     sc = apply_to_scenario(pred.scenario, EXT)
@@ -76,7 +77,8 @@ def test_fmu_with_extensions_reproduces_the_field_simulator(fmu_path, tmp_path, 
 
 
 def test_diagnosis_model_file_drives_torcreep_field(tmp_path):
-    exp = make_field_experiment({"wander": 0.4, "gain": 1.1, "offset": 0.0}, 0.005, seed=8)
+    with expect_low_pressure():
+        exp = make_field_experiment({"wander": 0.4, "gain": 1.1, "offset": 0.0}, 0.005, seed=8)
     from torcreep.diagnosis.synthetic import write_experiment
 
     write_experiment(exp, tmp_path / "s.csv", tmp_path / "s.toml")
@@ -109,3 +111,12 @@ def test_bad_extensions_are_named(tmp_path):
         load_study(bad)
     with pytest.raises(ValueError, match=re.escape("wander = 1.5 is outside the accepted range (0, 1]")):
         Extensions(wander=1.5)
+
+
+def expect_low_pressure():
+    """The synthetic surveys' loads (some 50-100 kN) put the mean contact pressure partly below
+    the consumption model's calibration range (707-1414 MPa): an intended, asserted warning."""
+    from torcreep._validation import CalibrationRangeWarning
+
+    return pytest.warns(CalibrationRangeWarning, match=r"^mean contact pressure \d+-\d+ MPa "
+                        r"\(field\) lies outside the range the consumption model was calibrated on")

@@ -97,8 +97,12 @@ def test_fast_paths_equal_reference_loop_on_random_scenarios(engine):
 
 def test_engines_agree_on_summaries():
     sc = scenario(P=40, every=3, Q=np.linspace(50e3, 100e3, 40))
-    a = simulate_field(sc, keep="all", engine="compiled")
-    b = simulate_field(sc, keep="all", engine="diagonal")
+    # 50 kN gives p_m below the consumption calibration (707 MPa): intended here
+    with pytest.warns(torcreep.CalibrationRangeWarning, match=r"^mean contact pressure 6\d\d-\d+ MPa \(field\)"):
+        a = simulate_field(sc, keep="all", engine="compiled")
+    torcreep.reset_warnings()
+    with pytest.warns(torcreep.CalibrationRangeWarning, match=r"^mean contact pressure 6\d\d-\d+ MPa \(field\)"):
+        b = simulate_field(sc, keep="all", engine="diagonal")
     for key in a.summary:
         np.testing.assert_allclose(a.summary[key], b.summary[key], rtol=1e-12, atol=1e-20)
     # the per-pass summaries are the kept profiles' statistics
