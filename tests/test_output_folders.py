@@ -206,12 +206,9 @@ def test_diagnose_refuses_a_foreign_folder_before_fitting(tmp_path, capsys, monk
 
 
 def test_parquet_without_pyarrow_is_the_extra_message(tmp_path, capsys, monkeypatch, no_computation):
-    try:
-        import pyarrow  # noqa: F401
-        pytest.skip("pyarrow is installed: --format parquet works")
-    except ModuleNotFoundError:
-        pass
-    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    for mod in [m for m in sys.modules if m == "pyarrow" or m.startswith("pyarrow.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ModuleNotFoundError
     _refused(SMALL + ["--format", "parquet", "--out", str(tmp_path / "o")], capsys,
              "Parquet output needs the optional package 'pyarrow', which is not installed: "
              "pip install 'torcreep[studies]'")
