@@ -83,6 +83,16 @@ def test_bare_numbers_do_not_import_pint():
     assert out.stdout.strip() == "False"
 
 
+def test_cli_help_loads_no_pint():
+    import subprocess
+    import sys
+
+    code = ("import sys; from torcreep.cli import build_parser; build_parser(); "
+            "print('pint' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_catalogue_density_default_and_own(tmp_path):
     from torcreep.defaults import DEFAULTS
 
