@@ -192,6 +192,14 @@ def test_more_passes_keep_the_new_last_pass(tmp_path, capsys):
     assert _kept(d) == [5]  # given: as given
 
 
+def test_keep_all_stays_all_on_a_rerun_with_more_passes(tmp_path, capsys):
+    a, _, _ = _run(SMALL + ["--keep", "all"], tmp_path / "a", capsys)
+    assert 'keep = "all"' in (a / "scenario.toml").read_text()
+    b, _, _ = _run(["field", "--scenario", str(a / "scenario.toml"), "--passes", "9"],
+                   tmp_path / "b", capsys)
+    assert _kept(b) == list(range(1, 10))
+
+
 def test_fig50_says_the_dose_comes_only_before_pass_1(tmp_path, capsys):
     _, stdout, _ = _run(["field", "--scenario", "fig50"], tmp_path, capsys)
     assert stdout.splitlines()[0] == "FM-A: 0.2 g only before pass 1, 10 passes over 104 points (298 m)"

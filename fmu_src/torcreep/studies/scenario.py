@@ -523,7 +523,9 @@ def _adjust_keep(doc: dict, overrides: dict) -> list:
 def study_to_dict(study: Study) -> dict:
     """The resolved scenario dictionary of a study (writable with tomli_w)."""
     d = copy.deepcopy(study.source)
-    d["output"]["keep"] = list(study.keep)
+    keep = d["output"]["keep"]
+    all_kept = isinstance(keep, str) and keep.strip().lower() == "all"
+    d["output"]["keep"] = "all" if all_kept else list(study.keep)  # "all" stays all on a rerun
     if isinstance(d["geometry"]["wheel_transverse_radius"], float) and \
             math.isinf(d["geometry"]["wheel_transverse_radius"]):
         d["geometry"]["wheel_transverse_radius"] = "inf"
