@@ -115,7 +115,8 @@ def test_png_is_200_dpi(tmp_path):
     out = tmp_path / "o"
     assert main(["field", "--passes", "3", "--length", "30", "--out", str(out)]) == 0
     img = Image.open(out / "passes.png")
-    assert img.size == (1500, 920)  # 7.5 x 4.6 in at 200 dpi
+    # 7.5 x 4.6 in at 200 dpi = 1500 x 920 px; matplotlib versions round the height either way
+    assert img.size[0] == 1500 and abs(img.size[1] - 920) <= 1
     assert img.info["dpi"] == pytest.approx((200, 200), abs=0.01)
 
 
