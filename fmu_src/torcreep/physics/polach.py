@@ -1,8 +1,10 @@
 """Polach's creep force model (Polach 1999, 2005), scalar and vectorised.
 
 One formulation, written once against a small math backend, evaluated either
-with the :mod:`math` module (scalars, used per contact in the FMU) or with
-numpy (arrays of contacts). Both paths run the same expressions in the same
+with the :mod:`math` module (scalars, used per contact in the FMU), with numpy
+(arrays of contacts), or compiled by numba for scalars inside one loop over
+the contacts (:mod:`torcreep.physics._polach_compiled`, the optional
+``torcreep[fast]`` extra). All paths run the same expressions in the same
 order, so they agree to round-off.
 
 References
@@ -22,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from torcreep._validation import check_range
+from torcreep._validation import check_choice, check_range
 from torcreep.defaults import DEFAULTS
 
 __all__ = [
@@ -34,6 +36,7 @@ __all__ = [
     "polach_friction_coefficient",
     "polach_creep_force",
     "polach_creep_force_vec",
+    "ENGINES",
     "CreepStiffness",
     "polach_creep_force_jacobian",
 ]
@@ -136,7 +139,7 @@ def _polach(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p: PolachParameters)
     sy_spin = cy + spin * a
     syc = xp.where(xp.abs(sy_spin) > xp.abs(cy), sy_spin, cy)
     sc = xp.sqrt(cx * cx + syc * syc)
-    loaded = (Q > 0.0) & (sc > 0.0) if xp is _NUMPY else (Q > 0.0 and sc > 0.0)
+    loaded = (Q > 0.0) & (sc > 0.0)  # bools or boolean arrays alike
     sc_ = xp.where(loaded, sc, 1.0)
     s_ = xp.where(s > 0.0, s, 1.0)
     Q_ = xp.where(loaded, Q, 1.0)
@@ -152,12 +155,49 @@ def _polach(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p: PolachParameters)
     eps_m = (8.0 * b * xp.sqrt(a * b) * G * c23 / (3.0 * kpsi)) * xp.abs(syc) / (Q_ * mu)
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
-    KM = xp.abs(eps_m) * (d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0) - xp.sqrt((1.0 - d * d) ** 3) / 3.0
+    # cubes as products, not pow: the same operations on every backend (numba multiplies
+    # for ** 3, math and numpy call pow), which matters as K_M cancels at large eps_m
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = xp.abs(eps_m) * (d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0) - xp.sqrt(omd2 * omd2 * omd2) / 3.0
     Fys = -(9.0 / 16.0) * a * Q_ * mu * KM * kpsi * spin / sc_
     # R19.6: components in Polach's convention, then the force on the wheel opposes creep
     Fx = xp.where(loaded, -(F * cx / sc_), 0.0)
     Fy = xp.where(loaded, -(F * cy / sc_ + Fys), 0.0)
     return Fx, Fy
+
+
+class _Coefficients(NamedTuple):
+    """What :func:`_polach` reads of :class:`PolachParameters`, for one contact.
+
+    The compiled loop cannot pass the dataclass; a named tuple of floats has
+    the same attributes in numba and in Python.
+    """
+
+    mu0: float
+    kA: float
+    kS: float
+    A: float
+    B: float
+
+
+def _at(x, i):
+    """Contact i's value of a 1-D array of length n, or the one value of a length-1 array."""
+    return x[min(i, x.size - 1)]
+
+
+def _polach_elements(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B, Fx, Fy):
+    """:func:`_polach` with the scalar backend, contact by contact, into ``Fx`` and ``Fy``.
+
+    Every input is a 1-D array of length ``Fx.size`` or of length 1 (one value
+    for all contacts). This is the loop :mod:`torcreep.physics._polach_compiled`
+    compiles, with ``_MATH``, ``_polach`` and ``_at`` rebound to compiled
+    versions; run as Python it is the scalar path, one contact at a time.
+    """
+    for i in range(Fx.size):
+        p = _Coefficients(_at(mu0, i), _at(kA, i), _at(kS, i), _at(A, i), _at(B, i))
+        Fx[i], Fy[i] = _polach(_MATH, _at(Q, i), _at(v, i), _at(cx, i), _at(cy, i), _at(spin, i),
+                               _at(a, i), _at(b, i), _at(c11, i), _at(c22, i), _at(c23, i),
+                               _at(G, i), p)
 
 
 def _check_contact(Q, v, cx, cy, spin, a, b):
@@ -217,21 +257,51 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     return _polach(_MATH, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params)
 
 
+#: The evaluation paths of :func:`polach_creep_force_vec`.
+ENGINES = ("auto", "compiled", "numpy")
+
+
 def polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
-                           params: PolachParameters = POLACH_REPORT, *, check=True):
+                           params: PolachParameters = POLACH_REPORT, *, check=True,
+                           engine="auto"):
     """Creep forces on the wheel from Polach's model, arrays of contacts.
 
     Same parameters, units and Notes as :func:`polach_creep_force`; all
     arguments broadcast (a, b and the c may be arrays, for contacts of
-    different loads). Returns arrays ``(Fx, Fy)`` [N] equal to the scalar
-    path to round-off.
+    different loads, and so may the fields of ``params``). Returns arrays
+    ``(Fx, Fy)`` [N] equal to the scalar path to round-off.
+
+    Parameters
+    ----------
+    engine : {"auto", "compiled", "numpy"}
+        ``compiled``: one loop over the contacts compiled by numba from the
+        same formulas (:mod:`torcreep.physics._polach_compiled`, the
+        ``torcreep[fast]`` extra); ``numpy``: array operations; ``auto``:
+        ``compiled`` from
+        :data:`~torcreep.physics._polach_compiled.COMPILED_MIN_CONTACTS`
+        contacts where numba is installed, else ``numpy`` (small calls do
+        not pay for loading numba).
     """
+    if engine != "auto":
+        check_choice("engine", engine, ENGINES)
     Q, v, cx, cy, spin = (np.asarray(x, dtype=float) for x in (Q, v, cx, cy, spin))
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if check:
         _check_contact(Q, v, cx, cy, spin, a, b)
+    if engine != "numpy":
+        from torcreep.physics import _polach_compiled
+
+        shape = np.broadcast_shapes(Q.shape, v.shape, cx.shape, cy.shape, spin.shape, a.shape,
+                                    b.shape)
+        if engine == "compiled" or _polach_compiled.use_compiled(math.prod(shape)):
+            if engine == "compiled":
+                from torcreep._extras import require
+
+                require("numba")  # if missing: which extra to install
+            return _polach_compiled.polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23,
+                                                       G, params)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        Fx, Fy = _polach(_NUMPY, Q, v, cx, cy, spin, np.asarray(a, dtype=float),
-                         np.asarray(b, dtype=float), c11, c22, c23, G, params)
+        Fx, Fy = _polach(_NUMPY, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params)
     return np.asarray(Fx, dtype=float), np.asarray(Fy, dtype=float)
 
 
@@ -388,8 +458,9 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     eps_m = Km * abs(syc) / (Q * mu)
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
-    fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
-    KM = abs(eps_m) * fd - math.sqrt((1.0 - d * d) ** 3) / 3.0
+    fd = d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = abs(eps_m) * fd - math.sqrt(omd2 * omd2 * omd2) / 3.0
     Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
     Fx = -(F * cx / sc)
     Fy = -(F * cy / sc + Fys)

@@ -1,0 +1,178 @@
+"""Polach's creep forces compiled by numba: one loop over the contacts, one pass.
+
+numba compiles the source of :func:`torcreep.physics.polach._polach_elements`,
+a loop calling :func:`torcreep.physics.polach._polach` for one contact at a
+time with the scalar backend; the backend (``_MATH``) and the called
+functions are rebound to numba-compiled versions (as
+:mod:`torcreep.sim._fastloop` does for the tor functions). There is still one
+definition of the formulas: the scalar path, the numpy path and this one all
+run :func:`~torcreep.physics.polach._polach`.
+
+Why: the numpy path makes about 76 passes over the arrays (one per array
+operation, each with a temporary); the compiled loop makes one, with every
+intermediate in registers. Measured in ``bench/bench_polach.py`` (issue 14).
+
+No ``fastmath``: it lets the compiler reorder the arithmetic (issue 14
+measured relative errors up to 1 in the field engine). ``error_model="numpy"``:
+a division by zero gives inf or nan as in numpy, not an exception.
+
+numba is imported only inside the functions here: importing this module is
+cheap, and the FMU's path never calls them (its contacts are scalars, and
+:func:`use_compiled` declines small arrays).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import types
+
+import numpy as np
+
+from torcreep.physics import polach
+
+__all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "use_compiled"]
+
+#: Contacts per call from which ``engine="auto"`` takes the compiled path. Below
+#: it numpy costs at most ~100 ms per call, while the first compiled call of a
+#: process pays for importing numba and loading the cached kernel (measured:
+#: bench/bench_polach.py; ~0.4 s, or a few seconds the very first time, when the
+#: kernel is compiled and cached). [-]
+COMPILED_MIN_CONTACTS = 20_000
+
+_N_INPUTS = 16  # Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B
+
+
+@functools.cache
+def available() -> bool:
+    """True if numba is installed (found without importing it)."""
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
+
+
+def use_compiled(n_contacts: int) -> bool:
+    """Whether ``engine="auto"`` compiles: numba installed and at least
+    :data:`COMPILED_MIN_CONTACTS` contacts.
+
+    The choice depends on the call alone, not on what ran before, so a call
+    gives the same bits whenever it is made.
+    """
+    return n_contacts >= COMPILED_MIN_CONTACTS and available()
+
+
+def _jit_rebound(func, tag, *, inline="never", signature=None, **compiled):
+    """numba-compile ``func`` with some globals replaced; ``tag`` keeps cache entries apart."""
+    import numba
+
+    g = dict(func.__globals__)
+    g.update(compiled)
+    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
+                               func.__closure__)
+    # numba's on-disk cache is keyed by the qualified name: each source version its own
+    clone.__qualname__ = f"{func.__qualname__}__{tag}"
+    options = dict(cache=True, error_model="numpy", nogil=True, inline=inline)
+    if signature is not None:
+        return numba.njit(signature, **options)(clone)
+    return numba.njit(**options)(clone)
+
+
+@functools.lru_cache(maxsize=1)
+def _source_tag() -> str:
+    """A hash of the sources compiled into the kernel: numba's cache does not
+    notice when a called function's file changes, so each version gets its own
+    cache entries (through the qualified name)."""
+    import hashlib
+    import inspect
+
+    h = hashlib.sha256()
+    try:
+        for obj in (polach._polach, polach._polach_elements, polach._at, polach._where_scalar,
+                    polach._Coefficients, _kernel):
+            h.update(inspect.getsource(obj).encode())
+    except OSError:  # no source files (frozen install): the package version instead
+        from torcreep import __version__
+
+        h.update(__version__.encode())
+    return h.hexdigest()[:12]
+
+
+@functools.lru_cache(maxsize=1)
+def _kernel():
+    """The compiled :func:`~torcreep.physics.polach._polach_elements` (compiled or loaded once)."""
+    from numba import types as nt
+
+    tag = _source_tag()
+    inline = functools.partial(_jit_rebound, tag=tag, inline="always")
+    # the scalar backend as numba sees it: a module whose attributes it resolves
+    # at compile time (math's functions are numba's own, abs a builtin)
+    xp = types.ModuleType("torcreep_polach_numba_backend")
+    xp.sqrt, xp.exp, xp.atan, xp.abs = math.sqrt, math.exp, math.atan, abs
+    xp.where = inline(polach._where_scalar)
+    core = inline(polach._polach)
+    at = inline(polach._at)
+    x_in = nt.Array(nt.float64, 1, "C", readonly=True)  # writable arrays convert to it
+    x_out = nt.Array(nt.float64, 1, "C")
+    sig = nt.void(*([x_in] * _N_INPUTS), x_out, x_out)
+    return _jit_rebound(polach._polach_elements, tag, signature=sig, _MATH=xp, _polach=core,
+                        _at=at)
+
+
+def load() -> None:
+    """Compile the kernel, or load it from numba's cache (no contacts evaluated)."""
+    _kernel()
+
+
+def _flat_inputs(values):
+    """The inputs as 1-D float64 arrays of length 1 or n, and the broadcast shape."""
+    arrays = [np.asarray(x, dtype=float) for x in values]
+    shape = np.broadcast_shapes(*(x.shape for x in arrays))
+    flat = []
+    for x in arrays:
+        if x.size == 1:
+            x = x.reshape(1)
+        elif x.shape != shape:  # broadcast along some axis: materialise it
+            x = np.broadcast_to(x, shape)
+        flat.append(np.ascontiguousarray(x).reshape(-1))
+    return flat, shape
+
+
+def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
+                       params: polach.PolachParameters = polach.POLACH_REPORT, *, threads=1):
+    """Polach's creep forces on the wheel, arrays of contacts, compiled (unchecked).
+
+    Same parameters, units and results as
+    :func:`torcreep.physics.polach.polach_creep_force_vec` (which validates and
+    then calls this); every argument, and every field of ``params``, broadcasts.
+
+    Parameters
+    ----------
+    threads : int
+        Threads that share the contacts (the kernel releases the GIL). [-]
+
+    Returns
+    -------
+    (Fx, Fy) : tuple of ndarray
+        Force of the rail on the wheel, opposing the creepage. [N]
+    """
+    p = params
+    flat, shape = _flat_inputs((Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
+                                p.mu0, p.kA, p.kS, p.A, p.B))
+    n = math.prod(shape)
+    Fx, Fy = np.empty(n), np.empty(n)
+    kernel = _kernel()
+    threads = max(1, min(int(threads), n // 10_000))
+    if threads == 1:
+        kernel(*flat, Fx, Fy)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        edges = np.linspace(0, n, threads + 1).astype(int)
+
+        def part(k):
+            sl = slice(edges[k], edges[k + 1])
+            kernel(*(x if x.size == 1 else x[sl] for x in flat), Fx[sl], Fy[sl])
+
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(part, range(threads)))
+    return Fx.reshape(shape), Fy.reshape(shape)
