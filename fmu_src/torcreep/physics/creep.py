@@ -131,12 +131,29 @@ def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
     return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
 
 
+def _kalker_vec(ratio, nu: float):
+    """Kalker's c11, c22, c23 for an array of a/b: computed once per distinct value.
+
+    A contact's coefficients are those of :func:`_kalker` for its a/b, so they
+    do not depend on the other contacts. Loads from a few wheel or rig
+    settings give few distinct a/b among many contacts (issue 11).
+    """
+    flat = np.atleast_1d(ratio).ravel()
+    if np.all(flat == flat[0]):
+        return _kalker(float(flat[0]), nu)
+    values, index = np.unique(flat, return_inverse=True)
+    cs = np.array([_kalker(float(r), nu) for r in values])[index.ravel()]  # (contacts, 3)
+    return tuple(cs[:, k].reshape(np.shape(ratio)) for k in range(3))
+
+
 def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
-                        params: PolachParameters = POLACH_REPORT, *, check=True):
+                        params: PolachParameters = POLACH_REPORT, *, check=True, engine="auto"):
     """Creep forces on the wheel with a product, arrays of contacts.
 
     Same parameters, units and Notes as :func:`tor_creep_force`; arrays
-    broadcast. Returns arrays ``(Fx, Fy)`` [N].
+    broadcast. ``engine`` as in :func:`torcreep.physics.polach.polach_creep_force_vec`
+    (``auto``: compiled for large arrays where numba is installed). Returns
+    arrays ``(Fx, Fy)`` [N].
     """
     if check:
         check_range("mu", mu, 0.0, 2.0)
@@ -144,15 +161,9 @@ def tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.
     b = np.asarray(b, dtype=float)
     check_range("a", a, 0.0, lo_open=True, unit="m")
     check_range("b", b, 0.0, lo_open=True, unit="m")
-    ratio = a / b
-    flat = np.atleast_1d(ratio).ravel()
-    if np.all(flat == flat[0]):
-        c11, c22, c23 = _kalker(float(flat[0]), float(nu))
-    else:
-        cs = np.array([_kalker(float(r), float(nu)) for r in flat]).T
-        c11, c22, c23 = (c.reshape(np.shape(ratio)) for c in cs)
+    c11, c22, c23 = _kalker_vec(a / b, float(nu))
     Fx, Fy = polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23,
-                                    shear_modulus(E, nu), params, check=check)
+                                    shear_modulus(E, nu), params, check=check, engine=engine)
     return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
 
 
