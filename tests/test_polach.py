@@ -1,6 +1,12 @@
 """Polach's creep force model: exact limits, parameter sets, scalar = vector (R19, R20)."""
 
+import importlib.util
 import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,3 +131,205 @@ def test_eq2_scaling_scales_level_and_slope():
     Fx_p, _ = torcreep.tor_creep_force_vec(Q, 10.0, s, 0.0, 0.0, mu, A_, B_)
     np.testing.assert_allclose(Fx_p / Fx_c, mu / 0.58, rtol=1e-15)
     assert -Fx_p[1] == pytest.approx(mu * Q, rel=1e-5)
+
+
+# --- the compiled path (issue 14): the same _polach compiled by numba, one loop over the contacts
+
+requires_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                    reason="numba (torcreep[fast]) not installed")
+PARAM_SETS = [torcreep.POLACH_REPORT, torcreep.POLACH_1999, torcreep.POLACH_DRY, torcreep.POLACH_WET]
+
+
+def _seeded_grid(n=4000, seed=20261214):
+    """Contacts over the model's range, with every special case in blocks.
+
+    Zero load, zero creepage (no force), pure spin, pure cx or cy, saturation
+    (|c| up to 1, eps ~ 1e2-1e3), light loads with spin (eps_psi large, where
+    K_M cancels), and tiny creepages (the linear range).
+    """
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(1e3, 150e3, n)
+    v = rng.uniform(0.0, 40.0, n)
+    cx = rng.uniform(-0.2, 0.2, n)
+    cy = rng.uniform(-0.05, 0.05, n)
+    spin = rng.uniform(-2.0, 2.0, n)
+    q[:100] = 0.0                                            # zero load
+    cx[100:200] = cy[100:200] = spin[100:200] = 0.0         # no creepage at all
+    cx[200:300] = cy[200:300] = 0.0                         # pure spin
+    cy[300:400] = spin[300:400] = 0.0                       # pure longitudinal
+    cx[400:500] = spin[400:500] = 0.0                       # pure lateral
+    cx[500:700] = rng.uniform(-1.0, 1.0, 200)               # saturation
+    cy[600:700] = rng.uniform(-1.0, 1.0, 100)
+    q[700:900] = rng.uniform(500.0, 3e3, 200)               # light load: eps_psi large
+    cx[900:1000] = rng.uniform(-1e-7, 1e-7, 100)            # linear range
+    cy[900:1000] = rng.uniform(-1e-7, 1e-7, 100)
+    spin[900:1000] = rng.uniform(-1e-5, 1e-5, 100)
+    return q, v, cx, cy, spin
+
+
+def _assert_round_off(F, F_ref, rtol=1e-12):
+    # Relative to the contact's force magnitude |F| (a component may vanish while the
+    # other does not); contacts without force must give exactly zero on every path.
+    Fx, Fy = F
+    Rx, Ry = F_ref
+    mag = np.hypot(Rx, Ry)
+    zero = mag == 0.0
+    assert np.all(Fx[zero] == 0.0) and np.all(Fy[zero] == 0.0)
+    assert np.all(np.isfinite(Fx)) and np.all(np.isfinite(Fy))
+    err = np.maximum(np.abs(Fx - Rx), np.abs(Fy - Ry))[~zero] / mag[~zero]
+    assert err.max() <= rtol, err.max()
+
+
+def _scalar_reference(q, v, cx, cy, spin, params):
+    return np.array([torcreep.polach_creep_force(q[i], v[i], cx[i], cy[i], spin[i], A_, B_,
+                                                 C11, C22, C23, G, params)
+                     for i in range(q.size)]).T
+
+
+@requires_numba
+@pytest.mark.parametrize("params", PARAM_SETS)
+def test_compiled_numpy_and_scalar_paths_agree_to_round_off(params):
+    # One formulation, three evaluations: the scalar path (math module), numpy, and
+    # numba. The compiled loop runs the scalar path's IEEE operations with the same libm
+    # (bit-identical on the development machine), numpy's own exp/atan may differ by an
+    # ulp (<= 6e-16 of |F| seen on this grid). rtol 1e-12 of |F| for each pair: room for
+    # other platforms' libm and for the cancellation in K_M at large eps_psi, which
+    # magnifies a last-bit difference (1e-11 of Fy seen when one path used pow for cubes).
+    q, v, cx, cy, spin = _seeded_grid()
+    ref = _scalar_reference(q, v, cx, cy, spin, params)
+    args = (q, v, cx, cy, spin, A_, B_, C11, C22, C23, G, params)
+    comp = torcreep.polach_creep_force_vec(*args, engine="compiled")
+    nump = torcreep.polach_creep_force_vec(*args, engine="numpy")
+    _assert_round_off(comp, ref)
+    _assert_round_off(nump, ref)
+    _assert_round_off(comp, nump)
+
+
+def test_element_loop_run_as_python_is_the_scalar_path():
+    # The loop numba compiles (polach._polach_elements), run as plain Python, calls
+    # _polach with the math backend contact by contact: exactly polach_creep_force
+    # (check=False), inputs of length 1 standing for all contacts.
+    from torcreep.physics import polach
+
+    q, v, cx, cy, spin = (x[:300] for x in _seeded_grid(seed=7))
+    p = torcreep.POLACH_DRY
+    Fx, Fy = np.empty(q.size), np.empty(q.size)
+    one = [np.array([x], dtype=float) for x in (A_, B_, C11, C22, C23, G, p.mu0, p.kA, p.kS, p.A, p.B)]
+    polach._polach_elements(q, v, cx, cy, spin, *one, Fx, Fy)
+    ref = [torcreep.polach_creep_force(float(q[i]), float(v[i]), float(cx[i]), float(cy[i]),
+                                       float(spin[i]), A_, B_, C11, C22, C23, G, p, check=False)
+           for i in range(q.size)]
+    assert [(float(x), float(y)) for x, y in zip(Fx, Fy)] == ref
+
+
+@requires_numba
+def test_compiled_path_broadcasts_like_numpy():
+    # Arrays of any broadcastable shapes, parameters given per contact (the diagnosis
+    # passes mu0 as an array), a and b per contact: the numpy path's shapes, its values
+    # to round-off (rtol as above).
+    rng = np.random.default_rng(3)
+    q = rng.uniform(20e3, 120e3, (5, 1))
+    cx = rng.uniform(-0.05, 0.05, (1, 7))
+    a, b = A_ * (q / Q) ** (1 / 3), B_ * (q / Q) ** (1 / 3)
+    p = PolachParameters(rng.uniform(0.3, 0.6, (5, 7)), 0.8, 0.4, 0.5, 0.6)
+    args = (q, 15.0, cx, 0.002, 0.3, a, b, C11, C22, C23, G, p)
+    comp = torcreep.polach_creep_force_vec(*args, engine="compiled")
+    nump = torcreep.polach_creep_force_vec(*args, engine="numpy")
+    assert comp[0].shape == nump[0].shape == comp[1].shape == (5, 7)
+    _assert_round_off((comp[0].ravel(), comp[1].ravel()), (nump[0].ravel(), nump[1].ravel()))
+    # all scalars: 0-d arrays, as numpy gives
+    one = [torcreep.polach_creep_force_vec(80e3, 10.0, 0.01, 0.0, 0.2, A_, B_, C11, C22, C23, G,
+                                           engine=e) for e in ("compiled", "numpy")]
+    assert one[0][0].shape == one[0][1].shape == one[1][0].shape == ()
+    _assert_round_off([np.atleast_1d(f) for f in one[0]], [np.atleast_1d(f) for f in one[1]])
+
+
+@requires_numba
+def test_threads_split_the_contacts_without_changing_a_bit():
+    # The kernel on slices of the contacts: each contact is computed by the same code
+    # from the same inputs, whichever thread runs it.
+    from torcreep.physics import _polach_compiled
+
+    q, v, cx, cy, spin = _seeded_grid(50_000, seed=11)
+    args = (q, v, cx, cy, spin, A_, B_, C11, C22, C23, G, torcreep.POLACH_WET)
+    one = _polach_compiled.polach_creep_force(*args, threads=1)
+    two = _polach_compiled.polach_creep_force(*args, threads=2)
+    assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])
+
+
+@requires_numba
+def test_auto_engine_chooses_by_size_alone(monkeypatch):
+    # "auto": numpy below COMPILED_MIN_CONTACTS contacts, compiled from there on (numba
+    # installed); the choice depends on the call only, so it is bit-for-bit one of the two.
+    from torcreep.physics import _polach_compiled
+
+    monkeypatch.setattr(_polach_compiled, "COMPILED_MIN_CONTACTS", 1000)
+    q, v, cx, cy, spin = _seeded_grid(2000, seed=5)
+    for n, engine in ((999, "numpy"), (1000, "compiled")):
+        args = (q[:n], v[:n], cx[:n], cy[:n], spin[:n], A_, B_, C11, C22, C23, G,
+                torcreep.POLACH_DRY)
+        auto = torcreep.polach_creep_force_vec(*args)
+        chosen = torcreep.polach_creep_force_vec(*args, engine=engine)
+        assert np.array_equal(auto[0], chosen[0]) and np.array_equal(auto[1], chosen[1])
+
+
+def test_without_numba_auto_is_the_numpy_path(monkeypatch):
+    # Without the [fast] extra "auto" falls back to numpy at any size (bit-identical
+    # to engine="numpy"), and engine="compiled" says which extra to install.
+    from torcreep.physics import _polach_compiled
+
+    monkeypatch.setattr(_polach_compiled, "available", lambda: False)
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba fails
+    n = _polach_compiled.COMPILED_MIN_CONTACTS
+    q, v, cx, cy, spin = _seeded_grid(n, seed=9)
+    args = (q, v, cx, cy, spin, A_, B_, C11, C22, C23, G, torcreep.POLACH_WET)
+    auto = torcreep.polach_creep_force_vec(*args)
+    nump = torcreep.polach_creep_force_vec(*args, engine="numpy")
+    assert np.array_equal(auto[0], nump[0]) and np.array_equal(auto[1], nump[1])
+    with pytest.raises(ModuleNotFoundError, match=re.escape(
+            "the compiled field engine needs the optional package 'numba', which is not "
+            "installed: pip install 'torcreep[fast]'")):
+        torcreep.polach_creep_force_vec(*args, engine="compiled")
+
+
+def test_unknown_engine_is_an_error_naming_the_choices():
+    with pytest.raises(ValueError, match=re.escape(
+            "engine = 'compile' is not one of 'auto', 'compiled', 'numpy' (did you mean 'compiled'?)")):
+        torcreep.polach_creep_force_vec(Q, 10.0, 0.01, 0.0, 0.0, A_, B_, C11, C22, C23, G,
+                                        engine="compile")
+
+
+def test_small_calls_do_not_import_numba():
+    # The FMU's path (and the explorer's handful of contacts) must not load numba: a
+    # fresh interpreter evaluating a few hundred contacts through both entry points.
+    code = (
+        "import sys, numpy as np\n"
+        "from torcreep.physics.creep import tor_creep_force_vec\n"
+        "from torcreep.physics.contact import hertz_ellipse\n"
+        "e = hertz_ellipse(80e3)\n"
+        "s = np.linspace(0, 0.06, 500)\n"
+        "Fx, Fy = tor_creep_force_vec(80e3, 10.0, s, 0.0, 0.1, 0.3, e.a, e.b)\n"
+        "assert np.all(Fx[1:] < 0)\n"
+        "print('numba' in sys.modules)\n")
+    env = dict(os.environ, PYTHONPATH=str(Path(torcreep.__file__).resolve().parents[1]))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         timeout=120, check=True).stdout
+    assert out.strip() == "False"
+
+
+def test_tor_creep_force_vec_kalker_per_distinct_ratio_equals_scalar_path():
+    # Contacts of three loads (three a/b, each many times) and one lone shape: the
+    # coefficients looked up once per distinct a/b give each contact those of its own
+    # a/b, so every contact equals tor_creep_force (the scalar path, its own Kalker
+    # lookup) to round-off (numpy vs math: rtol 1e-12 of |F|).
+    rng = np.random.default_rng(17)
+    loads = rng.choice([40e3, 80e3, 120e3], 600)
+    geom = torcreep.WheelRailGeometry()
+    a, b = geom.semi_axes(loads)
+    a[0] *= 1.3  # a different shape for one contact
+    cx = rng.uniform(-0.03, 0.03, 600)
+    spin = rng.uniform(-0.5, 0.5, 600)
+    Fx, Fy = torcreep.tor_creep_force_vec(loads, 12.0, cx, 0.001, spin, 0.4, a, b)
+    ref = np.array([torcreep.tor_creep_force(loads[i], 12.0, cx[i], 0.001, spin[i], 0.4, a[i], b[i])
+                    for i in range(600)]).T
+    _assert_round_off((Fx, Fy), ref)
