@@ -1,66 +1,155 @@
-"""Polach creep force throughput, scalar and vectorised (contacts per second).
+"""Polach creep force throughput: scalar, numpy and compiled paths (contacts per second).
 
-    python bench/bench_polach.py
+    python bench/bench_polach.py [--repeats 7]
+
+One table, medians of ``--repeats`` timings in one run: the scalar path (one
+contact per call, the FMU's), the numpy path, and the same formulas compiled
+by numba in one pass (:mod:`torcreep.physics._polach_compiled`), on one and on
+two threads. Issue 14's goal: >= 1.5e7 contacts/s single-threaded at 1e6
+contacts. Then what the first compiled call of a process costs (measured in
+fresh interpreters), which sets ``COMPILED_MIN_CONTACTS``, the size from which
+``engine="auto"`` compiles.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
 
 import torcreep
+from torcreep.physics import _polach_compiled
 
 E, NU = 210e9, 0.3
 
 
-def rate(fn, n_items, min_time=0.5):
-    reps, t = 0, 0.0
-    t0 = time.perf_counter()
-    while t < min_time:
-        fn()
-        reps += 1
-        t = time.perf_counter() - t0
-    return n_items * reps / t
+def rate(fn, n_items, repeats, min_time=0.2, clock=time.perf_counter):
+    """Median contacts/s of ``repeats`` timings, each of at least ``min_time`` seconds.
+
+    ``clock``: wall time, or ``time.thread_time`` for the CPU time of this thread
+    (what a single-threaded call costs however many other processes share the cores).
+    """
+    rates = []
+    for _ in range(repeats):
+        reps = 0
+        t0, c0 = time.perf_counter(), clock()
+        while time.perf_counter() - t0 < min_time:
+            fn()
+            reps += 1
+        rates.append(n_items * reps / (clock() - c0))
+    return statistics.median(rates)
+
+
+def contacts(rng, n):
+    return (rng.uniform(40e3, 120e3, n), rng.uniform(1, 40, n), rng.uniform(-0.05, 0.05, n),
+            rng.uniform(-0.01, 0.01, n), rng.uniform(-1, 1, n))
+
+
+_FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+import numba
+t1 = time.perf_counter()
+if {warm}:  # numba already at work in the process (the field engine, the diagnosis)
+    import numpy
+    numba.njit(lambda x: x.sum())(numpy.zeros(1))
+t2 = time.perf_counter()
+from torcreep.physics import _polach_compiled
+_polach_compiled.load()
+t3 = time.perf_counter()
+print(t1 - t0, t3 - t2)
+"""
+
+
+def first_call_costs(warm):
+    """(import numba, load the kernel from numba's cache) in a fresh interpreter [s], median of 3."""
+    runs = []
+    for _ in range(3):
+        out = subprocess.run([sys.executable, "-c", _FIRST_CALL.format(warm=warm)],
+                             capture_output=True, text=True, check=True).stdout.split()
+        runs.append([float(x) for x in out])
+    return [statistics.median(r[k] for r in runs) for k in range(2)]
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args()
     ell = torcreep.hertz_ellipse(80e3)
     c = torcreep.kalker_coefficients(ell.a / ell.b, NU)
     G = torcreep.shear_modulus(E, NU)
     rng = np.random.default_rng(1)
-    rows = []
-    for n in (1, 100, 10_000, 1_000_000):
-        Q = rng.uniform(40e3, 120e3, n)
-        v = rng.uniform(1, 40, n)
-        cx = rng.uniform(-0.05, 0.05, n)
-        cy = rng.uniform(-0.01, 0.01, n)
-        sp = rng.uniform(-1, 1, n)
-        vec = rate(lambda: torcreep.polach_creep_force_vec(Q, v, cx, cy, sp, ell.a, ell.b, *c, G), n)
-        vec_nc = rate(lambda: torcreep.polach_creep_force_vec(Q, v, cx, cy, sp, ell.a, ell.b, *c, G,
-                                                              check=False), n)
-        rows.append((n, vec, vec_nc))
+    compiled = _polach_compiled.available()
+    t0 = time.perf_counter()
+    if compiled:
+        _polach_compiled.load()  # compiled or loaded from cache before timing
+    t_load = time.perf_counter() - t0
+
     m = 2000
-    Q = rng.uniform(40e3, 120e3, m)
-    args = [(float(Q[i]), 10.0, 0.01, 0.001, 0.1) for i in range(m)]
+    Qs = rng.uniform(40e3, 120e3, m)
+    scalar_args = [(float(Qs[i]), 10.0, 0.01, 0.001, 0.1) for i in range(m)]
 
-    def scalar(check=True):
-        for a in args:
-            torcreep.polach_creep_force(*a, ell.a, ell.b, *c, G, check=check)
+    def scalar():
+        for a in scalar_args:
+            torcreep.polach_creep_force(*a, ell.a, ell.b, *c, G, check=False)
 
-    def jacobian(check=True):
-        for a in args:
-            torcreep.polach_creep_force_jacobian(*a, ell.a, ell.b, *c, G, check=check)
+    def jacobian():
+        for a in scalar_args:
+            torcreep.polach_creep_force_jacobian(*a, ell.a, ell.b, *c, G, check=False)
 
-    s = rate(scalar, m)
-    s_nc = rate(lambda: scalar(False), m)
-    j, j_nc = rate(jacobian, m), rate(lambda: jacobian(False), m)
-    print("Polach creep force throughput (contacts per second), one core")
-    print(f"{'path':<34}{'contacts/call':>14}{'checked':>14}{'unchecked':>14}")
-    print(f"{'scalar (math module)':<34}{1:>14}{s:>14.3g}{s_nc:>14.3g}")
-    print(f"{'scalar forces + Jacobian':<34}{1:>14}{j:>14.3g}{j_nc:>14.3g}")
-    for n, vc, vnc in rows:
-        print(f"{'vectorised (numpy)':<34}{n:>14}{vc:>14.3g}{vnc:>14.3g}")
+    rows = [("scalar (math module)", 1, rate(scalar, m, args.repeats), None, None),
+            ("scalar forces + Jacobian", 1, rate(jacobian, m, args.repeats), None, None)]
+    for n in (1, 100, 10_000, 100_000, 1_000_000):
+        Q, v, cx, cy, sp = contacts(rng, n)
+        cargs = (Q, v, cx, cy, sp, ell.a, ell.b, *c, G)
+        vec = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False, engine="numpy"), n,
+                   args.repeats)
+        one = two = None
+        if compiled:
+            one = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False,
+                                                               engine="compiled"), n, args.repeats)
+            two = rate(lambda: _polach_compiled.polach_creep_force(*cargs, threads=2), n,
+                       args.repeats)
+        rows.append(("vectorised", n, vec, one, two))
+
+    print("Polach creep force throughput (contacts per second, median of "
+          f"{args.repeats}; unchecked inputs)")
+    print(f"{'path':<26}{'contacts/call':>14}{'numpy':>12}{'compiled':>12}{'2 threads':>12}"
+          f"{'compiled/numpy':>16}")
+    for name, n, vec, one, two in rows:
+        if name.startswith("scalar"):
+            print(f"{name:<26}{n:>14}{vec:>12.3g}{'':>12}{'':>12}")
+            continue
+        cols = f"{one:>12.3g}{two:>12.3g}{one / vec:>16.2f}" if one else f"{'-':>12}{'-':>12}"
+        print(f"{name:<26}{n:>14}{vec:>12.3g}{cols}")
+    if compiled:
+        n_best = rows[-1][3]
+        cargs = (*contacts(rng, 1_000_000), ell.a, ell.b, *c, G)
+        cpu = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False, engine="compiled"),
+                   1_000_000, args.repeats, clock=time.thread_time)
+        cpu_np = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False, engine="numpy"),
+                      1_000_000, args.repeats, clock=time.thread_time)
+        verdict = ("met" if n_best >= 1.5e7 else
+                   "met by CPU time, not by wall time: the cores were shared" if cpu >= 1.5e7
+                   else "NOT met")
+        print(f"goal: >= 1.5e7 contacts/s single-threaded at 1e6 contacts: {n_best:.3g} wall, "
+              f"{cpu:.3g} by the thread's CPU time (numpy {cpu_np:.3g}): {verdict}")
+        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+              "(wall-time rates fall with it, CPU-time rates much less)")
+        imp, cold = first_call_costs(False)
+        _, warm = first_call_costs(True)
+        print(f"first compiled call of a process: import numba {imp:.2f} s, then the kernel from "
+              f"numba's cache {cold:.2f} s, {warm:.3f} s where numba already ran a function "
+              f"(this run, compiling if the cache was cold: {t_load:.2f} s)")
+        print(f"engine='auto' compiles from COMPILED_MIN_CONTACTS = "
+              f"{_polach_compiled.COMPILED_MIN_CONTACTS} contacts")
+    else:
+        print("numba not installed (pip install 'torcreep[fast]'): numpy path only")
     # creep stiffness at the defaults (WheelRailGeometry, Q 80 kN, v 10 m/s, clean rail)
     k = -torcreep.tor_creep_force_jacobian(80e3, 10.0, 0.0, 0.0, 0.0, 0.58, ell.a, ell.b).dFx_dcx
     print(f"creep stiffness dFx/dcx at cx -> 0: {k:.4g} N; explicit coupling to a wheel "

@@ -208,14 +208,14 @@ def test_compiled_numpy_and_scalar_paths_agree_to_round_off(params):
 def test_element_loop_run_as_python_is_the_scalar_path():
     # The loop numba compiles (polach._polach_elements), run as plain Python, calls
     # _polach with the math backend contact by contact: exactly polach_creep_force
-    # (check=False), inputs of length 1 standing for all contacts.
+    # (check=False).
     from torcreep.physics import polach
 
     q, v, cx, cy, spin = (x[:300] for x in _seeded_grid(seed=7))
     p = torcreep.POLACH_DRY
     Fx, Fy = np.empty(q.size), np.empty(q.size)
-    one = [np.array([x], dtype=float) for x in (A_, B_, C11, C22, C23, G, p.mu0, p.kA, p.kS, p.A, p.B)]
-    polach._polach_elements(q, v, cx, cy, spin, *one, Fx, Fy)
+    shared = [np.full(q.size, x) for x in (A_, B_, C11, C22, C23, G, p.mu0, p.kA, p.kS, p.A, p.B)]
+    polach._polach_elements(q, v, cx, cy, spin, *shared, Fx, Fy)
     ref = [torcreep.polach_creep_force(float(q[i]), float(v[i]), float(cx[i]), float(cy[i]),
                                        float(spin[i]), A_, B_, C11, C22, C23, G, p, check=False)
            for i in range(q.size)]
@@ -242,12 +242,17 @@ def test_compiled_path_broadcasts_like_numpy():
                                            engine=e) for e in ("compiled", "numpy")]
     assert one[0][0].shape == one[0][1].shape == one[1][0].shape == ()
     _assert_round_off([np.atleast_1d(f) for f in one[0]], [np.atleast_1d(f) for f in one[1]])
+    # no contacts: empty arrays of the broadcast shape
+    none = torcreep.polach_creep_force_vec(np.zeros((0, 3)), 10.0, 0.01, 0.0, 0.0, A_, B_, C11,
+                                           C22, C23, G, engine="compiled")
+    assert none[0].shape == none[1].shape == (0, 3)
 
 
 @requires_numba
 def test_threads_split_the_contacts_without_changing_a_bit():
-    # The kernel on slices of the contacts: each contact is computed by the same code
-    # from the same inputs, whichever thread runs it.
+    # The kernel on chunks of the contacts (CHUNK each, shared inputs written out to a
+    # buffer): each contact is computed by the same code from the same inputs, whichever
+    # chunk and thread it falls in. 50 000 contacts: four chunks, the last one short.
     from torcreep.physics import _polach_compiled
 
     q, v, cx, cy, spin = _seeded_grid(50_000, seed=11)

@@ -12,6 +12,15 @@ Why: the numpy path makes about 76 passes over the arrays (one per array
 operation, each with a temporary); the compiled loop makes one, with every
 intermediate in registers. Measured in ``bench/bench_polach.py`` (issue 14).
 
+The loop indexes every input by the contact (``Q[i]``), which lets LLVM's
+loop vectoriser run the divisions, square roots and products four contacts
+to an instruction (exp and atan stay scalar calls to the platform's libm;
+the IEEE operations and their order are the scalar path's, so the results
+are too). An input shared by all contacts (a scalar, or one a/b) is
+therefore written out to a buffer of :data:`CHUNK` values, and the contacts
+are handed to the kernel a chunk at a time: a length-1 input indexed as
+``x[min(i, size - 1)]`` instead kept the loop scalar, at half the speed.
+
 No ``fastmath``: it lets the compiler reorder the arithmetic (issue 14
 measured relative errors up to 1 in the field engine). ``error_model="numpy"``:
 a division by zero gives inf or nan as in numpy, not an exception.
@@ -39,6 +48,11 @@ __all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "
 #: bench/bench_polach.py; ~0.4 s, or a few seconds the very first time, when the
 #: kernel is compiled and cached). [-]
 COMPILED_MIN_CONTACTS = 20_000
+
+#: Contacts per kernel call: shared inputs are written out to buffers of this
+#: length (16 inputs x 128 kB at most, within the L2 cache); flat from 8192 to
+#: 65536 in bench/bench_polach.py. [-]
+CHUNK = 16384
 
 _N_INPUTS = 16  # Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B
 
@@ -87,7 +101,7 @@ def _source_tag() -> str:
 
     h = hashlib.sha256()
     try:
-        for obj in (polach._polach, polach._polach_elements, polach._at, polach._where_scalar,
+        for obj in (polach._polach, polach._polach_elements, polach._where_scalar,
                     polach._Coefficients, _kernel):
             h.update(inspect.getsource(obj).encode())
     except OSError:  # no source files (frozen install): the package version instead
@@ -103,19 +117,16 @@ def _kernel():
     from numba import types as nt
 
     tag = _source_tag()
-    inline = functools.partial(_jit_rebound, tag=tag, inline="always")
     # the scalar backend as numba sees it: a module whose attributes it resolves
     # at compile time (math's functions are numba's own, abs a builtin)
     xp = types.ModuleType("torcreep_polach_numba_backend")
     xp.sqrt, xp.exp, xp.atan, xp.abs = math.sqrt, math.exp, math.atan, abs
-    xp.where = inline(polach._where_scalar)
-    core = inline(polach._polach)
-    at = inline(polach._at)
+    xp.where = _jit_rebound(polach._where_scalar, tag, inline="always")
+    core = _jit_rebound(polach._polach, tag, inline="always")
     x_in = nt.Array(nt.float64, 1, "C", readonly=True)  # writable arrays convert to it
     x_out = nt.Array(nt.float64, 1, "C")
     sig = nt.void(*([x_in] * _N_INPUTS), x_out, x_out)
-    return _jit_rebound(polach._polach_elements, tag, signature=sig, _MATH=xp, _polach=core,
-                        _at=at)
+    return _jit_rebound(polach._polach_elements, tag, signature=sig, _MATH=xp, _polach=core)
 
 
 def load() -> None:
@@ -160,19 +171,24 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
                                 p.mu0, p.kA, p.kS, p.A, p.B))
     n = math.prod(shape)
     Fx, Fy = np.empty(n), np.empty(n)
+    if n == 0:
+        return Fx.reshape(shape), Fy.reshape(shape)
     kernel = _kernel()
-    threads = max(1, min(int(threads), n // 10_000))
+    c = min(n, CHUNK)
+    inputs = [x if x.size == n else np.full(c, x[0]) for x in flat]  # shared: one chunk's worth
+
+    def run(j0):
+        j1 = min(n, j0 + c)
+        kernel(*(x[j0:j1] if x.size == n else x[:j1 - j0] for x in inputs), Fx[j0:j1], Fy[j0:j1])
+
+    starts = range(0, n, c)
+    threads = max(1, min(int(threads), len(starts)))
     if threads == 1:
-        kernel(*flat, Fx, Fy)
+        for j0 in starts:
+            run(j0)
     else:
         from concurrent.futures import ThreadPoolExecutor
 
-        edges = np.linspace(0, n, threads + 1).astype(int)
-
-        def part(k):
-            sl = slice(edges[k], edges[k + 1])
-            kernel(*(x if x.size == 1 else x[sl] for x in flat), Fx[sl], Fy[sl])
-
         with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(part, range(threads)))
+            list(pool.map(run, starts))
     return Fx.reshape(shape), Fy.reshape(shape)

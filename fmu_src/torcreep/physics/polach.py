@@ -180,24 +180,18 @@ class _Coefficients(NamedTuple):
     B: float
 
 
-def _at(x, i):
-    """Contact i's value of a 1-D array of length n, or the one value of a length-1 array."""
-    return x[min(i, x.size - 1)]
-
-
 def _polach_elements(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B, Fx, Fy):
     """:func:`_polach` with the scalar backend, contact by contact, into ``Fx`` and ``Fy``.
 
-    Every input is a 1-D array of length ``Fx.size`` or of length 1 (one value
-    for all contacts). This is the loop :mod:`torcreep.physics._polach_compiled`
-    compiles, with ``_MATH``, ``_polach`` and ``_at`` rebound to compiled
-    versions; run as Python it is the scalar path, one contact at a time.
+    Every input is a 1-D array of length ``Fx.size``. This is the loop
+    :mod:`torcreep.physics._polach_compiled` compiles, with ``_MATH`` and
+    ``_polach`` rebound to compiled versions; run as Python it is the scalar
+    path, one contact at a time.
     """
     for i in range(Fx.size):
-        p = _Coefficients(_at(mu0, i), _at(kA, i), _at(kS, i), _at(A, i), _at(B, i))
-        Fx[i], Fy[i] = _polach(_MATH, _at(Q, i), _at(v, i), _at(cx, i), _at(cy, i), _at(spin, i),
-                               _at(a, i), _at(b, i), _at(c11, i), _at(c22, i), _at(c23, i),
-                               _at(G, i), p)
+        p = _Coefficients(mu0[i], kA[i], kS[i], A[i], B[i])
+        Fx[i], Fy[i] = _polach(_MATH, Q[i], v[i], cx[i], cy[i], spin[i], a[i], b[i], c11[i],
+                               c22[i], c23[i], G[i], p)
 
 
 def _check_contact(Q, v, cx, cy, spin, a, b):
