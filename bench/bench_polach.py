@@ -104,9 +104,12 @@ def main() -> None:
 
     rows = [("scalar (math module)", 1, rate(scalar, m, args.repeats), None, None),
             ("scalar forces + Jacobian", 1, rate(jacobian, m, args.repeats), None, None)]
-    for n in (1, 100, 10_000, 100_000, 1_000_000):
+    geom = torcreep.WheelRailGeometry()
+    for n, per_load in ((1, False), (100, False), (10_000, False), (20_000, False),
+                        (50_000, False), (100_000, False), (1_000_000, False), (1_000_000, True)):
         Q, v, cx, cy, sp = contacts(rng, n)
-        cargs = (Q, v, cx, cy, sp, ell.a, ell.b, *c, G)
+        a, b = geom.semi_axes(Q) if per_load else (ell.a, ell.b)  # one ellipse, or each load's
+        cargs = (Q, v, cx, cy, sp, a, b, *c, G)
         vec = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False, engine="numpy"), n,
                    args.repeats)
         one = two = None
@@ -115,20 +118,20 @@ def main() -> None:
                                                                engine="compiled"), n, args.repeats)
             two = rate(lambda: _polach_compiled.polach_creep_force(*cargs, threads=2), n,
                        args.repeats)
-        rows.append(("vectorised", n, vec, one, two))
+        rows.append(("vectorised, a, b per load" if per_load else "vectorised", n, vec, one, two))
 
     print("Polach creep force throughput (contacts per second, median of "
           f"{args.repeats}; unchecked inputs)")
-    print(f"{'path':<26}{'contacts/call':>14}{'numpy':>12}{'compiled':>12}{'2 threads':>12}"
+    print(f"{'path':<28}{'contacts/call':>14}{'numpy':>12}{'compiled':>12}{'2 threads':>12}"
           f"{'compiled/numpy':>16}")
     for name, n, vec, one, two in rows:
         if name.startswith("scalar"):
-            print(f"{name:<26}{n:>14}{vec:>12.3g}{'':>12}{'':>12}")
+            print(f"{name:<28}{n:>14}{vec:>12.3g}{'':>12}{'':>12}")
             continue
         cols = f"{one:>12.3g}{two:>12.3g}{one / vec:>16.2f}" if one else f"{'-':>12}{'-':>12}"
-        print(f"{name:<26}{n:>14}{vec:>12.3g}{cols}")
+        print(f"{name:<28}{n:>14}{vec:>12.3g}{cols}")
     if compiled:
-        n_best = rows[-1][3]
+        n_best = rows[-2][3]
         cargs = (*contacts(rng, 1_000_000), ell.a, ell.b, *c, G)
         cpu = rate(lambda: torcreep.polach_creep_force_vec(*cargs, check=False, engine="compiled"),
                    1_000_000, args.repeats, clock=time.thread_time)

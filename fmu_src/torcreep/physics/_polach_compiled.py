@@ -42,11 +42,15 @@ from torcreep.physics import polach
 
 __all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "use_compiled"]
 
-#: Contacts per call from which ``engine="auto"`` takes the compiled path. Below
-#: it numpy costs at most ~100 ms per call, while the first compiled call of a
-#: process pays for importing numba and loading the cached kernel (measured:
-#: bench/bench_polach.py; ~0.4 s, or a few seconds the very first time, when the
-#: kernel is compiled and cached). [-]
+#: Contacts per call from which ``engine="auto"`` takes the compiled path.
+#: Measured (bench/bench_polach.py, CPU time on the 2-core machine): at 20 000
+#: contacts a call costs ~2 ms with numpy and ~1 ms compiled, at 50 000 ~5.3
+#: and ~2 ms; both ~0.1 ms for a handful of contacts. The first compiled call of a
+#: process loads the kernel from numba's cache: ~0.04 s where numba already runs
+#: (the field engine, the diagnosis), ~1 s in a fresh interpreter (numba's import
+#: and start-up), 2-3 s once when the cache is cold. So mid-size calls pay back
+#: the load within some tens of calls, and small ones (the explorer, field
+#: summaries, the FMU's scalar traffic) never load numba. [-]
 COMPILED_MIN_CONTACTS = 20_000
 
 #: Contacts per kernel call: shared inputs are written out to buffers of this
