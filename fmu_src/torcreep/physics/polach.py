@@ -285,8 +285,9 @@ def polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     if engine != "numpy":
         from torcreep.physics import _polach_compiled
 
-        shape = np.broadcast_shapes(Q.shape, v.shape, cx.shape, cy.shape, spin.shape, a.shape,
-                                    b.shape)
+        p = params
+        shape = np.broadcast_shapes(*(np.shape(x) for x in (Q, v, cx, cy, spin, a, b, c11, c22,
+                                                             c23, G, p.mu0, p.kA, p.kS, p.A, p.B)))
         if engine == "compiled" or _polach_compiled.use_compiled(math.prod(shape)):
             if engine == "compiled":
                 from torcreep._extras import require
