@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import torcreep
 from torcreep import PolachParameters
@@ -177,7 +179,7 @@ def _assert_round_off(F, F_ref, rtol=1e-12):
     assert np.all(Fx[zero] == 0.0) and np.all(Fy[zero] == 0.0)
     assert np.all(np.isfinite(Fx)) and np.all(np.isfinite(Fy))
     err = np.maximum(np.abs(Fx - Rx), np.abs(Fy - Ry))[~zero] / mag[~zero]
-    assert err.max() <= rtol, err.max()
+    assert np.all(err <= rtol), err.max()
 
 
 def _scalar_reference(q, v, cx, cy, spin, params):
@@ -338,3 +340,20 @@ def test_tor_creep_force_vec_kalker_per_distinct_ratio_equals_scalar_path():
     ref = np.array([torcreep.tor_creep_force(loads[i], 12.0, cx[i], 0.001, spin[i], 0.4, a[i], b[i])
                     for i in range(600)]).T
     _assert_round_off((Fx, Fy), ref)
+
+
+@requires_numba
+@settings(max_examples=300, deadline=None)
+@given(q=st.one_of(st.just(0.0), st.floats(1.0, 200e3)), v=st.floats(0.0, 60.0), cx=st.floats(-1.0, 1.0),
+       cy=st.floats(-1.0, 1.0), spin=st.floats(-5.0, 5.0), load=st.floats(10e3, 200e3),
+       params=st.sampled_from(PARAM_SETS))
+def test_compiled_equals_scalar_path_for_any_contact(q, v, cx, cy, spin, load, params):
+    # Property: any contact in the validated ranges (any ellipse from a Hertz load), the
+    # compiled path gives the scalar path's forces to 1e-12 of |F| (reason as above).
+    # Loads from 1 N: at ~1e-266 N the scalar path's float ** 2 overflows (OverflowError).
+    ell = torcreep.hertz_ellipse(load)
+    c = torcreep.kalker_coefficients(ell.a / ell.b, NU)
+    ref = torcreep.polach_creep_force(q, v, cx, cy, spin, ell.a, ell.b, *c, G, params)
+    got = torcreep.polach_creep_force_vec([q, q], v, cx, cy, spin, ell.a, ell.b, *c, G, params,
+                                          engine="compiled")
+    _assert_round_off(got, (np.full(2, ref[0]), np.full(2, ref[1])))
