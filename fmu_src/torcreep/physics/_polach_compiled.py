@@ -14,9 +14,9 @@ intermediate in registers. Measured in ``bench/bench_polach.py`` (issue 14).
 
 The loop indexes every input by the contact (``Q[i]``), which lets LLVM's
 loop vectoriser run the divisions, square roots and products four contacts
-to an instruction (exp and atan stay scalar calls to the platform's libm;
-the IEEE operations and their order are the scalar path's, so the results
-are too). An input shared by all contacts (a scalar, or one a/b) is
+to an instruction (exp and atan stay scalar calls to the platform's libm).
+The IEEE operations and their order are the scalar path's: on the
+development machine the results are bit-identical to it. An input shared by all contacts (a scalar, or one a/b) is
 therefore written out to a buffer of :data:`CHUNK` values, and the contacts
 are handed to the kernel a chunk at a time: a length-1 input indexed as
 ``x[min(i, size - 1)]`` instead kept the loop scalar, at half the speed.
@@ -43,7 +43,8 @@ from torcreep.physics import polach
 __all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "use_compiled"]
 
 #: Contacts per call from which ``engine="auto"`` takes the compiled path.
-#: Measured (bench/bench_polach.py, CPU time on the 2-core machine): at 20 000
+#: Measured on the 2-core machine (CPU time; bench/bench_polach.py prints the
+#: rates at these sizes and the first-call costs): at 20 000
 #: contacts a call costs ~2 ms with numpy and ~1 ms compiled, at 50 000 ~5.3
 #: and ~2 ms; both ~0.1 ms for a handful of contacts. The first compiled call of a
 #: process loads the kernel from numba's cache: ~0.04 s where numba already runs
