@@ -6,7 +6,7 @@ __all__ = ["EXTRAS", "missing_extra_message", "require"]
 
 #: top-level module -> (extra, what needs it)
 EXTRAS = {
-    "numba": ("fast", "the compiled field engine"),
+    "numba": ("fast", "the compiled engines (field simulator, Polach on many contacts)"),
     "dash": ("explore", "torcreep explore"),
     "plotly": ("explore", "torcreep explore"),
     "werkzeug": ("explore", "torcreep explore"),

@@ -281,7 +281,7 @@ class PassTable(NamedTuple):
     loaded: np.ndarray
 
 
-def _prepare(sc: FieldScenario) -> PassTable:
+def _prepare(sc: FieldScenario, polach_engine: str = "auto") -> PassTable:
     """Per-pass constants: m0, f_p, f_c, clean adhesion; applications."""
     tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
@@ -292,7 +292,7 @@ def _prepare(sc: FieldScenario) -> PassTable:
     f_p, f_c = sc.consumption_law.factors(p_mean, cx, cy)
     if sc.consumption_multiplier is not None:
         f_c = f_c * np.asarray(sc.consumption_multiplier, dtype=float)
-    adh_clean = _clean_adhesion(sc, sc.polach.mu0)
+    adh_clean = _clean_adhesion(sc, sc.polach.mu0, engine=polach_engine)
     eta = sc.applicator.pickup_efficiency
     if sc.applied is not None:
         dispensed = np.asarray(sc.applied, dtype=float)
@@ -313,7 +313,7 @@ def _prepare(sc: FieldScenario) -> PassTable:
                 adh_clean=np.broadcast_to(adh_clean, (tr.n_passes,)), loaded=loaded)
 
 
-def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
+def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None, engine: str = "auto"):
     """Adhesion of the clean Polach curve at each pass's load, speed and creepages."""
     tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
@@ -322,7 +322,8 @@ def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
     a, b = geom.semi_axes(Q)
     a, b = np.where(Q > 0, a, 1.0), np.where(Q > 0, b, 1.0)
     polach = dataclasses.replace(sc.polach, mu0=mu_clean)
-    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach)
+    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach,
+                                 engine=engine)
     return adhesion_coefficient(Fx, Fy, Q)
 
 
