@@ -409,7 +409,7 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         engine = "compiled" if _fastloop.available() else "diagonal"
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
-    pre = _prepare(sc)
+    pre = _prepare(sc, "numpy" if engine == "diagonal" else "auto")  # diagonal: no numba at all
     out = {k: np.zeros((len(kept), n)) for k in ("mu", "m_rail", "m_wheel")}
     summ = dict(mu_sum=np.zeros(P), mu_min=np.full(P, np.inf), mu_end=np.zeros(P),
                 consumed_kg=np.zeros(P), carried_off_kg=np.zeros(P)) if summaries else \
