@@ -20,7 +20,7 @@ def drive(params, xs, Q=80e3, cx=0.01, cy=0.002, spin=0.1):
     rows = []
     for x in xs[1:]:
         u[5, 0] = x
-        m.advance(u)
+        assert m.step(u) == []
         rows.append([m.out[r][0] for r in range(len(OUTPUTS))])
     return np.array(rows)
 

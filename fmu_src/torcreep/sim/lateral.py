@@ -261,7 +261,7 @@ class LaneResult:
 
 
 def _setup(sc: FieldScenario, lanes: Lanes):
-    pre = _prepare(sc)
+    pre = _prepare(sc)._asdict()  # PassTable (a NamedTuple) by field name
     P = sc.traffic.n_passes
     _, b = sc.geometry.semi_axes(sc.traffic.per_pass("Q"))
     b = np.broadcast_to(np.where(b > 0, b, 1.0), (P,))
