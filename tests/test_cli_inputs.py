@@ -108,7 +108,7 @@ def test_toml_keys_are_named_with_the_file(tmp_path, capsys):
     bad.write_text("[trafic]\npasses = 5\n")
     _error(["field", "--scenario", str(bad)], tmp_path / "x", capsys,
            f"scenario '{bad}': unknown section [trafic] (did you mean 'traffic'?); known: scenario, "
-           "product, application, traffic, track, geometry, model, output, compare, extensions")
+           "product, application, traffic, track, lanes, geometry, model, output, compare, extensions")
 
 
 def test_toml_takes_units_too(tmp_path):
@@ -125,7 +125,7 @@ def test_toml_takes_units_too(tmp_path):
 
 def test_unknown_builtin_scenario_suggests_one(tmp_path, capsys):
     _error(["field", "--scenario", "fig-47"], tmp_path, capsys,
-           "scenario = 'fig-47' does not exist (built-in: fig47, fig48, fig50, fig51, fig52) "
+           "scenario = 'fig-47' does not exist (built-in: curve_reach, fig47, fig48, fig50, fig51, fig52) "
            "(did you mean 'fig47'?)")
 
 
