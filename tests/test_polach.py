@@ -294,7 +294,8 @@ def test_without_numba_auto_is_the_numpy_path(monkeypatch):
     nump = torcreep.polach_creep_force_vec(*args, engine="numpy")
     assert np.array_equal(auto[0], nump[0]) and np.array_equal(auto[1], nump[1])
     with pytest.raises(ModuleNotFoundError, match=re.escape(
-            "the compiled field engine needs the optional package 'numba', which is not "
+            "the compiled engines (field simulator, Polach on many contacts) needs the optional "
+            "package 'numba', which is not "
             "installed: pip install 'torcreep[fast]'")):
         torcreep.polach_creep_force_vec(*args, engine="compiled")
 

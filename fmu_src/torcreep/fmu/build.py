@@ -82,6 +82,10 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
         req = tmp / "stage" / "requirements.txt"
         req.write_text("\n".join(FMU_REQUIREMENTS) + "\n")
         sys.path.insert(0, str(script.parent))
+        # PythonFMU's builder imports the script by its module name: a torcreep_slave
+        # already imported in this process (a Python host running an earlier FMU, whose
+        # folder may be gone) would be taken instead of this script
+        earlier = sys.modules.pop(script.stem, None)
         try:
             path = FmuBuilder.build_FMU(
                 script, dest=out, project_files=[pkg, req],
@@ -89,4 +93,6 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
             sys.path.remove(str(script.parent))
+            if earlier is not None:  # a running host keeps the module it imported
+                sys.modules[script.stem] = earlier
     return Path(path)
