@@ -1,16 +1,31 @@
-"""Cost of one communication step of the 4-wheel TorCreep FMU beside an empty PythonFMU
-slave with the same variables (bench/torcreep_empty_slave.py), under fmpy and in a C host.
+"""Cost of one communication step of the 4-wheel TorCreep FMU beside empty PythonFMU
+slaves with the same variables, under fmpy and in a C host (issue 9's speed goals).
 
-    python bench/bench_fmu.py [--steps 20000] [--no-c]
+    python bench/bench_fmu.py [--steps 5000] [--runs 5] [--no-c]
 
-One step as a host does it: fmi2SetReal of all 24 inputs, fmi2DoStep,
-fmi2GetReal of all outputs. The vehicle runs at 20 m/s over the track.
+One step as a host does it: fmi2SetReal of all 32 inputs, fmi2DoStep, fmi2GetReal
+of all 52 Real outputs (forces, friction, masses, the creep stiffness, the ledger).
+The vehicle runs at 20 m/s over the track (the wheels meet new track points, so
+interactions are in the figures), communication step 10 ms.
+
+Baselines, both with doStep doing nothing:
+
+* ``empty``: bench/torcreep_empty_slave.py, PythonFMU's own get/set (issue 9's
+  baseline: goal TorCreep <= 1.3x this under fmpy);
+* ``empty/direct``: bench/torcreep_empty_direct_slave.py, TorCreep's direct
+  get/set (torcreep/fmu/access.py): the interface alone, the floor of a cycle.
+
+The machine this runs on may be shared: every figure is the minimum over
+``--runs`` runs, the slaves alternating within each round, and is given both as
+the calling thread's CPU time (what the cycle itself costs: the FMU's Python
+runs on the caller's thread) and as wall time (which on a loaded machine also
+holds the time other processes ran). The ratios are of CPU times.
 
 The C section compiles the test suite's C host (tests/c_host/torcreep_host.c, its
-``bench`` mode) with the system compiler and runs it with libpython preloaded:
-each slave with one Python thread state kept per host thread (the default,
-torcreep/_threadstate.py) and with PythonFMU's thread state per call
-(TORCREEP_KEEP_THREAD_STATE=0), beside the FMU-free floor of the same loop in C.
+``bench`` mode) with the system compiler and runs it with libpython preloaded,
+with one Python thread state kept per host thread (the default,
+torcreep/_threadstate.py; goal: TorCreep cycle <= 30 us), beside the FMU-free
+floor of the same loop in C.
 """
 
 from __future__ import annotations
@@ -37,10 +52,11 @@ sys.path.insert(0, str(ROOT / "fmu_src"))
 import build_fmu  # noqa: E402
 
 
-def build_empty(dest: Path) -> Path:
+def build_empty(dest: Path, script: str = "torcreep_empty_slave.py") -> Path:
     from pythonfmu import FmuBuilder
 
-    return Path(FmuBuilder.build_FMU(ROOT / "bench" / "torcreep_empty_slave.py", dest=dest,
+    dest.mkdir(parents=True, exist_ok=True)
+    return Path(FmuBuilder.build_FMU(ROOT / "bench" / script, dest=dest,
                                      project_files=[ROOT / "fmu_src" / "torcreep"],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True))
 
@@ -54,7 +70,6 @@ def measure(fmu_path: Path, steps: int, dt: float) -> dict:
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     inputs = [v for v in md.modelVariables if v.causality == "input"]
     in_vr = [v.valueReference for v in inputs]
     out_vr = [v.valueReference for v in md.modelVariables
@@ -64,23 +79,38 @@ def measure(fmu_path: Path, steps: int, dt: float) -> dict:
     cx_idx = [i for i, v in enumerate(inputs) if v.name.endswith(".cx")]
     values = base.copy()
     values[cx_idx] = 0.03
+    rows = []
+    for k in range(steps):  # the inputs prepared outside the timed loop
+        values[x_idx] = base[x_idx] + 20.0 * k * dt
+        rows.append(values.tolist())
+    set_real, do_step, get_real = fmu.setReal, fmu.doStep, fmu.getReal
     t = 0.0
     t_do = 0.0
-    start = time.perf_counter()
-    for _ in range(steps):
-        values[x_idx] = base[x_idx] + 20.0 * t
-        fmu.setReal(in_vr, list(values))
-        t0 = time.perf_counter()
-        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-        t_do += time.perf_counter() - t0
-        fmu.getReal(out_vr)
+    clock = time.thread_time
+    c_start, w_start = clock(), time.perf_counter()
+    for row in rows:
+        set_real(in_vr, row)
+        t0 = clock()
+        do_step(currentCommunicationPoint=t, communicationStepSize=dt)
+        t_do += clock() - t0
+        get_real(out_vr)
         t += dt
-    total = time.perf_counter() - start
+    cpu, wall = clock() - c_start, time.perf_counter() - w_start
     fmu.terminate()
     fmu.freeInstance()
     shutil.rmtree(d, ignore_errors=True)
-    assert vr  # keep the mapping used
-    return {"cycle_us": total / steps * 1e6, "dostep_us": t_do / steps * 1e6}
+    return {"cycle_cpu": cpu / steps * 1e6, "cycle_wall": wall / steps * 1e6,
+            "dostep_cpu": t_do / steps * 1e6}
+
+
+def min_of_runs(measure_one, names, runs):
+    """Each name measured ``runs`` times, alternating; the minimum of every figure."""
+    best = {name: {} for name in names}
+    for _ in range(runs):
+        for name in names:
+            for key, value in measure_one(name).items():
+                best[name][key] = min(value, best[name].get(key, float("inf")))
+    return best
 
 
 def compile_c_host(dest: Path) -> Path | None:
@@ -120,7 +150,7 @@ def measure_c(exe: Path, fmu_dir: Path, steps: int, dt: float, keep: bool) -> di
     return {k: float(v) for k, v in (line.split() for line in r.stdout.splitlines())}
 
 
-def c_section(tmp: Path, fmus: dict, steps: int) -> None:
+def c_section(tmp: Path, fmus: dict, steps: int, runs: int) -> None:
     exe = compile_c_host(tmp)
     if exe is None:
         return
@@ -129,49 +159,55 @@ def c_section(tmp: Path, fmus: dict, steps: int) -> None:
         return
     dirs = {}
     for name, fmu in fmus.items():
-        dirs[name] = tmp / f"{name}_unzipped"
+        dirs[name] = tmp / f"{name.replace('/', '_')}_unzipped"
         with zipfile.ZipFile(fmu) as z:
             z.extractall(dirs[name])
+    best = min_of_runs(lambda name: measure_c(exe, dirs[name], steps, DT, True), list(fmus), runs)
     print()
-    print(f"C host (tests/c_host/torcreep_host.c), 4 wheels, {steps} steps, per call [us] "
-          "(goal of issue 9: cycle <= 30 us)")
-    print(f"{'step':>8} {'slave':<10}{'thread state':<14}{'set':>8}{'doStep':>9}{'get':>8}"
-          f"{'cycle':>9}")
-    floor = []
-    for dt in (0.001, 0.01):
-        for name in fmus:
-            for keep in (True, False):
-                m = measure_c(exe, dirs[name], steps, dt, keep)
-                floor.append((m["floor_empty"], m["floor_polach"]))
-                print(f"{dt * 1e3:>6g} ms {name:<10}{'kept' if keep else 'per call':<14}"
-                      f"{m['set']:>8.1f}{m['step']:>9.1f}{m['get']:>8.1f}{m['cycle']:>9.1f}")
-    empty_loop = min(f[0] for f in floor)
-    polach = min(f[1] for f in floor)
-    print(f"C floor, the same loop without an FMU: {empty_loop:.3f} us (inputs copied, outputs "
-          f"read), {polach:.3f} us (a Polach creep force per wheel in C)")
+    print(f"C host (tests/c_host/torcreep_host.c), 4 wheels, {steps} steps of {DT * 1e3:g} ms, "
+          f"thread state kept, min of {runs} alternating runs, per cycle [us]")
+    print(f"{'slave':<14}{'set':>8}{'doStep':>9}{'get':>8}{'cycle (wall)':>14}{'cycle (CPU)':>13}")
+    for name in fmus:
+        m = best[name]
+        print(f"{name:<14}{m['set']:>8.1f}{m['step']:>9.1f}{m['get']:>8.1f}{m['cycle']:>14.1f}"
+              f"{m['cycle_cpu']:>13.1f}")
+    m = best["TorCreep"]
+    print(f"C floor, the same loop without an FMU: {m['floor_empty']:.3f} us (inputs copied, "
+          f"outputs read), {m['floor_polach']:.3f} us (a Polach creep force per wheel in C)")
+    print(f"issue 9 goal: TorCreep cycle <= 30 us in a C host: {m['cycle_cpu']:.1f} us CPU, "
+          f"{m['cycle']:.1f} us wall")
+
+
+DT = 0.01  # communication step [s]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--runs", type=int, default=5, help="alternating runs; the minimum is shown")
     ap.add_argument("--no-c", action="store_true", help="skip the C host section")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        full = build_fmu.build(4, Path(tmp) / "TorCreep.fmu")
-        empty = build_empty(Path(tmp) / "TorCreepEmpty.fmu")
-        print(f"TorCreep FMU (4 wheels) vs empty PythonFMU slave with the same variables, "
-              f"{args.steps} steps, fmpy")
-        print(f"{'step':>8} {'slave':<10}{'doStep [us]':>12}{'set+doStep+get [us]':>22}")
-        for dt in (0.001, 0.01):
-            e = measure(empty, args.steps, dt)
-            f = measure(full, args.steps, dt)
-            print(f"{dt * 1e3:>6g} ms {'empty':<10}{e['dostep_us']:>12.1f}{e['cycle_us']:>22.1f}")
-            print(f"{dt * 1e3:>6g} ms {'TorCreep':<10}{f['dostep_us']:>12.1f}{f['cycle_us']:>22.1f}")
-            print(f"{'':>9}{'ratio':<10}{f['dostep_us'] / e['dostep_us']:>12.2f}"
-                  f"{f['cycle_us'] / e['cycle_us']:>22.2f}")
+        fmus = {"TorCreep": build_fmu.build(4, Path(tmp) / "TorCreep.fmu"),
+                "empty": build_empty(Path(tmp) / "empty"),
+                "empty/direct": build_empty(Path(tmp) / "direct",
+                                            "torcreep_empty_direct_slave.py")}
+        best = min_of_runs(lambda name: measure(fmus[name], args.steps, DT), list(fmus),
+                           args.runs)
+        print(f"fmpy, 4 wheels, {args.steps} steps of {DT * 1e3:g} ms, min of {args.runs} "
+              f"alternating runs, per cycle [us]")
+        print(f"{'slave':<14}{'doStep (CPU)':>13}{'cycle (wall)':>14}{'cycle (CPU)':>13}"
+              f"{'TorCreep / this':>17}")
+        full = best["TorCreep"]
+        for name in fmus:
+            m = best[name]
+            print(f"{name:<14}{m['dostep_cpu']:>13.1f}{m['cycle_wall']:>14.1f}"
+                  f"{m['cycle_cpu']:>13.1f}{full['cycle_cpu'] / m['cycle_cpu']:>17.2f}")
+        print(f"issue 9 goal: TorCreep cycle <= 1.3x empty under fmpy: "
+              f"{full['cycle_cpu'] / best['empty']['cycle_cpu']:.2f}x")
         if not args.no_c:
-            c_section(Path(tmp), {"empty": empty, "TorCreep": full}, args.steps)
+            c_section(Path(tmp), fmus, args.steps, args.runs)
 
 
 if __name__ == "__main__":

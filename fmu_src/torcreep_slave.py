@@ -11,7 +11,6 @@ host all FMUs share one interpreter and one ``sys.modules``.
 
 import traceback
 
-import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -19,11 +18,12 @@ from pythonfmu.enums import Fmi2Status
 from torcreep import __version__
 from torcreep._pythonfmu_exit import order_exit
 from torcreep._threadstate import keep_thread_state
+from torcreep.fmu.access import DirectRealAccess
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
 from torcreep.sim.rail import INPUTS, OUTPUTS, RailCoSimulation, RailParameters
 
 
-class TorCreep(Fmi2Slave):
+class TorCreep(DirectRealAccess, Fmi2Slave):
 
     author = "torcreep developers"
     description = (
@@ -41,9 +41,17 @@ class TorCreep(Fmi2Slave):
         self.params = RailParameters()
         self.model = None
         self.specs = variable_specs(n_wheels)
-        self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = np.zeros((len(OUTPUTS), n_wheels))
+        self.u = [[0.0] * n_wheels for _ in INPUTS]  # rows as INPUTS (fmu.access)
+        self._zero_outputs()
         register_variables(self, self.specs)
+        self.index_variables(self.specs)  # direct get/set of inputs and outputs (fmu.access)
+
+    def _zero_outputs(self):
+        self.y = tuple((0.0,) * self.n_wheels for _ in OUTPUTS)  # rows as OUTPUTS
+        self.yw = [(0.0,) * len(OUTPUTS) for _ in range(self.n_wheels)]  # one tuple per wheel
+
+    def _take_outputs(self):
+        self.y, self.yw = self.model.out, self.model.out_wheels
 
     _GLOBALS = {"applied_mass": "applied", "consumed_mass": "consumed",
                 "mass_on_track": "mass_on_track", "mass_carried_off": "carried_off",
@@ -64,7 +72,7 @@ class TorCreep(Fmi2Slave):
         try:
             self.model = RailCoSimulation(self.params, self.n_wheels)
             self.model.place(self.u)
-            self.y = self.model.out
+            self._take_outputs()
         except ValueError as exc:  # a bad parameter or start value: say which, then fail
             self.log(f"initialisation error: {exc}", Fmi2Status.error)
             raise
@@ -78,7 +86,7 @@ class TorCreep(Fmi2Slave):
             self.log("internal error, step discarded (state unchanged): " + traceback.format_exc(),
                      Fmi2Status.error)
             return False
-        self.y = self.model.out  # a new tuple after a committed step
+        self._take_outputs()  # new tuples after a committed step
         for text in problems:
             self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
         self._flush()
@@ -99,7 +107,7 @@ class TorCreep(Fmi2Slave):
         super()._set_fmu_state(state)  # parameters and inputs, through their setters
         if model_state is None:
             self.model = None
-            self.y = np.zeros((len(OUTPUTS), self.n_wheels))
+            self._zero_outputs()
             return
         # the model keeps a copy of the parameters it was built from: rebuild whenever the
         # restored ones differ (the pre-conditioning is not re-run: the state replaces it)
@@ -107,4 +115,4 @@ class TorCreep(Fmi2Slave):
             self.model = RailCoSimulation(self.params, self.n_wheels, state=model_state)
         else:
             self.model.set_state(model_state)
-        self.y = self.model.out
+        self._take_outputs()

@@ -141,7 +141,7 @@ def _rail_model(n_wheels=4):
 
 @pytest.mark.parametrize("name,n", [
     ("wheel_rail_interaction", 3),  # inside _enter, after two interactions were committed
-    ("polach_creep_force_jacobian", 2),  # computing the outputs, after every interaction
+    ("polach_creep_stiffness_scaled", 2),  # computing the outputs, after every interaction
     ("calibration_problems", 1),  # the calibration warning of the first interaction
     ("pressure_factor", 4),
 ])
@@ -168,7 +168,7 @@ def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n
 
 
 @pytest.mark.parametrize("name,n", [("wheel_rail_interaction", 2),
-                                    ("polach_creep_force_jacobian", 3)])
+                                    ("polach_creep_stiffness_scaled", 3)])
 def test_fault_inside_the_fmu_is_a_discard_with_the_state_unchanged(fmu_path, monkeypatch,
                                                                      name, n):
     # Through fmpy: the FMU's Python shares this process's torcreep (docs/fmu.md,

@@ -6,6 +6,7 @@ chain rule is checked against an independent evaluation of the same model.
 """
 
 import math
+import struct
 
 import pytest
 from hypothesis import given, settings
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 
 import torcreep
 from torcreep import PolachParameters, polach_creep_force, polach_creep_force_jacobian
+from torcreep.physics.polach import polach_creep_stiffness_scaled
 
 E, NU = 210e9, 0.3
 G = torcreep.shear_modulus(E, NU)
@@ -376,3 +378,44 @@ def test_jacobian_symmetries(Q, ratio, cx, cy, spin, pname, v):
     # gradient of a potential, so its Jacobian is symmetric.
     Jr = polach_creep_force_jacobian(Q, v, cx, cy, 0.0, a, b, c[0], c[0], c[2], G, p)
     assert Jr.dFx_dcy == pytest.approx(Jr.dFy_dcx, rel=1e-12, abs=1e-9 * G * a * b * c[0])
+
+
+# --- the FMU's specialised path ---------------------------------------------------------
+
+def _bits(values):
+    return struct.pack(f"{len(values)}d", *values)  # bit patterns: -0.0 != 0.0, nan == nan
+
+
+@pytest.mark.parametrize("pname", sorted(PARAMS))
+def test_specialised_stiffness_is_bit_identical_to_the_jacobian_times_scale(pname):
+    # polach_creep_stiffness_scaled evaluates the same expressions in the same order as
+    # polach_creep_force_jacobian (sharing subexpressions only where they are the same
+    # operations), then multiplies by scale: equal bit for bit, on every working point,
+    # mirror, load, shape and speed of this file, the spin switch (phi a = -2 s_y) and
+    # the exact-zero branches, with scale 1 and the FM-A ratio 0.268/0.58.
+    p = PARAMS[pname]
+    points = [(m[0] * cx, m[1] * cy, m[2] * spin) for cx, cy, spin in POINTS for m in MIRRORS]
+    points += [(0.0, 0.0, 0.0), (0.01, 0.0, 0.0), (0.0, 2e-3, 0.0), (1e-300, 0.0, 0.0)]
+    for Q in LOADS + (0.0,):
+        for ratio in SHAPES:
+            a, b, c = contact(Q or 80e3, ratio)
+            switch = [(3e-3, 2e-3, -2 * 2e-3 / a), (0.0, -1e-3, 2e-3 / a)]
+            for v in (0.0, V, 40.0):
+                for cx, cy, spin in points + switch:
+                    ref = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, *c, G, p)
+                    for scale in (1.0, 0.268 / 0.58):
+                        got = polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, *c, G, p,
+                                                            scale)
+                        assert _bits(got) == _bits([x * scale for x in ref]), (Q, v, cx, cy, spin)
+
+
+@given(load, ratio_, creep, creep, spin_, st.sampled_from(sorted(PARAMS)), st.floats(0.0, 40.0),
+       st.floats(0.05, 4.0))
+@settings(max_examples=1000, deadline=None)
+def test_specialised_stiffness_is_bit_identical_everywhere(Q, ratio, cx, cy, spin, pname, v,
+                                                           scale):
+    p = PARAMS[pname]
+    a, b, c = contact(Q, ratio)
+    ref = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, *c, G, p)
+    got = polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, *c, G, p, scale)
+    assert _bits(got) == _bits([x * scale for x in ref])

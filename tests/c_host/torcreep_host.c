@@ -100,6 +100,15 @@ static int isclose(double a, double b)
     return diff <= fabs(1e-9 * b) || diff <= fabs(1e-9 * a);
 }
 
+/* CPU time of the calling thread: the FMU's Python runs on it (PythonFMU takes the GIL
+ * on the caller's thread), so on a loaded machine this is the cycle's own cost */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static double now_s(void)
 {
     struct timespec ts;
@@ -628,15 +637,17 @@ static void *par_worker(void *arg)
  *   C = 3 G c11 / (8 a),  eps = 2/3 C pi a^2 b s / (Q mu)
  *   F = 2 Q mu / pi (kA eps / (1 + (kA eps)^2) + atan(kS eps)),
  * split along the creepage (Fx = -F cx / s, Fy = -F cy / s). */
-static void polach_wheels(const double *u, double *y, int n_wheels)
+static void polach_wheels(const double *u, double *y, int n_wheels, int in_stride,
+                          int out_stride)
 {
     const double mu0 = 0.58, kA = 1.0, kS = 0.4, A = 0.4, B = 0.6, G = 8.1e10;
     const double a = 6.5e-3, b = 5.5e-3, c11 = 4.12; /* a tread contact [m], Kalker's c11 */
     const double C = 3.0 * G * c11 / (8.0 * a);
     for (int k = 0; k < n_wheels; k++) {
-        const double Q = u[6 * k], v = u[6 * k + 1], cx = u[6 * k + 2], cy = u[6 * k + 3];
+        const double *i = u + in_stride * k;
+        const double Q = i[0], v = i[1], cx = i[2], cy = i[3];
         const double s = sqrt(cx * cx + cy * cy);
-        double *o = y + 6 * k;
+        double *o = y + out_stride * k;
         o[4] = o[5] = 0.0;
         if (Q <= 0.0 || s == 0.0) {
             o[0] = o[1] = o[3] = 0.0;
@@ -680,6 +691,7 @@ static int bench(const char *fmu_dir, long steps, double dt)
     check(api.enter_initialization_mode(c), "fmi2EnterInitializationMode");
     check(api.exit_initialization_mode(c), "fmi2ExitInitializationMode");
     double t = 0.0, t_set = 0.0, t_step = 0.0, t_get = 0.0;
+    double c0 = cpu_s();
     double t0 = now_s();
     for (long k = 0; k < steps; k++) {
         for (int j = 0; j < n_in; j++) u[j] = is_x[j] ? base[j] + 20.0 * t : base[j];
@@ -696,13 +708,23 @@ static int bench(const char *fmu_dir, long steps, double dt)
         t += dt;
     }
     double fmu_us = (now_s() - t0) / (double)steps * 1e6;
+    double fmu_cpu_us = (cpu_s() - c0) / (double)steps * 1e6;
     check(api.terminate(c), "fmi2Terminate");
     api.free_instance(c);
 
     /* the same loop without the FMU: inputs copied to a model buffer, outputs read */
-    const int n_wheels = n_in / 6;
+    int n_wheels = 0;
+    for (int i = 0; i < md.n_vars; i++) {
+        const Variable *v = &md.vars[i];
+        size_t len = strlen(v->name);
+        n_wheels += strcmp(v->causality, "input") == 0 && len > 2 &&
+                    strcmp(v->name + len - 2, ".Q") == 0;
+    }
+    if (n_wheels == 0) n_wheels = 1;
+    const int in_stride = n_in / n_wheels, out_stride = n_out / n_wheels;
     double *model_u = xmalloc(sizeof(double) * (size_t)n_in);
-    double *model_y = xmalloc(sizeof(double) * (size_t)(6 * n_wheels + 1));
+    double *model_y = xmalloc(sizeof(double) * (size_t)(out_stride * n_wheels + 1));
+    memset(model_y, 0, sizeof(double) * (size_t)(out_stride * n_wheels + 1));
     volatile double sink = 0.0;
     double floor_us[2];
     long floor_steps = steps * 50;
@@ -712,17 +734,18 @@ static int bench(const char *fmu_dir, long steps, double dt)
         for (long k = 0; k < floor_steps; k++) {
             for (int j = 0; j < n_in; j++) u[j] = is_x[j] ? base[j] + 20.0 * t : base[j];
             memcpy(model_u, u, sizeof(double) * (size_t)n_in);
-            if (mode == 1) polach_wheels(model_u, model_y, n_wheels);
+            if (mode == 1) polach_wheels(model_u, model_y, n_wheels, in_stride, out_stride);
             else model_y[0] = model_u[0];
-            memcpy(y, model_y, sizeof(double) * (size_t)(mode == 1 ? 6 * n_wheels : 1));
+            memcpy(y, model_y, sizeof(double) * (size_t)(mode == 1 ? n_out : 1));
             sink += y[0];
             t += dt;
         }
         floor_us[mode] = (now_s() - t0) / (double)floor_steps * 1e6;
     }
     (void)sink;
-    printf("cycle %.3f\nset %.3f\nstep %.3f\nget %.3f\nfloor_empty %.4f\nfloor_polach %.4f\n",
-           fmu_us, t_set / (double)steps * 1e6, t_step / (double)steps * 1e6,
+    printf("cycle %.3f\ncycle_cpu %.3f\nset %.3f\nstep %.3f\nget %.3f\nfloor_empty %.4f\n"
+           "floor_polach %.4f\n",
+           fmu_us, fmu_cpu_us, t_set / (double)steps * 1e6, t_step / (double)steps * 1e6,
            t_get / (double)steps * 1e6, floor_us[0], floor_us[1]);
     dlclose(api.lib);
     return 0;

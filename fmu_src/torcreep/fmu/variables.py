@@ -162,20 +162,27 @@ def register_variables(slave, specs: list[VariableSpec]) -> None:
     """Register every variable of ``specs`` with a PythonFMU slave.
 
     The slave provides ``params`` (a :class:`RailParameters`), ``u`` (inputs,
-    rows as :data:`torcreep.sim.rail.INPUTS`, one column per wheel), ``y``
+    rows as :data:`torcreep.sim.rail.INPUTS`, one column per wheel: a numpy
+    array, or a list of row lists), ``y``
     (outputs, rows as :data:`torcreep.sim.rail.OUTPUTS`) and ``global_value(name)``.
     """
     from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
     from pythonfmu.enums import Fmi2Initial
 
     types = {"Real": Real, "Integer": Integer, "String": String}
+    lists = isinstance(slave.u, list)
     for spec in specs:
         kind = spec.key[0]
         if kind == "param":
             name = spec.key[1]
             getter = (lambda name=name: getattr(slave.params, name))
             setter = (lambda v, name=name: setattr(slave.params, name, v))
-        elif kind == "in":
+        elif kind == "in" and lists:  # u: rows of Python lists (fmu.access.DirectRealAccess)
+            r, k = spec.key[1], spec.key[2]
+            slave.u[r][k] = float(spec.start)
+            getter = (lambda r=r, k=k: slave.u[r][k])
+            setter = (lambda v, r=r, k=k: slave.u[r].__setitem__(k, float(v)))
+        elif kind == "in":  # u: a numpy array
             r, k = spec.key[1], spec.key[2]
             slave.u[r, k] = spec.start
             getter = (lambda r=r, k=k: slave.u[r, k])

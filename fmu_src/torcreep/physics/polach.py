@@ -36,6 +36,7 @@ __all__ = [
     "polach_creep_force_vec",
     "CreepStiffness",
     "polach_creep_force_jacobian",
+    "polach_creep_stiffness_scaled",
 ]
 
 
@@ -455,3 +456,140 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
 
     return _tuple_new(CreepStiffness, (Fx, Fy, -(Px + xP_x), -xP_y, -(yP_x + Fys_x),
                                        -(Py + yP_y + Fys_y), -xP_p, -(yP_p + Fys_p)))
+
+
+def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
+                                  params: PolachParameters, scale):
+    """:func:`polach_creep_force_jacobian` times ``scale``, specialised for one contact per call.
+
+    The FMU's per-step path (one call per wheel and communication step): the
+    same expressions in the same order as :func:`polach_creep_force_jacobian`
+    (so every value is bit-identical to it, then multiplied by ``scale``), with
+    the subexpressions the forces and their derivatives share computed once
+    (``kA eps``, its square, ``atan(kS eps)``), the slope terms and signs
+    inlined and the parameters read once. No input checks: the caller passes
+    Python floats inside the ranges of :func:`polach_creep_force`.
+
+    Parameters
+    ----------
+    Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params
+        As :func:`polach_creep_force_jacobian`: load [N], speed [m/s],
+        creepages [-], spin [1/m], semi-axes [m], Kalker's coefficients [-],
+        shear modulus [Pa], Polach's parameters.
+    scale : float
+        Factor applied to every value: mu/mu_clean of Eq. 2 (the clean curve
+        scaled to the friction with product, mu latched). [-]
+
+    Returns
+    -------
+    tuple of float
+        ``(Fx, Fy, dFx_dcx, dFx_dcy, dFy_dcx, dFy_dcy, dFx_dspin, dFy_dspin)``,
+        each ``scale`` times :func:`polach_creep_force_jacobian`'s value: forces
+        [N], stiffness by the creepages [N] and by the spin [N m].
+
+    Notes
+    -----
+    R19, R20, Eq. 2; the derivation is in :func:`polach_creep_force_jacobian`'s
+    Notes. Tested bit-for-bit against it (tests/test_stiffness.py).
+    """
+    s = math.sqrt(cx * cx + cy * cy)
+    sy_spin = cy + spin * a
+    asp, acy = abs(sy_spin), abs(cy)
+    syc = sy_spin if asp > acy else cy
+    sc = math.sqrt(cx * cx + syc * syc)
+    if not Q > 0.0 or sc == 0.0:  # the rare branches: through the reference function
+        J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params,
+                                        check=False)
+        return tuple([x * scale for x in J])
+    mu0, kA, kS, A, B = params.mu0, params.kA, params.kS, params.A, params.B
+    s_ = s if s > 0.0 else 1.0
+    ebvs = math.exp(-B * v * s)
+    mu = mu0 * ((1.0 - A) * ebvs + A)
+    cjj = math.sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
+    Qmu = Q * mu
+    eps = (math.pi * G * a * b) * cjj * sc / (4.0 * Q * mu)
+    kAe = kA * eps
+    x2 = kAe ** 2
+    z = kS * eps
+    atan_kz = math.atan(z)
+    F = (2.0 * Q * mu / math.pi) * (kAe / (1.0 + x2) + atan_kz)
+    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
+    Km = 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi)
+    m = abs(syc)
+    eps_m = Km * m / Qmu
+    e2 = eps_m * eps_m
+    d = (e2 - 1.0) / (e2 + 1.0)
+    fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    KM = abs(eps_m) * fd - math.sqrt((1.0 - d * d) ** 3) / 3.0
+    Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
+    Fx = -(F * cx / sc)
+    Fy = -(F * cy / sc + Fys)
+
+    # --- derivatives (polach_creep_force_jacobian, same order)
+    tx, ty, tm = cx / sc, cy / sc, m / sc
+    if asp > acy:
+        m_y = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
+        m_p = m_y * a
+    elif asp < acy:
+        m_y, m_p = (1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)), 0.0
+    else:
+        sgs = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
+        sgy = 1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)
+        m_y, m_p = 0.5 * (sgs + sgy), 0.5 * sgs * a
+    sc_x, sc_y, sc_p = tx, tm * m_y, tm * m_p
+    nx, ny = (cx / s, cy / s) if s > 0.0 else (0.0, 0.0)
+    dmu = -mu0 * (1.0 - A) * B * v * ebvs
+    lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu
+    D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
+
+    kab = 0.5 * G * a * b
+    # _polach_slope_terms(eps, kA, kS), inlined with kA eps, its square and atan(kS eps) shared
+    r = 1.0 / (1.0 + x2)
+    z2 = z * z
+    rz = 1.0 / (1.0 + z2)
+    if z < 1e-3:
+        atan_z = 1.0 - z2 * (1.0 / 3.0 - z2 * (1.0 / 5.0 - z2 / 7.0))
+        atan_z_minus_rz = z2 * (2.0 / 3.0 - z2 * (4.0 / 5.0 - z2 * 6.0 / 7.0))
+    else:
+        atan_z = atan_kz / z
+        atan_z_minus_rz = atan_z - rz
+    kAr = kA * r
+    c = kab * cjj
+    P = c * (kAr + kS * atan_z)
+    Pw = c * (kAr * (2.0 * r - 1.0) + kS * rz)
+    Pd = c * (2.0 * kA * x2 * r * r + kS * atan_z_minus_rz)
+    if s > 0.0:
+        Px = Py = P
+    else:  # pure spin
+        eps1 = (math.pi * G * a * b) * sc / (4.0 * Q * mu)
+        Px = kab * c11 * _polach_slope_terms(c11 * eps1, kA, kS)[0]
+        Py = kab * c22 * _polach_slope_terms(c22 * eps1, kA, kS)[0]
+    PwD = Pw * D
+    xP_x = Pd * (cx * lmu_x - tx * sc_x) + PwD * nx * ny
+    xP_y = Pd * (cx * lmu_y - tx * sc_y) - PwD * nx * nx
+    xP_p = Pd * (-tx * sc_p)
+    yP_x = Pd * (cy * lmu_x - ty * sc_x) + PwD * ny * ny
+    yP_y = Pd * (cy * lmu_y - ty * sc_y) - PwD * nx * ny
+    yP_p = Pd * (-ty * sc_p)
+
+    S = 1.5 * G * (a * b) ** 1.5 * c23
+    den = e2 + 1.0
+    den3 = den * den * den
+    KMe = fd - (8.0 / 3.0) * e2 / den3
+    dKMe = (8.0 / 3.0) * eps_m / den3
+    kq = Km / Qmu
+    e_x = -eps_m * lmu_x
+    e_y = kq * m_y - eps_m * lmu_y
+    e_p = kq * m_p
+    ps = spin / sc
+    pstx = ps * tx
+    tm_x = -ps * tx * tm
+    tm_y = pstx * tx * m_y
+    tm_p = pstx * tx * m_p
+    pt = spin * tm * dKMe
+    Fys_x = -S * (tm_x * KMe + pt * e_x)
+    Fys_y = -S * (tm_y * KMe + pt * e_y)
+    Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
+    return (Fx * scale, Fy * scale, -(Px + xP_x) * scale, -xP_y * scale,
+            -(yP_x + Fys_x) * scale, -(Py + yP_y + Fys_y) * scale, -xP_p * scale,
+            -(yP_p + Fys_p) * scale)

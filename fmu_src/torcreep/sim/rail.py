@@ -27,7 +27,7 @@ from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, _kalker
-from torcreep.physics.polach import PolachParameters, polach_creep_force_jacobian
+from torcreep.physics.polach import PolachParameters, polach_creep_stiffness_scaled
 from torcreep.physics.tor import (
     calibration_problems,
     clean_friction_drift,
@@ -35,7 +35,6 @@ from torcreep.physics.tor import (
     creepage_factor_power,
     pressure_factor,
     pressure_factor_power,
-    scale_creep_curve,
     wheel_rail_interaction,
 )
 from torcreep.products.catalogue import get_product
@@ -240,6 +239,11 @@ def check_parameters(p: RailParameters) -> None:
 
 
 _UNPLACED = -2
+
+
+def _rows(u) -> list:
+    """Inputs as rows of Python floats: ``u.tolist()`` of an array, a list of rows as it is."""
+    return u.tolist() if isinstance(u, np.ndarray) else u
 #: Format tag of :meth:`RailCoSimulation.get_state` (a state of another format is refused)
 STATE_FORMAT = "torcreep.sim.rail/2"
 
@@ -340,6 +344,7 @@ class RailCoSimulation:
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
         self.out = self._zero_outputs()  # rows as OUTPUTS, one value per wheel (tuples)
+        self.out_wheels = list(zip(*self.out))  # the same values, one tuple per wheel
         if state is None:
             self.reset_track()
         else:
@@ -367,6 +372,7 @@ class RailCoSimulation:
             self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
         self.out = self._zero_outputs()
+        self.out_wheels = list(zip(*self.out))
         self._mass_parts = _exact_partials(self.rail)
 
     def get_state(self) -> dict:
@@ -396,6 +402,7 @@ class RailCoSimulation:
         self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
                        for a, b, c, d, e, f in s["wheels"]]
         self.out = tuple(tuple(float(v) for v in row) for row in s["out"])
+        self.out_wheels = list(zip(*self.out))
         self._warned = set(s["warned"])
         self.messages.clear()
         self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
@@ -424,12 +431,13 @@ class RailCoSimulation:
             _exact_add(self._mass_parts, -old)
 
     # --- inputs -----------------------------------------------------------------------
-    def check_inputs(self, u: np.ndarray, cols: list | None = None) -> list[str]:
+    def check_inputs(self, u, cols: list | None = None) -> list[str]:
         """Problems with this step's inputs (rows as :data:`INPUTS`), empty if none.
 
         ``cols`` is ``u.tolist()`` when the caller has it already.
         """
-        Q, v, cx, cy, spin, x, a, b = u.tolist() if cols is None else cols
+        rows = _rows(u) if cols is None else cols
+        Q, v, cx, cy, spin, x, a, b = rows
         q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
         # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
         # which the exact checks below then clear) makes the sum non-finite
@@ -444,11 +452,11 @@ class RailCoSimulation:
         for k in range(self.n_wheels):
             bad = set()
             for name, r in _ROW.items():
-                val = float(u[r, k])
+                val = float(rows[r][k])
                 if not math.isfinite(val):
                     problems.append(f"wheel[{k + 1}].{name} = {val!r} is not a finite number")
                     bad.add(name)
-            Q, v, cx, cy, spin, x, a, b = (float(u[r, k]) for r in range(len(INPUTS)))
+            Q, v, cx, cy, spin, x, a, b = (float(rows[r][k]) for r in range(len(INPUTS)))
             if "Q" not in bad and Q < 0:
                 problems.append(f"wheel[{k + 1}].Q = {Q!r} N is negative (accepted: >= 0)")
             if "v" not in bad and v < 0:
@@ -498,7 +506,7 @@ class RailCoSimulation:
                 b = Bs[k]
             else:
                 if q3 is None:
-                    q3 = np.cbrt(u[0]).tolist()
+                    q3 = np.cbrt(Qs).tolist()
                 a, b = self._ca * q3[k], self._cb * q3[k]
             ratio = a / b
             kc = self._kc.get(ratio)
@@ -510,17 +518,17 @@ class RailCoSimulation:
         return out
 
     # --- one communication step --------------------------------------------------------
-    def place(self, u: np.ndarray) -> None:
+    def place(self, u) -> None:
         """Put the wheels at their start positions (end of FMU initialisation).
 
         A wheel that starts on the track meets its point there (front wheel
         first) without passing the applicator: it is not counted as an axle
         and carries no product. Raises ValueError for bad inputs or outputs.
         """
-        problems = self.check_inputs(u)
+        cols = _rows(u)
+        problems = self.check_inputs(u, cols)
         if problems:
             raise ValueError("; ".join(problems))
-        cols = u.tolist()
         contacts = self._contacts(u, cols)
         xs = cols[_ROW["x"]]
         for k in sorted(range(self.n_wheels), key=lambda k: -xs[k]):
@@ -533,7 +541,7 @@ class RailCoSimulation:
         out, problems = self._outputs(cols, contacts, True)
         if problems:
             raise ValueError("; ".join(problems))
-        self.out = tuple(zip(*out))
+        self.out, self.out_wheels = tuple(zip(*out)), out
 
     def _events(self, xs: list) -> list:
         """The points the wheels enter on their way to ``xs``, in crossing order."""
@@ -551,7 +559,7 @@ class RailCoSimulation:
         events.sort()
         return events
 
-    def step(self, u: np.ndarray) -> list[str]:
+    def step(self, u) -> list[str]:
         """One communication step, atomic: move, interact, compute the outputs.
 
         Returns the problems that make the host discard the step (bad inputs,
@@ -559,9 +567,11 @@ class RailCoSimulation:
         then nothing has changed. An exception raised anywhere inside also
         leaves the state bit-identical before it propagates. The points the
         wheels enter during the step are met in the order of their crossing
-        times (linear motion within the step), across all wheels.
+        times (linear motion within the step), across all wheels. ``u`` holds
+        the inputs, rows as :data:`INPUTS` and one column per wheel: a numpy
+        array or a list of row lists of Python floats (read, never changed).
         """
-        cols = u.tolist()
+        cols = _rows(u)
         problems = self.check_inputs(u, cols)
         if problems:
             return problems
@@ -582,7 +592,7 @@ class RailCoSimulation:
             return problems
         for w, x in zip(self.wheels, cols[_ROW["x"]]):  # commit
             w.x = x
-        self.out = tuple(zip(*out))
+        self.out, self.out_wheels = tuple(zip(*out)), out
         return []
 
     def _save(self, events: list) -> tuple:
@@ -688,36 +698,35 @@ class RailCoSimulation:
         Qs, vs, cxs, cys, spins = cols[0], cols[1], cols[2], cols[3], cols[4]
         n, G = self.n_points, self._G
         no_drift = self.ext.drift == 0.0
+        polach, mu_c = self.polach, self.p.mu_clean
+        stiffness, hypot, isfinite, inf = polach_creep_stiffness_scaled, math.hypot, math.isfinite, math.inf
         for k, w in enumerate(self.wheels):
             on_track = 0 <= w.point < n
-            polach, mu_c = (self.polach, self.p.mu_clean) if no_drift else self._polach_for(w)
+            if not no_drift:
+                polach, mu_c = self._polach_for(w)
             mu = w.mu if on_track else mu_c
             c = contacts[k]
             if c is not None:
                 Q = Qs[k]
                 a, b, c11, c22, c23 = c
-                # forces (bit-identical to polach_creep_force) and creep stiffness, the clean
-                # curve scaled by mu/mu_clean (Eq. 2; mu is latched, not a function of creepage)
+                # forces (bit-identical to polach_creep_force) and creep stiffness
+                # (polach_creep_force_jacobian), the clean curve scaled by mu/mu_clean
+                # (Eq. 2, scale_creep_curve; mu is latched, not a function of creepage)
                 try:
-                    J = polach_creep_force_jacobian(Q, vs[k], cxs[k], cys[k], spins[k], a, b,
-                                                    c11, c22, c23, G, polach, check=False)
+                    Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = stiffness(
+                        Q, vs[k], cxs[k], cys[k], spins[k], a, b, c11, c22, c23, G, polach,
+                        mu / mu_c)
                 except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
-                    J = (math.nan,) * 8
-                scale = scale_creep_curve(1.0, mu, mu_c)  # F (mu/mu_c), Eq. 2, one division
-                Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = J
-                Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = (
-                    Fx * scale, Fy * scale, kxx * scale, kxy * scale, kyx * scale, kyy * scale,
-                    kxs * scale, kys * scale)
-                adh = math.hypot(Fx, Fy) / Q
+                    Fx = Fy = kxx = kxy = kyx = kyy = kxs = kys = math.nan
+                adh = hypot(Fx, Fy) / Q
             else:
                 Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = 0.0
             m_rail, m_wheel = (w.m_rail, w.m) if on_track else (0.0, 0.0)
             values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys)
             out.append(values)
             # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
-            if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < math.inf
-                    and 0.0 <= m_wheel < math.inf
-                    and math.isfinite(kxx + kxy + kyx + kyy + kxs + kys)):
+            if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < inf
+                    and 0.0 <= m_wheel < inf and isfinite(kxx + kxy + kyx + kyy + kxs + kys)):
                 problems.append(self._output_problem(k, values, cols))
         if ledger and not all(0.0 <= m < math.inf for m in (
                 self.applied, self.consumed, self.carried_off, self.mass_on_track)):
