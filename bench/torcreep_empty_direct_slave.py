@@ -8,6 +8,7 @@ own get/set.
 
 from pythonfmu import Fmi2Slave
 
+from torcreep._pythonfmu_exit import order_exit
 from torcreep._threadstate import keep_thread_state
 from torcreep.fmu.access import DirectRealAccess
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
@@ -20,6 +21,7 @@ class TorCreepEmptyDirect(DirectRealAccess, Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # as TorCreep: PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.params = RailParameters()
         self.specs = variable_specs(n_wheels)
         self.u = [[0.0] * n_wheels for _ in INPUTS]

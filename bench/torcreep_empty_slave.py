@@ -6,6 +6,7 @@ Its doStep does nothing; the difference to TorCreep is the cost of the model.
 import numpy as np
 from pythonfmu import Fmi2Slave
 
+from torcreep._pythonfmu_exit import order_exit
 from torcreep._threadstate import keep_thread_state
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
 from torcreep.sim.rail import INPUTS, OUTPUTS, RailParameters
@@ -17,6 +18,7 @@ class TorCreepEmpty(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # as TorCreep: PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.params = RailParameters()
         self.specs = variable_specs(n_wheels)
         self.u = np.zeros((len(INPUTS), n_wheels))

@@ -142,7 +142,7 @@ def _rail_model(n_wheels=4):
 @pytest.mark.parametrize("name,n", [
     ("wheel_rail_interaction", 3),  # inside _enter, after two interactions were committed
     ("polach_creep_stiffness_scaled", 2),  # computing the outputs, after every interaction
-    ("calibration_problems", 1),  # the calibration warning of the first interaction
+    ("creepage_factor", 2),  # the creepage factor of the second interaction (Eq. 6)
     ("pressure_factor", 4),
 ])
 def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n):

@@ -29,6 +29,8 @@ from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, _kalker
 from torcreep.physics.polach import PolachParameters, polach_creep_stiffness_scaled
 from torcreep.physics.tor import (
+    CREEPAGE_CALIBRATED,
+    P_MEAN_CALIBRATED,
     calibration_problems,
     clean_friction_drift,
     creepage_factor,
@@ -340,6 +342,7 @@ class RailCoSimulation:
         self._ca, self._cb = float(ca), float(cb)
         self._G = shear_modulus(params.E, params.nu)
         self._kc: dict = {}  # Kalker's coefficients by a/b
+        self._last_contacts = None  # (loads, a, b, contacts) of the last _contacts call
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
@@ -495,6 +498,9 @@ class RailCoSimulation:
         Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
         """
         Qs, As, Bs = cols[0], cols[_ROW["a"]], cols[_ROW["b"]]
+        last = self._last_contacts
+        if last is not None and last[0] == Qs and last[1] == As and last[2] == Bs:
+            return last[3]  # the same loads and ellipses as the last call (tuples: shared)
         q3 = None
         out = []
         for k in range(self.n_wheels):
@@ -515,6 +521,7 @@ class RailCoSimulation:
                     self._kc.clear()
                 kc = self._kc[ratio] = _kalker(ratio, self.p.nu)
             out.append((a, b) + kc)
+        self._last_contacts = (list(Qs), list(As), list(Bs), out)
         return out
 
     # --- one communication step --------------------------------------------------------
@@ -668,6 +675,13 @@ class RailCoSimulation:
 
     def _calibration(self, p_mean: float, c: float) -> None:
         if len(self._warned) == 2:  # both causes already reported
+            return
+        # scalar screen, the same comparisons as calibration_problems (which builds arrays)
+        lo, hi = P_MEAN_CALIBRATED
+        lo_c, hi_c = CREEPAGE_CALIBRATED
+        ac = abs(c)
+        if not ((p_mean > 0 and (p_mean < lo * (1 - 1e-9) or p_mean > hi * (1 + 1e-9)))
+                or (ac > 0 and (ac < lo_c * (1 - 1e-9) or ac > hi_c * (1 + 1e-9)))):
             return
         for cause, text in calibration_problems(p_mean, c, source="TorCreep FMU"):
             if cause not in self._warned:
