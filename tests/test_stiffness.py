@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import torcreep
 from torcreep import PolachParameters, polach_creep_force, polach_creep_force_jacobian
-from torcreep.physics.polach import polach_creep_stiffness_scaled
+from torcreep.physics.polach import polach_contact_terms, polach_creep_stiffness_scaled
 
 E, NU = 210e9, 0.3
 G = torcreep.shear_modulus(E, NU)
@@ -407,6 +407,9 @@ def test_specialised_stiffness_is_bit_identical_to_the_jacobian_times_scale(pnam
                         got = polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, *c, G, p,
                                                             scale)
                         assert _bits(got) == _bits([x * scale for x in ref]), (Q, v, cx, cy, spin)
+                        kept = polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, *c, G, p,
+                                                             scale, polach_contact_terms(a, b, c[2], G))
+                        assert _bits(kept) == _bits(got)  # the caller's contact terms: the same
 
 
 @given(load, ratio_, creep, creep, spin_, st.sampled_from(sorted(PARAMS)), st.floats(0.0, 40.0),

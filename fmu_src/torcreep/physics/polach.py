@@ -37,6 +37,7 @@ __all__ = [
     "CreepStiffness",
     "polach_creep_force_jacobian",
     "polach_creep_stiffness_scaled",
+    "polach_contact_terms",
 ]
 
 
@@ -458,8 +459,37 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
                                        -(Py + yP_y + Fys_y), -xP_p, -(yP_p + Fys_p)))
 
 
+_sqrt, _exp, _atan, _PI = math.sqrt, math.exp, math.atan, math.pi
+
+
+def polach_contact_terms(a, b, c23, G):
+    """The terms of :func:`polach_creep_stiffness_scaled` that depend on the contact only.
+
+    Parameters
+    ----------
+    a, b : float
+        Contact semi-axes, longitudinal and lateral. [m]
+    c23 : float
+        Kalker's spin coefficient for a/b. [-]
+    G : float
+        Shear modulus. [Pa]
+
+    Returns
+    -------
+    tuple of float
+        ``(pi G a b [N], k_psi [-], K_m [N], G a b / 2 [N], (3/2) G (ab)^1.5 c23 [N m],
+        -(9/16) a [m])``: the gradient's factor (Polach 1999 eq. 6), the spin's shape
+        factor and gradient factor (eqs. 10-14), the stiffness factors; the same
+        expressions as :func:`polach_creep_force_jacobian`, so passing them changes
+        no bit of the result.
+    """
+    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
+    return (math.pi * G * a * b, kpsi, 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi),
+            0.5 * G * a * b, 1.5 * G * (a * b) ** 1.5 * c23, -(9.0 / 16.0) * a)
+
+
 def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
-                                  params: PolachParameters, scale):
+                                  params: PolachParameters, scale, terms=None):
     """:func:`polach_creep_force_jacobian` times ``scale``, specialised for one contact per call.
 
     The FMU's per-step path (one call per wheel and communication step): the
@@ -479,6 +509,9 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     scale : float
         Factor applied to every value: mu/mu_clean of Eq. 2 (the clean curve
         scaled to the friction with product, mu latched). [-]
+    terms : tuple, optional
+        :func:`polach_contact_terms` of this contact, when the caller keeps them
+        (the same contact for several wheels or steps); computed if omitted.
 
     Returns
     -------
@@ -502,26 +535,25 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
                                         check=False)
         return tuple([x * scale for x in J])
     mu0, kA, kS, A, B = params.mu0, params.kA, params.kS, params.A, params.B
+    piGab, kpsi, Km, kab, S, a916 = polach_contact_terms(a, b, c23, G) if terms is None else terms
     s_ = s if s > 0.0 else 1.0
-    ebvs = math.exp(-B * v * s)
+    ebvs = _exp(-B * v * s)
     mu = mu0 * ((1.0 - A) * ebvs + A)
-    cjj = math.sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
+    cjj = _sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
     Qmu = Q * mu
-    eps = (math.pi * G * a * b) * cjj * sc / (4.0 * Q * mu)
+    eps = piGab * cjj * sc / (4.0 * Q * mu)
     kAe = kA * eps
     x2 = kAe ** 2
     z = kS * eps
-    atan_kz = math.atan(z)
-    F = (2.0 * Q * mu / math.pi) * (kAe / (1.0 + x2) + atan_kz)
-    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
-    Km = 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi)
+    atan_kz = _atan(z)
+    F = (2.0 * Q * mu / _PI) * (kAe / (1.0 + x2) + atan_kz)
     m = abs(syc)
     eps_m = Km * m / Qmu
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
     fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
-    KM = abs(eps_m) * fd - math.sqrt((1.0 - d * d) ** 3) / 3.0
-    Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
+    KM = abs(eps_m) * fd - _sqrt((1.0 - d * d) ** 3) / 3.0
+    Fys = a916 * Q * mu * KM * kpsi * spin / sc
     Fx = -(F * cx / sc)
     Fy = -(F * cy / sc + Fys)
 
@@ -542,7 +574,6 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu
     D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
 
-    kab = 0.5 * G * a * b
     # _polach_slope_terms(eps, kA, kS), inlined with kA eps, its square and atan(kS eps) shared
     r = 1.0 / (1.0 + x2)
     z2 = z * z
@@ -561,7 +592,7 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     if s > 0.0:
         Px = Py = P
     else:  # pure spin
-        eps1 = (math.pi * G * a * b) * sc / (4.0 * Q * mu)
+        eps1 = piGab * sc / (4.0 * Q * mu)
         Px = kab * c11 * _polach_slope_terms(c11 * eps1, kA, kS)[0]
         Py = kab * c22 * _polach_slope_terms(c22 * eps1, kA, kS)[0]
     PwD = Pw * D
@@ -572,7 +603,6 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     yP_y = Pd * (cy * lmu_y - ty * sc_y) - PwD * nx * ny
     yP_p = Pd * (-ty * sc_p)
 
-    S = 1.5 * G * (a * b) ** 1.5 * c23
     den = e2 + 1.0
     den3 = den * den * den
     KMe = fd - (8.0 / 3.0) * e2 / den3

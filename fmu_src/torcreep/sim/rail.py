@@ -27,7 +27,11 @@ from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, _kalker
-from torcreep.physics.polach import PolachParameters, polach_creep_stiffness_scaled
+from torcreep.physics.polach import (
+    PolachParameters,
+    polach_contact_terms,
+    polach_creep_stiffness_scaled,
+)
 from torcreep.physics.tor import (
     CREEPAGE_CALIBRATED,
     P_MEAN_CALIBRATED,
@@ -492,7 +496,7 @@ class RailCoSimulation:
         return min(int(x // self.dx), self.n_points - 1)
 
     def _contacts(self, u: np.ndarray, cols: list) -> list:
-        """Per wheel (a, b, c11, c22, c23) of this step, None for a lifted wheel.
+        """Per wheel (a, b, c11, c22, c23, Polach's contact terms) of this step, None for a lifted wheel.
 
         The host's semi-axes where given, else Hertz: a = ca Q^(1/3), b = cb
         Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
@@ -520,7 +524,7 @@ class RailCoSimulation:
                 if len(self._kc) > 4096:  # a host's ellipse changes every step
                     self._kc.clear()
                 kc = self._kc[ratio] = _kalker(ratio, self.p.nu)
-            out.append((a, b) + kc)
+            out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G),))
         self._last_contacts = (list(Qs), list(As), list(Bs), out)
         return out
 
@@ -722,14 +726,14 @@ class RailCoSimulation:
             c = contacts[k]
             if c is not None:
                 Q = Qs[k]
-                a, b, c11, c22, c23 = c
+                a, b, c11, c22, c23, terms = c
                 # forces (bit-identical to polach_creep_force) and creep stiffness
                 # (polach_creep_force_jacobian), the clean curve scaled by mu/mu_clean
                 # (Eq. 2, scale_creep_curve; mu is latched, not a function of creepage)
                 try:
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = stiffness(
                         Q, vs[k], cxs[k], cys[k], spins[k], a, b, c11, c22, c23, G, polach,
-                        mu / mu_c)
+                        mu / mu_c, terms)
                 except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
                     Fx = Fy = kxx = kxy = kyx = kyy = kxs = kys = math.nan
                 adh = hypot(Fx, Fy) / Q
