@@ -141,7 +141,8 @@ def test_c_host_bench_mode_exits_0(c_host, fmu_dir):
         r = _run_host(c_host, "bench", fmu_dir, 300, 0.01, env=_host_env())
         assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
         rows = dict(line.split() for line in r.stdout.splitlines())
-        assert set(rows) == {"cycle", "set", "step", "get", "floor_empty", "floor_polach"}
+        assert set(rows) == {"cycle", "cycle_cpu", "set", "step", "get", "floor_empty",
+                             "floor_polach"}
         assert all(float(v) > 0 for v in rows.values())
 
 
