@@ -1,12 +1,14 @@
 """Cost of one communication step of the 4-wheel TorCreep FMU beside empty PythonFMU
 slaves with the same variables, under fmpy and in a C host (issue 9's speed goals).
 
-    python bench/bench_fmu.py [--steps 5000] [--runs 5] [--no-c]
+    python bench/bench_fmu.py [--steps 1400] [--runs 7] [--no-c]
 
 One step as a host does it: fmi2SetReal of all 32 inputs, fmi2DoStep, fmi2GetReal
 of all 52 Real outputs (forces, friction, masses, the creep stiffness, the ledger).
-The vehicle runs at 20 m/s over the track (the wheels meet new track points, so
-interactions are in the figures), communication step 10 ms.
+The vehicle runs at 20 m/s over the default 300 m track, communication step 10 ms;
+the default 1400 steps keep all four wheels on the track throughout (the front
+wheel from -1 m to 279 m), so every step computes product-film friction and the
+steps where a wheel enters a track point run its interaction.
 
 Baselines, both with doStep doing nothing:
 
@@ -184,8 +186,9 @@ DT = 0.01  # communication step [s]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=5000)
-    ap.add_argument("--runs", type=int, default=5, help="alternating runs; the minimum is shown")
+    ap.add_argument("--steps", type=int, default=1400,
+                    help="steps per run (beyond 1500 the wheels leave the 300 m track)")
+    ap.add_argument("--runs", type=int, default=7, help="alternating runs; the minimum is shown")
     ap.add_argument("--no-c", action="store_true", help="skip the C host section")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
