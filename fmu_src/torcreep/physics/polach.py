@@ -617,8 +617,9 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     eps_m = Km * m / Qmu
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
-    fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
-    KM = abs(eps_m) * fd - _sqrt((1.0 - d * d) ** 3) / 3.0
+    fd = d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = abs(eps_m) * fd - _sqrt(omd2 * omd2 * omd2) / 3.0
     Fys = a916 * Q * mu * KM * kpsi * spin / sc
     Fx = -(F * cx / sc)
     Fy = -(F * cy / sc + Fys)
