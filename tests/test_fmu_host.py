@@ -154,10 +154,14 @@ def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n
     u[5] += 12.0  # one long step: every wheel enters several points, one passes x = 0
     assert len(m._events(u[5].tolist())) > 8
     before = m.get_state()
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    # Eq. 5 and 6 are called through physics.tor's ConsumptionLaw, the others from the rail
+    from torcreep.physics import tor
+
+    where = tor if name in ("creepage_factor", "pressure_factor") else rail
+    monkeypatch.setattr(where, name, _Fault(getattr(where, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
-    assert getattr(rail, name).calls == n  # the fault did happen inside the step
+    assert getattr(where, name).calls == n  # the fault did happen inside the step
     assert m.get_state() == before  # == on floats: bit-identical (no nan in a state)
     assert m.mass_on_track == math.fsum(before["rail"] + [w[2] for w in before["wheels"]
                                                           if 0 <= w[0] < m.n_points])

@@ -32,7 +32,7 @@ from torcreep.physics.polach import (
 from torcreep.physics.tor import scale_creep_curve
 
 __all__ = ["WheelRailGeometry", "tor_creep_force", "tor_creep_force_vec", "tor_creep_force_jacobian",
-           "adhesion_coefficient"]
+           "adhesion_coefficient", "cached_kalker_coefficients"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,16 @@ class WheelRailGeometry:
 
 
 @functools.lru_cache(maxsize=1024)
-def _kalker(a_over_b: float, nu: float):
+def cached_kalker_coefficients(a_over_b: float, nu: float):
+    """Kalker's c11, c22, c23 (R18), cached per (a/b, nu): the per-contact lookup of the FMU.
+
+    Parameters
+    ----------
+    a_over_b : float
+        Semi-axis ratio a/b. [-]
+    nu : float
+        Poisson's ratio. [-]
+    """
     return kalker_coefficients(a_over_b, nu)
 
 
@@ -125,7 +134,7 @@ def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
     """
     if check:
         check_range("mu", mu, 0.0, 2.0)
-    c11, c22, c23 = _kalker(float(a) / float(b), float(nu))
+    c11, c22, c23 = cached_kalker_coefficients(float(a) / float(b), float(nu))
     Fx, Fy = polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23,
                                 shear_modulus(E, nu), params, check=check)
     return scale_creep_curve(Fx, mu, params.mu0), scale_creep_curve(Fy, mu, params.mu0)
@@ -134,15 +143,15 @@ def tor_creep_force(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFAULTS.nu,
 def _kalker_vec(ratio, nu: float):
     """Kalker's c11, c22, c23 for an array of a/b: computed once per distinct value.
 
-    A contact's coefficients are those of :func:`_kalker` for its a/b, so they
+    A contact's coefficients are those of :func:`cached_kalker_coefficients` for its a/b, so they
     do not depend on the other contacts. Loads from a few wheel or rig
     settings give few distinct a/b among many contacts (issue 11).
     """
     flat = np.atleast_1d(ratio).ravel()
     if np.all(flat == flat[0]):
-        return _kalker(float(flat[0]), nu)
+        return cached_kalker_coefficients(float(flat[0]), nu)
     values, index = np.unique(flat, return_inverse=True)
-    cs = np.array([_kalker(float(r), nu) for r in values])[index.ravel()]  # (contacts, 3)
+    cs = np.array([cached_kalker_coefficients(float(r), nu) for r in values])[index.ravel()]  # (contacts, 3)
     return tuple(cs[:, k].reshape(np.shape(ratio)) for k in range(3))
 
 
@@ -211,7 +220,7 @@ def tor_creep_force_jacobian(Q, v, cx, cy, spin, mu, a, b, E=DEFAULTS.E, nu=DEFA
     """
     if check:
         check_range("mu", mu, 0.0, 2.0)
-    c11, c22, c23 = _kalker(float(a) / float(b), float(nu))
+    c11, c22, c23 = cached_kalker_coefficients(float(a) / float(b), float(nu))
     J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23,
                                     shear_modulus(E, nu), params, check=check)
     k = mu / params.mu0  # Eq. 2, the same product as scale_creep_curve

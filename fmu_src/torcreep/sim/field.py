@@ -69,6 +69,15 @@ class Applicator:
         _check_int("last_pass", self.last_pass, 0)
         check_range("pickup_efficiency", self.pickup_efficiency, 0.0, 1.0, lo_open=True)
 
+    def fires_before(self, axle):
+        """True where an application precedes pass (axle) number ``axle`` (R13).
+
+        Every ``every``-th pass from ``first_pass`` up to ``last_pass`` (0: no limit);
+        ``axle`` is a 1-based pass number or an array of them.
+        """
+        last = np.inf if not self.last_pass else self.last_pass
+        return (axle >= self.first_pass) & (axle <= last) & ((axle - self.first_pass) % self.every == 0)
+
     @property
     def band_mass(self) -> float:
         """Mass that one activation puts into the running band, dose x efficiency. [kg]"""
@@ -95,9 +104,7 @@ def application_passes(applicator: Applicator, n_passes: int) -> np.ndarray:
     ndarray of bool, shape (n_passes,)
         Element j-1 is True where pass j follows an application.
     """
-    p = np.arange(1, n_passes + 1)
-    last = applicator.last_pass or n_passes
-    return (p >= applicator.first_pass) & (p <= last) & ((p - applicator.first_pass) % applicator.every == 0)
+    return applicator.fires_before(np.arange(1, n_passes + 1))
 
 
 @dataclass(frozen=True)

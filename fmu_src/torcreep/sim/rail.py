@@ -26,7 +26,7 @@ import numpy as np
 from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
-from torcreep.physics.creep import WheelRailGeometry, _kalker
+from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.polach import (
     PolachParameters,
     polach_contact_terms,
@@ -37,10 +37,6 @@ from torcreep.physics.tor import (
     P_MEAN_CALIBRATED,
     calibration_problems,
     clean_friction_drift,
-    creepage_factor,
-    creepage_factor_power,
-    pressure_factor,
-    pressure_factor_power,
     wheel_rail_interaction,
 )
 from torcreep.products.catalogue import get_product
@@ -340,6 +336,7 @@ class RailCoSimulation:
             check_range("mu_clean + ext_drift", params.mu_clean + self.ext.drift,
                         self.product.mu_TOR, 2.0, lo_open=True)
         self._exps = self._scenario.consumption_exponents
+        self._law = self._scenario.consumption_law
         self.dx = self.geometry.dx
         self.n_points = self._scenario.n_points
         ca, cb = self.geometry.semi_axes(1.0)  # a = ca Q^(1/3), b = cb Q^(1/3) (Hertz)
@@ -523,7 +520,7 @@ class RailCoSimulation:
             if kc is None:
                 if len(self._kc) > 4096:  # a host's ellipse changes every step
                     self._kc.clear()
-                kc = self._kc[ratio] = _kalker(ratio, self.p.nu)
+                kc = self._kc[ratio] = cached_kalker_coefficients(ratio, self.p.nu)
             out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G),))
         self._last_contacts = (list(Qs), list(As), list(Bs), out)
         return out
@@ -638,8 +635,7 @@ class RailCoSimulation:
             self.axles += 1
             a = w.axle = self.axles
             ap = self.applicator
-            last = ap.last_pass or a
-            if a >= ap.first_pass and a <= last and (a - ap.first_pass) % ap.every == 0:
+            if ap.fires_before(a):
                 old = rail[0]
                 rail[0] = old + ap.band_mass
                 self._book(rail[0], old)
@@ -654,12 +650,7 @@ class RailCoSimulation:
         a, b = contacts[k][0], contacts[k][1]
         p_mean = Q / (math.pi * a * b)  # R9
         self._calibration(p_mean, math.hypot(cx, cy))
-        if self._exps is None:
-            f_p = float(pressure_factor(p_mean, self.product.kp))
-            f_c = float(creepage_factor(cx, cy, self.product.kc))
-        else:  # consumption_nonlinearity
-            f_p = float(pressure_factor_power(p_mean, self._exps[0]))
-            f_c = float(creepage_factor_power(cx, cy, self._exps[1]))
+        f_p, f_c = map(float, self._law.factors(p_mean, cx, cy))  # Eq. 5, 6 or the power law
         r, m_w, dm, mu = wheel_rail_interaction(rail[i], w.m, i + 1.0, self.m0,
                                                 self.product, self._mu_clean(w), f_p, f_c,
                                                 check=False)
