@@ -74,8 +74,12 @@ class TorCreep(DirectRealAccess, Fmi2Slave):
             self.model.place(self.u)
             self._take_outputs()
         except ValueError as exc:  # a bad parameter or start value: say which, then fail
-            self.log(f"initialisation error: {exc}", Fmi2Status.error)
-            raise
+            # The message travels in the exception, not the log queue: PythonFMU flushes
+            # the queue to the host's logger while the exception is still set, which
+            # Python 3.12+ refuses (SystemError in the host's callback, "unknown error").
+            pending = [m.msg for m in self.log_queue]
+            del self.log_queue[:]
+            raise ValueError("; ".join(pending + [f"initialisation error: {exc}"])) from None
         self._flush()
 
     def do_step(self, current_time, step_size):

@@ -24,7 +24,7 @@ import numpy as np
 
 from torcreep.fmu.variables import GLOBAL_OUTPUTS
 
-__all__ = ["Scenario", "SCENARIOS", "scenario_inputs", "simulate_scenario", "write_scenario",
+__all__ = ["Scenario", "SCENARIOS", "scenario_inputs", "input_signals", "simulate_scenario", "write_scenario",
            "read_csv", "band_outside"]
 
 SPACING = np.array([0.0, 2.5, 17.5, 20.0])  # two bogies: wheelbase 2.5 m, centres 17.5 m [m]
@@ -101,14 +101,42 @@ def scenario_inputs(sc: Scenario) -> np.ndarray:
         else:
             cols[f"wheel[{k}].x"] = -1.0 - s + 10.0 * t
             cols[f"wheel[{k}].cx"] = np.full_like(t, 0.05)
-    # every input of every wheel, in model-description order (wheels that do not move
-    # keep their start values), so the file is complete on its own
+    cols.pop("time")
+    return input_signals(t, 4, **cols)
+
+
+def input_signals(time, n_wheels: int = 4, **signals) -> np.ndarray:
+    """Every input of the TorCreep FMU as fmpy's structured input array.
+
+    Parameters
+    ----------
+    time : array_like
+        Sample times. [s]
+    n_wheels : int
+        Wheels of the FMU (``torcreep build-fmu --wheels``). [-]
+    **signals : array_like or float
+        Input signals by variable name, e.g. ``{"wheel[1].x": x}`` (pass a dict with
+        ``**``); every other input keeps its start value, so fmpy warns of no missing
+        input.
+
+    Returns
+    -------
+    ndarray
+        Structured array: ``time`` first, then every input in model-description order.
+    """
     from torcreep.fmu.variables import variable_specs
 
+    t = np.asarray(time, dtype=float)
+    specs = [s for s in variable_specs(n_wheels) if s.causality == "input"]
+    names = {s.name for s in specs}
+    unknown = sorted(set(signals) - names)
+    if unknown:
+        raise ValueError(f"input {unknown[0]!r} is not an input of a {n_wheels}-wheel TorCreep "
+                         f"FMU (inputs: wheel[k].Q, .v, .cx, .cy, .spin, .x, .a, .b, k = 1..{n_wheels})")
     full = {"time": t}
-    for spec in variable_specs(4):
-        if spec.causality == "input":
-            full[spec.name] = cols.get(spec.name, np.full_like(t, spec.start))
+    for spec in specs:
+        full[spec.name] = np.broadcast_to(np.asarray(signals.get(spec.name, spec.start),
+                                                     dtype=float), t.shape)
     dtype = [(name, float) for name in full]
     return np.array(list(zip(*full.values())), dtype=dtype)
 
