@@ -401,7 +401,7 @@ def test_torcreep_builds_after_its_fmu_ran_in_this_process(fmus, tmp_path):
     # After an in-process run the slave module in sys.modules is the FMU's extracted copy,
     # whose folder the master deleted: the build must take the slave beside the package.
     run_fmpy.simulate(*fmus, 0.01, 0.1, implicit=True)
-    assert "torcreep_slave" in sys.modules
+    assert any(n.startswith("torcreep_slave_") for n in sys.modules)
     sys.path.insert(0, str(ROOT))
     try:
         import build_fmu

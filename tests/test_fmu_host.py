@@ -181,7 +181,8 @@ def test_fault_inside_the_fmu_is_a_discard_with_the_state_unchanged(fmu_path, mo
     ref = Driver(fmu_path, instance_name="clean", params=A_PARAMS)
     d.init()
     ref.init()
-    if sys.modules["torcreep_slave"].RailCoSimulation is not rail.RailCoSimulation:
+    slave = next(m for n, m in sys.modules.items() if n.startswith("torcreep_slave_"))
+    if slave.RailCoSimulation is not rail.RailCoSimulation:
         pytest.skip("the FMU runs another copy of torcreep than this test")
     _drive(d, 40)
     _drive(ref, 40)

@@ -22,7 +22,8 @@ def test_fmu_resources_hold_only_what_the_slave_imports(fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         names = [n for n in z.namelist() if n.startswith("resources/")]
     modules = [n for n in names if n.endswith(".py")]
-    assert "resources/torcreep_slave.py" in modules
+    # the slave module is named after the FMU's content (one sys.modules per Python host)
+    assert [n for n in modules if re.fullmatch(r"resources/torcreep_slave_[0-9a-f]{12}\.py", n)]
     subpackages = {n.split("/")[2] for n in modules if n.startswith("resources/torcreep/")
                    and n.count("/") > 2}
     # physics, products, sim, fmu: what torcreep_slave imports (torcreep.fmu.build.FMU_SUBPACKAGES)

@@ -54,6 +54,27 @@ def _stage_package(dest: Path) -> Path:
     return pkg
 
 
+def _unique_slave_script(script: Path, wheels: int, pkg: Path, folder: Path) -> Path:
+    """A copy of the slave script named after the FMU's content: ``torcreep_slave_<hash>.py``.
+
+    Inside a Python host every PythonFMU FMU shares one ``sys.modules``: two TorCreep
+    FMUs built differently (another wheel count or another torcreep) with one module
+    name would both run the first one imported. The name is derived from the
+    script, the wheel count and the packaged sources, so a rebuild of the same
+    source gives the same FMU.
+    """
+    import hashlib
+
+    h = hashlib.sha256(script.read_bytes() + f"|wheels={int(wheels)}|".encode())
+    for f in sorted(pkg.rglob("*")):
+        if f.is_file():
+            h.update(str(f.relative_to(pkg)).encode() + b"\0" + f.read_bytes())
+    folder.mkdir(parents=True)
+    unique = folder / f"{script.stem}_{h.hexdigest()[:12]}.py"
+    shutil.copy2(script, unique)
+    return unique
+
+
 def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
     """Build the FMU and return its path.
 
@@ -75,17 +96,13 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
         raise ValueError(f"wheels = {wheels!r} is outside the accepted range: whole number >= 1")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    script = slave_script()
     with tempfile.TemporaryDirectory(prefix="torcreep-fmu-") as tmp:
         tmp = Path(tmp)
         pkg = _stage_package(tmp / "stage")
         req = tmp / "stage" / "requirements.txt"
         req.write_text("\n".join(FMU_REQUIREMENTS) + "\n")
+        script = _unique_slave_script(slave_script(), wheels, pkg, tmp / "script")
         sys.path.insert(0, str(script.parent))
-        # PythonFMU's builder imports the script by its module name: a torcreep_slave
-        # already imported in this process (a Python host running an earlier FMU, whose
-        # folder may be gone) would be taken instead of this script
-        earlier = sys.modules.pop(script.stem, None)
         try:
             path = FmuBuilder.build_FMU(
                 script, dest=out, project_files=[pkg, req],
@@ -93,6 +110,5 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
             sys.path.remove(str(script.parent))
-            if earlier is not None:  # a running host keeps the module it imported
-                sys.modules[script.stem] = earlier
+            sys.modules.pop(script.stem, None)  # the builder's import, not a host's
     return Path(path)
