@@ -150,7 +150,9 @@ def test_optimiser_failure_is_reported_not_a_finding(monkeypatch):
 
     monkeypatch.setattr(dg, "least_squares", broken)
     d = diagnose(make_experiment("twin-disc", {"gain": 1.3, "offset": 0.0}, NOISE, seed=13, n=N))
-    assert d.cause == "none"
+    # nothing accepted, and the baseline misses a gain of 1.3: not "none" but "unexplained"
+    assert d.causes == [] and d.cause == "unexplained"
+    assert d.adequacy["verdict"] == "unexplained"
     assert all(not c.success and c.message == "optimiser failed: simulated breakdown"
                for c in d.candidates)
 

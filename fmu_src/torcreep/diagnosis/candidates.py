@@ -17,7 +17,8 @@ from typing import Mapping
 import numpy as np
 
 __all__ = ["CandidateSpec", "Knobs", "knobs_from_fits", "measured_from_true",
-           "named_candidates", "covariate_candidates", "LATERAL_WANDER", "CANDIDATES"]
+           "named_candidates", "covariate_candidates", "level_candidates", "covariate_term",
+           "column_spread", "position_candidates", "LATERAL_WANDER", "CANDIDATES"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class CandidateSpec:
     covariate: str = ""
     form: str = ""
     knots: tuple = ()  # B-spline knots of the smooth fallback
+    reference: float | None = None  # covariates: the column's reference value z0
+    spread: float = 1.0  # covariates: the column's 5-95 % range, which scales the bounds
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,10 @@ class Knobs:
         Polach's falling-friction parameters (falling_friction); None: the meta file's. [-], [s/m]
     gain, offset : float or None
         measured = gain x true + offset (measurement_gain); None: off. [-]
-    cov_mu_clean, cov_consumption : tuple of (column, beta)
-        Covariate effects on mu_clean and on consumption.
+    cov_mu_clean, cov_consumption : tuple of (column, beta) or (column, beta, z0, level)
+        Covariate effects on mu_clean, x (1 + level + beta (z - z0)), and on
+        consumption, x exp(level + beta (z - z0)) (:func:`covariate_term`);
+        the short form has z0 = the column's mean and level = 0. [-], [1/unit of z]
     smooth : tuple of (column, knots, coefficients)
         The B-spline fallback on the measured adhesion.
     """
@@ -111,15 +116,44 @@ class Knobs:
         return None if self.exp_pressure is None else (self.exp_pressure, self.exp_creepage)
 
 
+def covariate_term(entry, columns: dict):
+    """The exponent or relative change of one covariate knob at every row or pass.
+
+    Parameters
+    ----------
+    entry : tuple
+        ``(column, beta)`` (reference: the column's mean, no level) or
+        ``(column, beta, z0, level)``; ``column`` may be empty for a level alone.
+    columns : dict of ndarray
+        The covariate columns (per row or per pass).
+
+    Returns
+    -------
+    float or ndarray
+        level + beta (z - z0). [-]
+    """
+    col, beta = entry[0], float(entry[1])
+    level = float(entry[3]) if len(entry) > 3 else 0.0
+    if not col or beta == 0.0:
+        return level
+    z = columns[col]
+    z0 = z.mean() if len(entry) < 3 or entry[2] is None else float(entry[2])
+    return level + beta * (z - z0)
+
+
 def knobs_from_fits(specs_values) -> Knobs:
     """Merge (spec, values) pairs of fitted candidates into one :class:`Knobs`."""
     k: dict = {}
     for spec, values in specs_values:
         vals = dict(zip(spec.params, values))
-        if spec.covariate and spec.form == "mu_clean":
-            k["cov_mu_clean"] = k.get("cov_mu_clean", ()) + ((spec.covariate, vals["beta"]),)
-        elif spec.covariate and spec.form == "consumption":
-            k["cov_consumption"] = k.get("cov_consumption", ()) + ((spec.covariate, vals["beta"]),)
+        if spec.form in ("mu_clean", "consumption"):
+            key = "cov_mu_clean" if spec.form == "mu_clean" else "cov_consumption"
+            if spec.reference is None and "level" not in vals:  # the short form
+                entry = (spec.covariate, vals["beta"])
+            else:
+                entry = (spec.covariate, vals.get("beta", 0.0), spec.reference,
+                         vals.get("level", 0.0))
+            k[key] = k.get(key, ()) + (entry,)
         elif spec.covariate and spec.form == "smooth":
             k["smooth"] = k.get("smooth", ()) + ((spec.covariate, np.array(spec.knots),
                                                   np.array(values)),)
@@ -159,8 +193,43 @@ def named_candidates() -> list[CandidateSpec]:
     ]
 
 
-def covariate_candidates(columns) -> list[CandidateSpec]:
-    """A covariate effect on mu_clean and one on consumption for each column."""
+def column_spread(z) -> float:
+    """The 5-95 % range of a column (its full range if that is zero; 0 if constant)."""
+    z = np.asarray(z, dtype=float)
+    z = z[np.isfinite(z)]
+    if z.size == 0:
+        return 0.0
+    lo, hi = np.quantile(z, [0.05, 0.95])
+    return float(hi - lo) if hi > lo else float(z.max() - z.min())
+
+
+#: Largest relative change of mu_clean a covariate may make across its 5-95 % range,
+#: and largest exponent of its factor on consumption across that range. [-]
+COVARIATE_MU_SPAN = 1.0
+COVARIATE_CONSUMPTION_SPAN = 4.0
+
+
+def covariate_candidates(columns, data: dict | None = None,
+                         forms=("mu_clean", "consumption")) -> list[CandidateSpec]:
+    """A covariate effect on mu_clean and one on consumption for each column.
+
+    Parameters
+    ----------
+    columns : iterable of str
+        Covariate names.
+    data : dict of ndarray, optional
+        The columns' values. Given: each effect has its own free reference
+        level (``level``, the change at z0 = the column's median) and a slope
+        ``beta`` bounded by the column's spread (at most
+        :data:`COVARIATE_MU_SPAN` relative change of mu_clean, or a factor
+        exp(:data:`COVARIATE_CONSUMPTION_SPAN`) on consumption, across its
+        5-95 % range). Not given: the old form, slope only, centred on the
+        mean, bounds +-10 in the column's units.
+    forms : iterable of str
+        ``mu_clean`` and/or ``consumption``.
+    """
+    if data is not None:
+        return _scaled_covariates(columns, data, forms)
     out = []
     for col in columns:
         out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
@@ -169,7 +238,68 @@ def covariate_candidates(columns) -> list[CandidateSpec]:
         out.append(CandidateSpec(f"covariate:{col}", ("beta",), (0.0,), (0.0,), (-10.0,),
                                  (10.0,), f"consumption x exp(beta (z - mean z)), z = {col}",
                                  covariate=col, form="consumption"))
+    return [c for c in out if c.form in forms]
+
+
+def _scaled_covariates(columns, data, forms):
+    out = []
+    for col in columns:
+        z = np.asarray(data[col], dtype=float)
+        spread = column_spread(z)
+        if not spread > 0:
+            continue  # a constant column cannot explain anything
+        z0 = float(np.median(z[np.isfinite(z)]))
+        b_mu = COVARIATE_MU_SPAN / spread
+        b_c = COVARIATE_CONSUMPTION_SPAN / spread
+        if "mu_clean" in forms:
+            out.append(CandidateSpec(
+                f"covariate:{col}", ("level", "beta"), (0.0, 0.1 * b_mu), (0.05, -0.3 * b_mu),
+                (-0.5, -b_mu), (0.5, b_mu),
+                f"mu_clean (1 + level + beta (z - {z0:.4g})), z = {col}",
+                covariate=col, form="mu_clean", reference=z0, spread=spread))
+        if "consumption" in forms:
+            out.append(CandidateSpec(
+                f"covariate:{col}", ("level", "beta"), (0.0, 0.2 * b_c), (0.5, -0.5 * b_c),
+                (-3.0, -b_c), (3.0, b_c),
+                f"consumption x exp(level + beta (z - {z0:.4g})), z = {col}",
+                covariate=col, form="consumption", reference=z0, spread=spread))
     return out
+
+
+def level_candidates(forms=("mu_clean", "consumption")) -> list[CandidateSpec]:
+    """A level alone on mu_clean or consumption: the reference a covariate's slope must beat.
+
+    Not a cause in itself: a covariate is accepted only where its slope pays
+    its way against the same form's level alone (a free level would otherwise
+    let any column stand in for a constant change).
+    """
+    out = []
+    if "mu_clean" in forms:
+        out.append(CandidateSpec("level:mu_clean", ("level",), (0.02,), (-0.1,), (-0.5,), (0.5,),
+                                 "mu_clean (1 + level): no covariate", form="mu_clean",
+                                 reference=0.0))
+    if "consumption" in forms:
+        out.append(CandidateSpec("level:consumption", ("level",), (0.3,), (-1.0,), (-3.0,),
+                                 (3.0,), "consumption x exp(level): no covariate",
+                                 form="consumption", reference=0.0))
+    return out
+
+
+def position_candidates(exp) -> list[CandidateSpec]:
+    """Field surveys: candidates that depend on position along the track (none yet).
+
+    The hook for the edge-transfer / reach candidate of the lateral (lanes)
+    model (issue 10): product squeezed to the edges of the running band and
+    carried far down the track. It needs the field simulator's lanes and edge
+    transfer, which do not exist yet; until then a survey with that
+    signature is reported as ``unexplained``, with the positions where the
+    residual stays systematic and the measured reach (where friction returns
+    to within 0.01 of clean) beside the modelled one
+    (:func:`torcreep.diagnosis.adequacy.field_profiles`). A candidate added
+    here is fitted like every other: its knobs go in :class:`Knobs` and
+    :class:`~torcreep.diagnosis.field.FieldPredictor` must honour them.
+    """
+    return []
 
 
 #: Field surveys only: the share of each pass that meets the product band.

@@ -1,15 +1,42 @@
-"""Diagnosis of measured data: what the simulation gets wrong, why, and how much an extension gains.
+"""Diagnosis of measured data: what the simulation gets wrong, why, how much an extension gains,
+and whether the final model explains the data at all.
 
 The baseline model simulates the experiment; each candidate extension (a
 named, physically argued model change with one or two parameters) is fitted
-on the training blocks (``scipy.optimize.least_squares`` from a near start,
-a far start and the best point of a coarse grid, keeping the best) and scored
-on held-out blocks. Candidates are ranked by the
-Bayesian information criterion on the training data; one is accepted when
-it lowers BIC by more than :data:`BIC_THRESHOLD` (Kass and Raftery 1995:
-"very strong" evidence) and lowers the held-out RMSE. Accepted extensions
-are added one at a time while each still pays its way; every round refits
-the extensions accepted before together with the new candidate.
+on every row (``scipy.optimize.least_squares`` from a near start, a far
+start and the best point of a coarse grid, keeping the best) and scored by
+rotating folds: the rows, in cycle or pass order, are cut into
+:data:`FOLDS` contiguous blocks and each block is held out once, predicted
+from a refit on the others (one Gauss-Newton step from the all-rows optimum).
+
+A candidate is accepted when, all at once (:class:`DiagnoseOptions`):
+
+- it lowers the Bayesian information criterion by more than
+  ``bic_threshold`` (10: Kass and Raftery 1995, "very strong" evidence);
+- it lowers the held-out (rotating-fold) RMSE;
+- it removes at least ``min_share`` (20 %) of the misfit above the noise,
+  (MSE_before - MSE_after) / (MSE_before - noise^2), on held-out rows;
+- its effect on the predicted adhesion, the RMS change over the rows, is at
+  least ``min_effect`` (0.002);
+- a covariate's slope also pays its way (the same BIC and effect tests)
+  against the same form's level alone;
+- ``applied_mass_scale`` differs from 1 by more than twice the weighing
+  uncertainty where an applications file gives it.
+
+Accepted extensions are added one at a time while each still pays its way;
+every round refits the extensions accepted before together with the new
+candidate. The noise comes from the data alone
+(:func:`torcreep.diagnosis.adequacy.noise_estimate`); the verdict is
+``adequate`` when the final held-out RMSE is within ``adequacy_ratio``
+(1.2) times the noise and no window of rows keeps a systematic residual,
+else ``unexplained``. The cause is ``none`` only when the baseline itself is
+adequate, ``unexplained`` whenever the final model is not.
+
+Intervals: profile likelihood (Bates and Watts 1988, 6.1: the profile t of
+each parameter, the others refitted, against the F(1, n - k) quantile),
+widened for positive lag-1 autocorrelation of the residual by
+(1 + rho) / (1 - rho) in variance, and for ``applied_mass_scale`` by the
+weighing uncertainty.
 
 Candidates (``twin-disc`` and ``full-scale`` repeated-contact rigs):
 
@@ -24,7 +51,9 @@ Candidates (``twin-disc`` and ``full-scale`` repeated-contact rigs):
 - ``consumption_nonlinearity``: f_p = (p_m / 1178 MPa)^a_p and
   f_c = (c / 0.01)^a_c instead of the linear Eq. 5 and 6.
 - ``covariate:<column>``: a covariate acting on mu_clean,
-  mu_clean (1 + beta (z - mean z)), or on consumption, x exp(beta (z - mean z)).
+  mu_clean (1 + level + beta (z - z0)), or on consumption,
+  x exp(level + beta (z - z0)), z0 the column's median, bounds scaled to
+  the column's spread.
 - generic fallback ``covariate:<column>`` (form ``smooth``): where no named
   extension is accepted but the residual follows one column, a cubic
   B-spline correction in that column, so the user learns where to look.
@@ -32,7 +61,9 @@ Candidates (``twin-disc`` and ``full-scale`` repeated-contact rigs):
 
 from __future__ import annotations
 
+import copy
 import math
+import os
 import warnings
 from dataclasses import dataclass, field
 
@@ -40,17 +71,42 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import least_squares
 
+from torcreep.diagnosis._clean import LongitudinalCleanCurve
+from torcreep.diagnosis.adequacy import (
+    conditions_of,
+    field_profiles,
+    noise_estimate,
+    spike_rows,
+    systematic_windows,
+    worse_windows,
+)
 from torcreep.diagnosis.candidates import (
     CANDIDATES,
     CandidateSpec,
     Knobs,
     covariate_candidates,
+    covariate_term,
     knobs_from_fits,
+    level_candidates,
     measured_from_true,
     named_candidates,
+    position_candidates,
 )
 from torcreep.diagnosis.field import FieldPredictor
 from torcreep.diagnosis.measured import Experiment
+from torcreep.diagnosis.options import (  # re-exported
+    ADEQUACY_RATIO,
+    BIC_THRESHOLD,
+    FLAG_SCALES,
+    FOLDS,
+    LOSSES,
+    MIN_EFFECT,
+    MIN_SHARE,
+    PARALLEL_ROWS,
+    ROBUST_SCALES,
+    SLIP_VELOCITY_IDENTIFIABLE,
+    DiagnoseOptions,
+)
 from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
@@ -61,15 +117,12 @@ from torcreep.physics.tor import (
     tor_friction_coefficient,
 )
 from torcreep.products.catalogue import get_product
-from torcreep.sim.twindisc import clean_adhesion, mass_history
+from torcreep.sim.twindisc import mass_history
 
-__all__ = ["BIC_THRESHOLD", "CandidateSpec", "CANDIDATES", "RepeatedContactPredictor", "predictor_for",
-           "FitResult", "Diagnosis", "diagnose", "block_split"]
-
-#: Accept an extension when it lowers BIC by more than this (Kass & Raftery 1995).
-BIC_THRESHOLD = 10.0
-#: Slip velocity below which Polach's A, B cannot be told from the data. [m/s]
-SLIP_VELOCITY_IDENTIFIABLE = 0.05
+__all__ = ["BIC_THRESHOLD", "MIN_SHARE", "MIN_EFFECT", "ADEQUACY_RATIO", "FOLDS", "LOSSES",
+           "CandidateSpec", "CANDIDATES", "DiagnoseOptions", "RepeatedContactPredictor",
+           "predictor_for", "FitResult", "Diagnosis", "diagnose", "block_split",
+           "rotating_folds", "fold_coverage"]
 
 
 class RepeatedContactPredictor:
@@ -77,7 +130,8 @@ class RepeatedContactPredictor:
 
     The log may skip cycles: the model runs every cycle from the first to the
     last, holding each row's conditions until the next row, with each row's
-    applied mass added before its cycle.
+    applied mass added before its cycle (or, from an applications file, each
+    event's mass before its own cycle).
     """
 
     def __init__(self, exp: Experiment):
@@ -92,7 +146,11 @@ class RepeatedContactPredictor:
         hold = np.searchsorted(cyc, grid, side="right") - 1
         self.obs = cyc - self.c0
         self.weighed = np.zeros(self.n_grid)
-        self.weighed[self.obs] = d["applied_mass"]
+        if exp.applications is not None:
+            at = np.asarray(exp.applications["cycle"], dtype=np.int64) - self.c0
+            np.add.at(self.weighed, at, exp.applications["mass"])
+        else:
+            self.weighed[self.obs] = d["applied_mass"]
         self.cx_grid = d["creepage"][hold]
         self.cx = d["creepage"]
         self.v = d["speed"]
@@ -118,38 +176,49 @@ class RepeatedContactPredictor:
         self.cov_rows = {c: d[c] for c in exp.covariates}
         self.polach = PolachParameters.from_settings(m)
         self.max_slip_velocity = float(np.max(np.abs(self.v * self.cx)))
+        self.clean_curve = LongitudinalCleanCurve(self.Q, self.v, self.cx, self.a, self.b,
+                                                  m["E"], m["nu"])
         self._clean_cache: dict = {}
+        self._mass_cache: dict = {}
+
+    def _capped_mass(self, knobs: Knobs) -> np.ndarray:
+        """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs."""
+        key = (knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage, knobs.cov_consumption)
+        m_c = self._mass_cache.get(key)
+        if m_c is None:
+            p = self.product
+            applied = self.weighed * self.rig_factor * knobs.mass_scale
+            law = ConsumptionLaw.of(p, knobs.consumption_exponents)
+            f_p, f_c = law.factors(self.p_grid, self.cx_grid, 0.0)
+            for entry in knobs.cov_consumption:
+                f_c = f_c * np.exp(covariate_term(entry, self.cov_grid))
+            mass, _ = mass_history(p, applied, f_p, f_c)
+            m_c = capped_mass(mass[self.obs], p.kx)
+            if len(self._mass_cache) > 256:
+                self._mass_cache.clear()
+            self._mass_cache[key] = m_c
+        return m_c
 
     def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
         """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
         knobs = Knobs.of(knobs)
         p, pol = self.product, self.polach
-        scale = knobs.mass_scale
-        applied = self.weighed * self.rig_factor * scale
-        law = ConsumptionLaw.of(p, knobs.consumption_exponents)
-        f_p, f_c = law.factors(self.p_grid, self.cx_grid, 0.0)
-        for col, beta in knobs.cov_consumption:
-            z = self.cov_grid[col]
-            f_c = f_c * np.exp(beta * (z - z.mean()))
+        m_c = self._capped_mass(knobs)
         mu_clean = np.full(len(self.obs), pol.mu0)
         if knobs.drift is not None:
             mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift, knobs.drift_cycles)
-        for col, beta in knobs.cov_mu_clean:
-            z = self.cov_rows[col]
-            mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
+        for entry in knobs.cov_mu_clean:
+            mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         polach = knobs.polach(pol)
-        mass, _ = mass_history(p, applied, f_p, f_c)
-        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean,
-               polach.A, polach.B)
+        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, polach.A, polach.B)
         adh_clean = self._clean_cache.get(key)
         if adh_clean is None:  # the clean curve does not depend on the product mass
-            adh_clean = clean_adhesion(self.cx, self.Q, self.a, self.b, self.v, mu_clean, polach,
-                                       self.exp.meta["E"], self.exp.meta["nu"])
+            adh_clean = self.clean_curve.adhesion(mu_clean, polach)
             if len(self._clean_cache) > 256:
                 self._clean_cache.clear()
             self._clean_cache[key] = adh_clean
-        mu = tor_friction_coefficient(capped_mass(mass[self.obs], p.kx), mu_clean, p.mu_TOR, p.km)
+        mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
         return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
 
 
@@ -163,12 +232,82 @@ def block_split(n: int, blocks: int = 10, held_out=(2, 5, 8)) -> np.ndarray:
 
     The rows (in cycle or pass order) are cut into ``blocks`` equal blocks;
     blocks ``held_out`` (0-based; default the 3rd, 6th and 9th, 30 %) are held out.
+    The diagnosis itself uses :func:`rotating_folds`.
     """
     edges = np.linspace(0, n, blocks + 1).astype(int)
     mask = np.zeros(n, dtype=bool)
     for b in held_out:
         mask[edges[b]:edges[b + 1]] = True
     return mask
+
+
+def rotating_folds(exp: Experiment, folds: int = FOLDS) -> np.ndarray:
+    """Fold of each row: contiguous blocks of the used rows, each held out once.
+
+    Rig logs are cut by rows in cycle order; field surveys by passes, so a
+    pass is never split. Rows left out of the fit get -1.
+
+    Returns
+    -------
+    ndarray of int
+        0 .. folds - 1, or -1.
+    """
+    use = exp.use
+    out = np.full(len(exp), -1, dtype=np.int64)
+    idx = np.nonzero(use)[0]
+    if exp.kind == "field":
+        passes = exp.data["pass"][idx]
+        distinct, where = np.unique(passes, return_inverse=True)
+        k = min(folds, distinct.size)
+        out[idx] = (np.arange(distinct.size) * k // distinct.size)[where]
+    else:
+        k = min(folds, idx.size)
+        out[idx] = np.arange(idx.size) * k // idx.size
+    return out
+
+
+def fold_coverage(exp: Experiment, folds: np.ndarray) -> list:
+    """Held-out conditions that no training row of their fold covers.
+
+    For each fold and test condition (creepage, p0 or Q, speed): with a few
+    distinct levels (<= 12), every held-out level must occur in training;
+    otherwise every held-out value must lie within the training range.
+
+    Returns
+    -------
+    list of dict
+        ``{"fold": k, "condition": name, "rows": n, "values": [...], "message": ...}``,
+        empty when every fold's held-out conditions are covered.
+    """
+    out = []
+    d = exp.data
+    idx_name = exp.index_name
+    for c in conditions_of(exp.kind):
+        v = d[c]
+        levels = np.unique(v[folds >= 0])
+        discrete = levels.size <= 12
+        for k in range(int(folds.max()) + 1):
+            held, train = folds == k, (folds >= 0) & (folds != k)
+            if not held.any() or not train.any():
+                continue
+            vh, vt = v[held], v[train]
+            if discrete:
+                missing = np.setdiff1d(np.unique(vh), np.unique(vt))
+                bad = np.isin(vh, missing)
+                values = missing.tolist()
+            else:
+                bad = (vh < vt.min()) | (vh > vt.max())
+                values = [float(vh[bad].min()), float(vh[bad].max())] if bad.any() else []
+            if bad.any():
+                span = d[idx_name][held]
+                out.append({"fold": k, "condition": c, "rows": int(bad.sum()), "values": values,
+                            "message": f"fold {k + 1} ({idx_name}s {span.min():g}-{span.max():g}): "
+                                       f"{c} {', '.join(f'{x:g}' for x in values)} "
+                                       f"({int(bad.sum())} rows) "
+                                       + ("occurs in no training row" if discrete else
+                                          "lies outside the training range")
+                                       + ": its prediction is an extrapolation"})
+    return out
 
 
 @dataclass
@@ -190,22 +329,83 @@ class FitResult:
     values: tuple = ()
     round: int = 1  # 1: on the baseline; 2: on the first accepted extension; ...
     joint: list = field(default_factory=list)  # earlier extensions refitted with this one
+    effect: float = math.nan  # RMS change of the predicted adhesion against the model before
+    share: float = math.nan  # share of the misfit above noise removed (held-out)
+    verdict: str = ""  # "accepted", "passes", "rejected", "reference"
+    reasons: list = field(default_factory=list)  # why rejected
+    intervals: dict = field(default_factory=dict)  # name: (low, high) at the stated level
+    prediction: np.ndarray | None = field(default=None, repr=False)
+    cv_prediction: np.ndarray | None = field(default=None, repr=False)
+    x_all: tuple = ()  # every parameter of the chain (accepted ones first)
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "form": self.form, "round": self.round,
-                "description": self.description,
-                "delta_bic": self.delta_bic, "bic": self.bic, "train_rmse": self.train_rmse,
-                "heldout_rmse": self.heldout_rmse, "fit_succeeded": self.success,
-                "message": self.message, "flags": self.flags,
-                "params": {k: {"value": v, "stderr": e} for k, (v, e) in self.params.items()}}
+        out = {"name": self.name, "form": self.form, "round": self.round,
+               "description": self.description,
+               "delta_bic": self.delta_bic, "bic": self.bic, "train_rmse": self.train_rmse,
+               "heldout_rmse": self.heldout_rmse, "effect": self.effect, "share": self.share,
+               "verdict": self.verdict, "reasons": list(self.reasons),
+               "fit_succeeded": self.success,
+               "message": self.message, "flags": self.flags,
+               "params": {k: {"value": v, "stderr": e} for k, (v, e) in self.params.items()}}
+        for k, (lo, hi) in self.intervals.items():
+            out["params"][k]["interval"] = [lo, hi]
+        return out
 
 
 def _bic(rss: float, n: int, k: int) -> float:
     return n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
 
 
-def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -> FitResult:
-    """Fit ``spec`` together with the accepted extensions (all refitted jointly)."""
+def _rho(z, loss):
+    """least_squares' loss rho(z) of z = (r / f_scale)^2 and its derivative."""
+    if loss == "linear":
+        return z, np.ones_like(z)
+    if loss == "soft_l1":
+        t = np.sqrt(1.0 + z)
+        return 2.0 * (t - 1.0), 1.0 / t
+    # huber
+    big = z > 1.0
+    sz = np.sqrt(np.where(big, z, 1.0))
+    return np.where(big, 2.0 * sz - 1.0, z), np.where(big, 1.0 / sz, 1.0)
+
+
+@dataclass
+class _Problem:
+    """What every fit of one diagnosis shares."""
+
+    pred: object
+    y: np.ndarray
+    use: np.ndarray  # rows in the fit
+    score: np.ndarray  # rows in RMSE-type scores (used, not isolated spikes)
+    folds: np.ndarray
+    loss: str = "linear"
+    f_scale: float = 1.0
+    max_starts: int = 3  # local fits per candidate (large logs: the two lowest-cost starts)
+
+    def cost(self, r) -> float:
+        """Twice least_squares' cost: the RSS for the linear loss. [-]"""
+        if self.loss == "linear":
+            return float(np.sum(r ** 2))
+        rho, _ = _rho((r / self.f_scale) ** 2, self.loss)
+        return float(self.f_scale ** 2 * np.sum(rho))
+
+
+def _split(chain, x):
+    out, i = [], 0
+    for s, _ in chain:
+        k = len(s.params)
+        out.append((s, tuple(float(v) for v in x[i:i + k])))
+        i += k
+    return out
+
+
+def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *,
+         problem: _Problem | None = None, base_pred=None) -> FitResult:
+    """Fit ``spec`` together with the accepted extensions (all refitted jointly).
+
+    Fitted on the rows ``train``; the held-out RMSE is on ``held`` rows, or,
+    where ``problem`` has folds and ``held`` is empty, by rotating folds.
+    """
     chain = list(accepted) + [(spec, None)]
     sizes = [len(s.params) for s, _ in chain]
     n_tr = int(train.sum())
@@ -214,17 +414,13 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
     hi_b = np.concatenate([np.array(s.upper, dtype=float) for s, _ in chain])
     prior = np.concatenate([np.array(v, dtype=float) for _, v in accepted]) if accepted \
         else np.zeros(0)
-
-    def split(x):
-        out, i = [], 0
-        for (s, _), k in zip(chain, sizes):
-            out.append((s, tuple(x[i:i + k])))
-            i += k
-        return out
+    loss = problem.loss if problem is not None else "linear"
+    f_scale = problem.f_scale if problem is not None else 1.0
+    y_tr = y[train]
 
     def resid(x):
         with np.errstate(all="ignore"):
-            r = pred.predict(knobs_from_fits(split(x)))[train] - y[train]
+            r = pred.predict(knobs_from_fits(_split(chain, x)))[train] - y_tr
         return np.where(np.isfinite(r), r, 1e3)
 
     def local(start_new):
@@ -233,14 +429,21 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return least_squares(resid, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
-                                 max_nfev=400)
+                                 loss=loss, f_scale=f_scale, max_nfev=400)
 
     runs, starts = [], {}
+    max_starts = problem.max_starts if problem is not None else 3
     try:
         grid = _grid_start(lambda xn: resid(np.concatenate([prior, xn])), spec)
-        for label, start in (("near", spec.near), ("far", spec.far), ("grid", grid)):
-            if start is None:
-                continue
+        labelled = [(lb, st) for lb, st in (("near", spec.near), ("far", spec.far),
+                                            ("grid", grid)) if st is not None]
+        if len(labelled) > max_starts:  # the starts with the lowest cost
+            def start_cost(st):
+                x0 = np.clip(np.concatenate([prior, np.array(st, dtype=float)]), lo_b, hi_b)
+                return float(np.sum(resid(x0) ** 2))
+
+            labelled = sorted(labelled, key=lambda ls: start_cost(ls[1]))[:max_starts]
+        for label, start in labelled:
             r = local(start)
             starts[label] = r
             runs.append(r)
@@ -255,8 +458,7 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
     best = min(ok, key=lambda r: r.cost)
     rss = 2.0 * best.cost
     bic = _bic(rss, n_tr, k_total)
-    full = pred.predict(knobs_from_fits(split(best.x)))
-    held_rmse = float(np.sqrt(np.mean((full[held] - y[held]) ** 2)))
+    full = pred.predict(knobs_from_fits(_split(chain, best.x)))
     J = best.jac
     dof = max(n_tr - k_total, 1)
     try:
@@ -264,6 +466,16 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
         se_all = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se_all = np.full(k_total, math.inf)
+    cv_pred = None
+    if held.any():
+        held_rmse = float(np.sqrt(np.mean((full[held] - y[held]) ** 2)))
+    elif problem is not None:
+        jac = best.jac if problem.loss == "linear" and train is problem.use else None
+        cv_pred = _cv_predictions(problem, chain, best.x, full, lo_b, hi_b, jac)
+        s = problem.score
+        held_rmse = float(np.sqrt(np.mean((cv_pred[s] - y[s]) ** 2)))
+    else:
+        held_rmse = math.nan
     k_new = len(spec.params)
     x_new, se = best.x[-k_new:], se_all[-k_new:]
     lo, hi = lo_b[-k_new:], hi_b[-k_new:]
@@ -272,14 +484,20 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
 
     def reached(label):
         r = starts.get(label)
-        return bool(r is not None and r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
+        if r is None:
+            return None  # not run (a large log runs the lowest-cost starts only)
+        return bool(r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
 
     flags = {"at_bound": at_bound, "near_start_reached_optimum": reached("near"),
              "far_start_reached_optimum": reached("far")}
+    train_rmse = float(np.sqrt(np.mean((full[train] - y_tr) ** 2)))
     f = FitResult(spec.name, spec.form, spec.description,
                   {p: (float(x), float(e)) for p, x, e in zip(spec.params, x_new, se)},
-                  bic, bic - base_bic, float(np.sqrt(rss / n_tr)), held_rmse, True,
-                  best.message, flags, spec=spec, values=tuple(float(v) for v in x_new))
+                  bic, bic - base_bic, train_rmse, held_rmse, True,
+                  best.message, flags, spec=spec, values=tuple(float(v) for v in x_new),
+                  prediction=full, cv_prediction=cv_pred, x_all=tuple(float(v) for v in best.x))
+    if base_pred is not None:
+        f.effect = float(np.sqrt(np.mean((full[train] - base_pred[train]) ** 2)))
     # the refitted values and standard errors of the extensions accepted before
     f.joint = []
     i = 0
@@ -288,6 +506,71 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float) -
                         tuple(float(e) for e in se_all[i:i + k])))
         i += k
     return f
+
+
+def _jacobian(pred, chain, x, base, lo, hi):
+    """Forward-difference Jacobian of the prediction at every row (stepping inside the bounds)."""
+    J = np.empty((base.size, x.size))
+    for j in range(x.size):
+        h = 1e-6 * max(abs(x[j]), 1e-3 * (hi[j] - lo[j]) if np.isfinite(hi[j] - lo[j]) else 1.0)
+        xp = x.copy()
+        xp[j] = x[j] + h if x[j] + h <= hi[j] else x[j] - h
+        step = xp[j] - x[j]
+        with np.errstate(all="ignore"):
+            J[:, j] = (pred.predict(knobs_from_fits(_split(chain, xp))) - base) / step
+    return np.where(np.isfinite(J), J, 0.0)
+
+
+def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.ndarray:
+    """Held-out prediction of every row by rotating folds.
+
+    Each fold is refitted on the other folds by one (weighted) Gauss-Newton
+    step from the all-rows optimum x: delta = argmin |W^1/2 (r + J delta)|
+    over its training rows, with least_squares' robust weights W; its rows
+    are then predicted at x + delta (clipped to the bounds).
+    """
+    pred, y, use, folds = problem.pred, problem.y, problem.use, problem.folds
+    if jac is not None:  # least_squares' Jacobian on the used rows (linear loss)
+        J = np.zeros((full.size, x.size))
+        J[use] = np.asarray(jac)
+    else:
+        J = _jacobian(pred, chain, x, full, lo, hi)
+    r = np.where(use, full - y, 0.0)
+    _, w = _rho((r / problem.f_scale) ** 2, problem.loss)
+    sw = np.sqrt(w)
+    out = np.full(full.size, np.nan)
+    fold_x = []
+    for k in range(int(folds.max()) + 1):
+        held = folds == k
+        tr = use & ~held
+        if not held.any() or not tr.any():
+            continue
+        A = J[tr] * sw[tr, None]
+        b = -r[tr] * sw[tr]
+        # Levenberg-Marquardt damping 1e-3 of the diagonal: parameters the training rows
+        # cannot tell apart (two levels, a flat saturated direction) do not run away
+        H = A.T @ A
+        g = A.T @ b
+        D = np.diag(np.maximum(np.diag(H), 1e-300))
+        try:
+            delta = np.linalg.solve(H + 1e-3 * D, g)
+        except np.linalg.LinAlgError:
+            delta = np.zeros_like(x)
+        cost0 = problem.cost(r[tr])
+        for _ in range(3):  # a step must not raise the fold's own training cost
+            xk = np.clip(x + delta, lo, hi)
+            with np.errstate(all="ignore"):
+                pk = pred.predict(knobs_from_fits(_split(chain, xk)))
+            ok = np.all(np.isfinite(pk[tr])) and problem.cost(pk[tr] - y[tr]) <= cost0 * (1 + 1e-9)
+            if ok:
+                break
+            delta = 0.25 * delta
+        else:
+            pk, xk = full, x
+        fold_x.append(xk)
+        out[held] = np.where(np.isfinite(pk[held]), pk[held], full[held])
+    problem.last_fold_x = np.array(fold_x)
+    return out
 
 
 def _grid_start(resid, spec: CandidateSpec, points: int = 5):
@@ -319,8 +602,8 @@ class Diagnosis:
 
     cause: str
     causes: list
-    candidates: list  # FitResult of every round, in order
-    accepted: list  # FitResult, in order of acceptance
+    candidates: list  # FitResult of every round, in order (as fitted in that round)
+    accepted: list  # FitResult copies, in order of acceptance, with the final joint values
     baseline_train_rmse: float
     baseline_heldout_rmse: float
     extended_heldout_rmse: float
@@ -330,118 +613,617 @@ class Diagnosis:
     baseline: np.ndarray
     extended: np.ndarray
     notes: list
+    adequacy: dict = field(default_factory=dict)
+    options: DiagnoseOptions = field(default_factory=lambda: DiagnoseOptions())
+    folds: np.ndarray | None = None
+    coverage: list = field(default_factory=list)
+    extended_cv: np.ndarray | None = None  # held-out prediction of every row (rotating folds)
+    flagged: list = field(default_factory=list)  # rows down-weighted or isolated spikes
+    dropped: list = field(default_factory=list)  # rows left out (Experiment.dropped)
+    warnings: list = field(default_factory=list)  # from reading the log
+    profiles: dict | None = None  # field surveys: against position, with the reach
 
     def as_dict(self) -> dict:
         return {"cause": self.cause, "causes": self.causes,
-                "bic_threshold": BIC_THRESHOLD,
+                "bic_threshold": self.options.bic_threshold,
+                "options": self.options.as_dict(),
+                "adequacy": self.adequacy,
                 "baseline_heldout_rmse": self.baseline_heldout_rmse,
                 "extended_heldout_rmse": self.extended_heldout_rmse,
                 "baseline_train_rmse": self.baseline_train_rmse,
                 "misfit": self.misfit, "notes": self.notes,
+                "fold_coverage": [c["message"] for c in self.coverage],
+                "dropped_rows": self.dropped, "flagged_rows": self.flagged,
+                "warnings": self.warnings,
                 "candidates": [c.as_dict() for c in self.candidates],
                 "extensions": [{"name": c.name, "form": c.form,
-                                "params": {k: v for k, (v, _) in c.params.items()}}
-                               for c in self.accepted]}
+                                "params": {k: v for k, (v, _) in c.params.items()},
+                                "intervals": {k: list(v) for k, v in c.intervals.items()}}
+                               for c in self.accepted],
+                **({"profiles": self.profiles} if self.profiles is not None else {})}
 
 
-def _describe_misfit(exp, y, base, train) -> dict:
+def _describe_misfit(exp, y, base, use) -> dict:
     r = (y - base)
     idx = exp.data[exp.index_name]
-    slope = stats.linregress(idx[train], r[train])
-    product_regime = base < exp.meta["mu_clean"] * 0.9
-    out = {"bias": float(np.mean(r)), "rmse": float(np.sqrt(np.mean(r ** 2))),
+    slope = stats.linregress(idx[use], r[use])
+    product_regime = (base < exp.meta["mu_clean"] * 0.9) & use
+    clean = ~product_regime & use
+    out = {"bias": float(np.mean(r[use])), "rmse": float(np.sqrt(np.mean(r[use] ** 2))),
            "trend_per_1000": float(slope.slope * 1000.0), "trend_p_value": float(slope.pvalue),
            "bias_with_product": float(np.mean(r[product_regime])) if product_regime.any() else None,
-           "bias_clean": float(np.mean(r[~product_regime])) if (~product_regime).any() else None,
+           "bias_clean": float(np.mean(r[clean])) if clean.any() else None,
            "covariate_correlation": {}}
     for c in exp.covariates:
-        rho, pval = stats.spearmanr(exp.data[c][train], r[train])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rho, pval = stats.spearmanr(exp.data[c][use], r[use])
         out["covariate_correlation"][c] = {"spearman": float(rho), "p_value": float(pval)}
     return out
 
 
-def diagnose(exp: Experiment, progress=None) -> Diagnosis:
-    """Diagnose a measured experiment (see module docstring)."""
+# --- fitting in two processes -------------------------------------------------------------
+
+_WORKER: dict = {}
+
+
+def _work(task):
+    accepted, spec, base_bic = task
+    P = _WORKER["problem"]
+    return _fit(P.pred, P.y, P.use, np.zeros_like(P.use), accepted, spec, base_bic, problem=P,
+                base_pred=_WORKER["current"])
+
+
+class _Fitter:
+    """Fits a round's candidates, in this process or in forked workers."""
+
+    def __init__(self, problem: _Problem, workers: int):
+        self.problem = problem
+        self.pool = None
+        if workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            try:
+                ctx = multiprocessing.get_context("fork")
+            except ValueError:  # no fork on this platform: one process
+                ctx = None
+            if ctx is not None:
+                _WORKER["problem"] = problem
+                self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+    def map(self, tasks, current):
+        _WORKER["problem"] = self.problem
+        _WORKER["current"] = current
+        if self.pool is None or len(tasks) < 2:
+            return [_work(t) for t in tasks]
+        # the workers were forked with the problem; the current prediction travels with the task
+        return list(self.pool.map(_work_with, [(t, current) for t in tasks]))
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def _work_with(task_current):
+    task, current = task_current
+    _WORKER["current"] = current
+    return _work(task)
+
+
+def _one_blas_thread():
+    """Limit BLAS to one thread while fitting (a no-op without threadpoolctl).
+
+    least_squares works on tall, thin matrices (rows x a few parameters);
+    OpenBLAS's threads cost more than they bring there: measured on the
+    2-core target, one thread takes 7x less CPU for a 50 000-row fit, and
+    the two fitting processes do not fight over the cores.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a core dependency, but never required
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+# --- the diagnosis ------------------------------------------------------------------------
+
+def _weighing_uncertainty(exp) -> float | None:
+    """Relative standard uncertainty of the total applied mass (independent weighings)."""
+    app = exp.applications
+    if app is None or not np.any(app["uncertainty"] > 0):
+        return None
+    total = float(np.sum(app["mass"]))
+    return float(math.sqrt(np.sum(app["uncertainty"] ** 2)) / total) if total > 0 else None
+
+
+def _judge(f: FitResult, opts: DiagnoseOptions, cur_mse: float, noise2, rows, reference=None,
+           weighing=None, spoils=None) -> list:
+    """Why ``f`` is not accepted (empty: it passes). Sets ``f.share``.
+
+    ``spoils(prediction)`` lists the windows a prediction makes worse than the
+    current model's.
+    """
+    reasons = []
+    if not f.success:
+        return [f.message]
+    if f.flags.get("at_bound") and f.effect >= opts.min_effect:
+        reasons.append(f"{', '.join(f.flags['at_bound'])} at a bound: the candidate is pushed "
+                       "past its range to stand in for something it does not describe")
+    if not f.delta_bic < -opts.bic_threshold:
+        reasons.append(f"ΔBIC {f.delta_bic:.1f} does not pass -{opts.bic_threshold:g}")
+    mse = f.heldout_rmse ** 2
+    if not mse < cur_mse:
+        reasons.append("held-out RMSE does not fall")
+    if noise2 is not None:
+        above = max(cur_mse - noise2, 0.05 * noise2)
+        f.share = float((cur_mse - mse) / above)
+        if f.share < opts.min_share:
+            reasons.append(f"removes {100 * max(f.share, 0):.0f} % of the misfit above noise "
+                           f"(< {100 * opts.min_share:.0f} %)")
+    if not f.effect >= opts.min_effect:
+        reasons.append(f"effect on adhesion {f.effect:.2g} < {opts.min_effect:g}")
+    if reference is not None and reference.success:
+        d_bic = f.bic - reference.bic
+        eff = float(np.sqrt(np.mean((f.prediction - reference.prediction)[rows] ** 2)))
+        if not d_bic < -opts.bic_threshold:
+            reasons.append(f"its slope adds ΔBIC {d_bic:.1f} to a level alone (needs "
+                           f"-{opts.bic_threshold:g})")
+        elif eff < opts.min_effect:
+            reasons.append(f"its slope changes adhesion by {eff:.2g} beyond a level alone "
+                           f"(< {opts.min_effect:g})")
+    if spoils is not None and not reasons:
+        worse = spoils(f.prediction)
+        if worse:
+            w = worse[0]
+            key = next(k for k in w if k not in ("rows", "before", "after"))
+            unit = "x" if key == "x" else _plural(key)
+            reasons.append(f"spoils the fit elsewhere: {len(worse)} window(s) worse than before "
+                           f"(first: {unit} {w[key][0]:g}-{w[key][1]:g}, mean residual "
+                           f"{w['before']:+.4f} -> {w['after']:+.4f})")
+    if weighing is not None and f.name == "applied_mass_scale":
+        s = f.params["mass_scale"][0]
+        if abs(s - 1.0) <= 2.0 * weighing:
+            reasons.append(f"mass_scale {s:.3g} is within twice the weighing uncertainty "
+                           f"({100 * weighing:.1f} %) of 1")
+    return reasons
+
+
+def diagnose(exp: Experiment, progress=None, options: DiagnoseOptions | None = None,
+             **overrides) -> Diagnosis:
+    """Diagnose a measured experiment (see module docstring).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The log.
+    progress : callable, optional
+        Called with each candidate's name before it is fitted.
+    options : DiagnoseOptions, optional
+        Thresholds, folds, loss, intervals; ``overrides`` change single fields.
+    """
+    import dataclasses
+
+    opts = dataclasses.replace(options or DiagnoseOptions(), **overrides)
+    with _one_blas_thread():
+        return _diagnose(exp, progress, opts)
+
+
+def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     pred = predictor_for(exp)
-    y = exp.data["mu"]
+    y_raw = np.asarray(exp.data["mu"], dtype=float)
+    use = exp.use & np.isfinite(y_raw)
+    y = np.where(use, y_raw, 0.0)
     n = len(y)
-    held = block_split(n)
-    train = ~held
     notes = []
+    noise = noise_estimate(exp, y_raw, use)
+    sigma = noise.sigma
+    noise2 = sigma ** 2 if sigma else None
+    spikes = spike_rows(noise, n) & use
+    score = use & ~spikes
+    folds = rotating_folds(exp, opts.folds)
+    coverage = fold_coverage(exp, folds)
     base = pred.predict()
     if not np.all(np.isfinite(base)):
         raise ValueError("the baseline simulation gave non-finite values; check the meta file")
+    f_scale = ROBUST_SCALES * sigma if (opts.loss != "linear" and sigma) else 1.0
+    if opts.loss != "linear" and not sigma:
+        f_scale = ROBUST_SCALES * float(np.std(y[use] - base[use]))
+    problem = _Problem(pred, y, use, score, folds, opts.loss, f_scale,
+                       max_starts=2 if n >= PARALLEL_ROWS else 3)
     r0 = base - y
-    base_bic = _bic(float(np.sum(r0[train] ** 2)), int(train.sum()), 0)
-    base_held = float(np.sqrt(np.mean(r0[held] ** 2)))
-    specs = named_candidates() + covariate_candidates(exp.covariates)
+    n_fit = int(use.sum())
+    base_bic = _bic(problem.cost(r0[use]), n_fit, 0)
+    base_held = float(np.sqrt(np.mean(r0[score] ** 2)))
+    specs = named_candidates() + covariate_candidates(exp.covariates, exp.data,
+                                                      forms=("mu_clean",))
+    cons_cols = _consumption_columns(exp, notes)
+    specs += covariate_candidates(cons_cols, exp.data, forms=("consumption",))
     specs += getattr(pred, "extra_candidates", [])
+    if exp.kind == "field":
+        specs += position_candidates(exp)
     if getattr(pred, "max_slip_velocity", 1.0) < SLIP_VELOCITY_IDENTIFIABLE:
         specs = [s for s in specs if s.name != "falling_friction"]
         notes.append(f"falling_friction not tried: the slip velocity never exceeds "
                      f"{SLIP_VELOCITY_IDENTIFIABLE} m/s, so Polach's A, B cannot be told apart")
+    forms = sorted({s.form for s in specs if s.covariate})
+    references = level_candidates(forms=forms)
+    weighing = _weighing_uncertainty(exp)
+    workers = opts.workers
+    if workers is None:
+        workers = 2 if (n >= PARALLEL_ROWS and (os.cpu_count() or 1) >= 2) else 1
+    fitter = _Fitter(problem, workers)
     accepted: list = []
     all_fits: list = []
-    current_bic, current_held = base_bic, base_held
-    while True:
-        remaining = [s for s in specs if s.name not in {a.spec.name for a in accepted}]
-        if not remaining:
-            break
-        fits = []
-        for s in remaining:
+    current_bic, current_mse = base_bic, base_held ** 2
+    current_pred = base
+    try:
+        while True:
+            done = {(a.spec.name, a.spec.form) for a in accepted}
+            remaining = [s for s in specs if (s.name, s.form) not in done]
+            if not remaining:
+                break
+            chain = [(a.spec, a.values) for a in accepted]
             if progress:
-                progress(s.name)
-            f = _fit(pred, y, train, held, [(a.spec, a.values) for a in accepted], s, current_bic)
-            f.round = len(accepted) + 1
-            fits.append(f)
-        all_fits.extend(fits)
-        good = [f for f in fits if f.success and f.delta_bic < -BIC_THRESHOLD
-                and f.heldout_rmse < current_held]
-        if not good:
-            break
-        best = min(good, key=lambda f: f.bic)
-        for earlier, (_, values, errors) in zip(accepted, best.joint):
-            earlier.values = values  # refitted jointly with the new extension
-            earlier.params = {p: (v, e) for p, v, e in zip(earlier.spec.params, values, errors)}
-        accepted.append(best)
-        current_bic, current_held = best.bic, best.heldout_rmse
-    if not accepted:
-        smooth = _fallback(exp, pred, y, train, held, base_bic, base_held, notes, all_fits)
-        if smooth is not None:
-            accepted.append(smooth)
-            current_held = smooth.heldout_rmse
-    extended = pred.predict(knobs_from_fits([(a.spec, a.values) for a in accepted])) if accepted else base
+                for s in remaining:
+                    progress(s.name)
+            tasks = [(chain, s, current_bic) for s in remaining + references]
+            results = fitter.map(tasks, current_pred)
+            fits, refs = results[:len(remaining)], results[len(remaining):]
+            ref_of = {r.form: r for r in refs}
+            for f in results:
+                f.round = len(accepted) + 1
+            for r in refs:
+                r.verdict = "reference"
+                r.reasons = ["a level alone: the reference of the covariates' slopes"]
+            spoils = _spoils(exp, y, score, current_pred, sigma, opts.min_effect)
+            for f in fits:
+                f.reasons = _judge(f, opts, current_mse, noise2, use,
+                                   ref_of.get(f.form) if f.spec.covariate else None, weighing,
+                                   spoils)
+                f.verdict = "passes" if not f.reasons else "rejected"
+            all_fits.extend(fits + refs)
+            good = [f for f in fits if f.verdict == "passes"]
+            if not good:
+                break
+            best = min(good, key=lambda f: f.bic)
+            best.verdict = "accepted"
+            for f in good:
+                if f is not best:
+                    f.reasons = [f"passes, but {best.name} was better this round (tried again "
+                                 "on top of it)"]
+            _accept(accepted, best)
+            current_bic, current_mse = best.bic, best.heldout_rmse ** 2
+            current_pred = best.prediction
+        ratio0 = base_held / sigma if sigma else None
+        if not accepted and (ratio0 is None or ratio0 > opts.adequacy_ratio):
+            smooth = _fallback(exp, problem, base_bic, base_held, notes, all_fits, opts, noise2)
+            if smooth is not None:
+                _accept(accepted, smooth)
+                current_mse = smooth.heldout_rmse ** 2
+                current_pred = smooth.prediction
+    finally:
+        fitter.close()
+    final = accepted[-1] if accepted else None
+    extended = final.prediction if final is not None else base
+    extended_cv = final.cv_prediction if final is not None else base
     causes = [a.name for a in accepted]
-    return Diagnosis(cause=causes[0] if causes else "none", causes=causes, candidates=all_fits,
-                     accepted=accepted,
-                     baseline_train_rmse=float(np.sqrt(np.mean(r0[train] ** 2))),
-                     baseline_heldout_rmse=base_held, extended_heldout_rmse=current_held,
-                     misfit=_describe_misfit(exp, y, base, train), held_out=held, y=y,
-                     baseline=base, extended=extended, notes=notes)
+    flagged = _flag_rows(exp, opts, spikes, extended - y, use, sigma)
+    if opts.intervals and accepted:
+        _intervals(problem, accepted, opts.level, extended - y, weighing, notes)
+    adequacy = _adequacy(exp, opts, noise, base_held, float(np.sqrt(current_mse)),
+                         extended - y, base - y, score, use, spikes)
+    if adequacy["verdict"] == "adequate":
+        cause = causes[0] if causes else "none"
+    elif adequacy["verdict"] == "not assessed":
+        cause = causes[0] if causes else "none"
+    else:
+        cause = "unexplained"
+    if exp.dropped:
+        notes.append(f"{len(exp.dropped)} rows with a missing value left out (listed below)")
+    if coverage:
+        notes.append("some held-out conditions occur in no training row of their fold: "
+                     "those folds' predictions are extrapolations (see fold coverage)")
+    profiles = None
+    if exp.kind == "field":
+        profiles = _field_profiles(exp, pred, y_raw, base, extended, accepted)
+    return Diagnosis(cause=cause, causes=causes, candidates=all_fits, accepted=accepted,
+                     baseline_train_rmse=float(np.sqrt(np.mean(r0[use] ** 2))),
+                     baseline_heldout_rmse=base_held,
+                     extended_heldout_rmse=float(np.sqrt(current_mse)),
+                     misfit=_describe_misfit(exp, y, base, use), held_out=use.copy(), y=y_raw,
+                     baseline=base, extended=extended, notes=notes, adequacy=adequacy,
+                     options=opts, folds=folds, coverage=coverage, extended_cv=extended_cv,
+                     flagged=flagged, dropped=list(exp.dropped), warnings=list(exp.warnings),
+                     profiles=profiles)
 
 
-def _fallback(exp, pred, y, train, held, base_bic, base_held, notes, all_fits):
+def _accept(accepted: list, best: FitResult) -> None:
+    """Accept a copy of ``best``; the copies of earlier ones take their joint refitted values.
+
+    The round's FitResult objects stay as fitted (the report's candidate table
+    shows each round's own values).
+    """
+    for i, (_, values, errors) in enumerate(best.joint):
+        earlier = copy.copy(accepted[i])
+        earlier.values = values  # refitted jointly with the new extension
+        earlier.params = {p: (v, e) for p, v, e in zip(earlier.spec.params, values, errors)}
+        earlier.intervals = {}
+        accepted[i] = earlier
+    mine = copy.copy(best)
+    mine.params = dict(best.params)
+    mine.intervals = {}
+    accepted.append(mine)
+
+
+def _plural(word: str) -> str:
+    return word + ("es" if word.endswith("s") else "s")
+
+
+def _spoils(exp, y, score, current, sigma, min_effect):
+    """A function listing the windows (in cycles or passes, and positions) a prediction spoils."""
+    if not sigma:
+        return None
+    coords = [(exp.index_name, exp.data[exp.index_name][score])]
+    if exp.kind == "field":
+        coords.append(("x", exp.data["x"][score]))
+    r0 = (y - current)[score]
+
+    def spoils(prediction):
+        r1 = (y - prediction)[score]
+        out = []
+        for label, c in coords:
+            out += worse_windows(c, r0, r1, sigma, min_effect, label=label)
+        return out
+
+    return spoils
+
+
+def _consumption_columns(exp, notes) -> list:
+    """Covariates that may act on consumption: per pass in a field survey, any column on rigs."""
+    if exp.kind != "field":
+        return list(exp.covariates)
+    out = []
+    p = exp.data["pass"]
+    for c in exp.covariates:
+        z = exp.data[c]
+        _, where = np.unique(p, return_inverse=True)
+        mean = np.bincount(where, z) / np.bincount(where)
+        within = float(np.max(np.abs(z - mean[where]))) if z.size else 0.0
+        spread = float(np.ptp(z)) if z.size else 0.0
+        if spread == 0 or within <= 1e-3 * spread:
+            out.append(c)
+        else:
+            notes.append(f"covariate '{c}' varies along the track within a pass: tried on "
+                         "friction (per row) only; a per-position effect on consumption needs "
+                         "a per-point consumption factor in the field simulator (issue 10's "
+                         "lanes)")
+    return out
+
+
+def _flag_rows(exp, opts, spikes, r, use, sigma) -> list:
+    out = []
+    for i in np.nonzero(spikes)[0]:
+        out.append({"row": exp.file_row(int(i)), "residual": float(r[i]),
+                    "why": "isolated spike (its pseudo-residual is beyond 5 noise scales)"})
+    if opts.loss != "linear" and sigma:
+        big = use & ~spikes & (np.abs(r) > FLAG_SCALES * sigma)
+        for i in np.nonzero(big)[0]:
+            out.append({"row": exp.file_row(int(i)), "residual": float(r[i]),
+                        "why": f"down-weighted by the {opts.loss} loss (beyond "
+                               f"{FLAG_SCALES:g} noise scales)"})
+    out.sort(key=lambda e: e["row"])
+    return out
+
+
+def _adequacy(exp, opts, noise, base_held, final_held, r_final, r_base, score, use, spikes):
+    """The verdict: the final model against the noise, and where it is still systematic."""
+    sigma = noise.sigma
+    idx = exp.data[exp.index_name]
+    out = {"noise": noise.as_dict(), "ratio_limit": opts.adequacy_ratio,
+           "spike_rows": int(spikes.sum())}
+    if not sigma:
+        out.update(verdict="not assessed", why=f"the noise cannot be estimated: {noise.method}",
+                   windows=[])
+        return out
+    r_in = np.where(score, -r_final, np.nan)
+    windows = systematic_windows(idx[score], -r_final[score], sigma, opts.min_effect,
+                                 label=exp.index_name)
+    if exp.kind == "field":
+        windows += systematic_windows(exp.data["x"][score], -r_final[score], sigma,
+                                      opts.min_effect, label="x")
+    ratio_before = base_held / sigma
+    ratio_after = final_held / sigma
+    out.update({
+        "rmse_over_noise_before": ratio_before, "rmse_over_noise_after": ratio_after,
+        "train_rmse_over_noise_after": float(np.sqrt(np.nanmean(r_in ** 2)) / sigma),
+        "baseline_adequate": bool(ratio_before <= opts.adequacy_ratio
+                                  and not systematic_windows(idx[score], -r_base[score], sigma,
+                                                             opts.min_effect)),
+        "windows": windows})
+    why = []
+    if ratio_after > opts.adequacy_ratio:
+        why.append(f"held-out RMSE is {ratio_after:.2f} x the noise (limit "
+                   f"{opts.adequacy_ratio:g})")
+    if windows:
+        why.append(f"{len(windows)} window(s) keep a systematic residual")
+    out["verdict"] = "unexplained" if why else "adequate"
+    out["why"] = "; ".join(why) if why else (f"held-out RMSE {ratio_after:.2f} x the noise, no "
+                                             "systematic window")
+    return out
+
+
+def _field_profiles(exp, pred, y, base, extended, accepted):
+    chain = [(a.spec, a.values) for a in accepted]
+    ext_knobs = knobs_from_fits(chain)
+    clean_base = pred.predict({"mass_scale": 0.0})
+    clean_ext = pred.predict(ext_knobs.merged(mass_scale=0.0))
+    y = np.where(exp.use & np.isfinite(y), y, np.nan)
+    return field_profiles(exp, y, {"baseline": base, "extended": extended},
+                          {"baseline": clean_base, "extended": clean_ext},
+                          float(exp.meta["mu_clean"]))
+
+
+# --- intervals ----------------------------------------------------------------------------
+
+def _lag1(r) -> float:
+    r = r[np.isfinite(r)]
+    r = r - r.mean()
+    den = float(np.sum(r * r))
+    return float(np.sum(r[1:] * r[:-1]) / den) if den > 0 else 0.0
+
+
+def _intervals(problem: _Problem, accepted, level, r_final, weighing, notes) -> None:
+    """Profile-likelihood intervals of every accepted parameter (set on ``accepted``)."""
+    chain = [(a.spec, a.values) for a in accepted]
+    x_hat = np.concatenate([np.array(v, dtype=float) for _, v in chain])
+    lo = np.concatenate([np.array(s.lower, dtype=float) for s, _ in chain])
+    hi = np.concatenate([np.array(s.upper, dtype=float) for s, _ in chain])
+    se = np.concatenate([np.array([e for _, e in a.params.values()], dtype=float)
+                         for a in accepted])
+    smooth = np.concatenate([np.full(len(s.params), s.form == "smooth") for s, _ in chain])
+    rho = max(_lag1(np.where(problem.score, r_final, np.nan)), 0.0)
+    inflation = min((1.0 + rho) / (1.0 - rho), 50.0) if rho < 1 else 50.0
+    if inflation > 1.5:
+        notes.append(f"the residual is autocorrelated (lag-1 {rho:.2f}): intervals widened by "
+                     f"{math.sqrt(inflation):.2f}")
+    ivals = profile_intervals(problem, chain, x_hat, lo, hi, se, level, inflation,
+                              skip=smooth)
+    i = 0
+    z = float(stats.norm.ppf(0.5 + level / 2.0))
+    for a in accepted:
+        a.intervals = {}
+        for p in a.spec.params:
+            if not smooth[i]:
+                lo_i, hi_i = ivals[i]
+                if weighing is not None and p == "mass_scale":
+                    v = x_hat[i]
+                    extra = z * weighing * v
+                    lo_i = v - math.hypot(v - lo_i, extra)
+                    hi_i = v + math.hypot(hi_i - v, extra)
+                a.intervals[p] = (float(lo_i), float(hi_i))
+            i += 1
+
+
+def profile_intervals(problem: _Problem, chain, x_hat, lo, hi, se, level=0.95, inflation=1.0,
+                      skip=None) -> list:
+    """Profile-likelihood intervals of every parameter of ``chain`` at ``x_hat``.
+
+    For parameter j the others are refitted at fixed theta_j; the interval is
+    where the profile t, tau = sign(theta_j - hat) sqrt((S(theta_j) - S_min) / s^2),
+    stays within sqrt(F(level; 1, n - k)), s^2 = S_min / (n - k) x ``inflation``
+    (S: twice least_squares' cost). A bound the profile does not cross
+    closes the interval there.
+
+    Returns
+    -------
+    list of (float, float)
+        (low, high) per parameter, in chain order (NaN where skipped).
+    """
+    pred, y, use = problem.pred, problem.y, problem.use
+    y_u = y[use]
+    k = x_hat.size
+    n = int(use.sum())
+
+    def resid(x):
+        with np.errstate(all="ignore"):
+            r = pred.predict(knobs_from_fits(_split(chain, x)))[use] - y_u
+        return np.where(np.isfinite(r), r, 1e3)
+
+    s_min = problem.cost(resid(x_hat))
+    s2 = s_min / max(n - k, 1) * inflation
+    target = math.sqrt(float(stats.f.ppf(level, 1, max(n - k, 1))))
+    out = []
+    for j in range(k):
+        if skip is not None and skip[j]:
+            out.append((math.nan, math.nan))
+            continue
+        others = np.array([i for i in range(k) if i != j], dtype=np.int64)
+        warm = {+1: x_hat[others].copy(), -1: x_hat[others].copy()}
+
+        def profile(t, side):
+            x = x_hat.copy()
+            x[j] = t
+            if others.size:
+                def r_o(xo):
+                    x[others] = xo
+                    return resid(x)
+
+                x0 = np.clip(warm[side], lo[others] + 1e-12, hi[others] - 1e-12)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    res = least_squares(r_o, x0, bounds=(lo[others], hi[others]), x_scale="jac",
+                                        loss=problem.loss, f_scale=problem.f_scale, max_nfev=60)
+                warm[side] = res.x
+                x[others] = res.x
+            s = problem.cost(resid(x))
+            return math.copysign(math.sqrt(max(s - s_min, 0.0) / s2), t - x_hat[j])
+
+        ends = []
+        for side in (-1, +1):
+            bound = lo[j] if side < 0 else hi[j]
+            step = se[j] * target if np.isfinite(se[j]) and se[j] > 0 else \
+                0.05 * (hi[j] - lo[j])
+            step = min(step, abs(bound - x_hat[j])) if abs(bound - x_hat[j]) > 0 else 0.0
+            if step == 0.0:
+                ends.append(float(bound))
+                continue
+            t = x_hat[j] + side * step
+            end = None
+            for _ in range(8):
+                tau = abs(profile(t, side))
+                if abs(tau - target) <= 0.01 * target:
+                    end = t
+                    break
+                at_bound = abs(t - bound) <= 1e-12 * max(1.0, abs(bound))
+                if at_bound and tau < target:
+                    end = bound
+                    break
+                # tau is nearly linear in theta: rescale the distance to the target
+                d = abs(t - x_hat[j])
+                d_new = d * (target / tau if tau > 1e-9 else 4.0)
+                d_new = min(max(d_new, 0.25 * d), 4.0 * d)
+                t = x_hat[j] + side * min(d_new, abs(bound - x_hat[j]))
+            ends.append(float(t if end is None else end))
+        out.append((min(ends), max(ends)))
+    return out
+
+
+# --- the generic fallback -----------------------------------------------------------------
+
+def _fallback(exp, problem, base_bic, base_held, notes, all_fits, opts, noise2):
     """Generic fallback: a B-spline correction in the covariate the residual follows most.
 
     The covariate is chosen by the residual's rank correlation or, for a
     non-monotone dependence, by the variance a binned mean of the residual
-    explains (p < 1e-3 either way)."""
-    r = y - pred.predict()
+    explains (p < 1e-3 either way). Accepted under the same tests as a named
+    candidate."""
+    pred, y, use = problem.pred, problem.y, problem.use
+    base = pred.predict()
+    r = y - base
     best_col, best_rho, best_score = None, 0.0, 0.0
     for c in exp.covariates:
-        z, rr = exp.data[c][train], r[train]
-        rho, p_rho = stats.spearmanr(z, rr)
+        z, rr = exp.data[c][use], r[use]
+        if np.ptp(z) == 0:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rho, p_rho = stats.spearmanr(z, rr)
         bins = np.quantile(z, np.linspace(0, 1, 11))
         groups = [rr[(z >= a) & (z <= b)] for a, b in zip(bins[:-1], bins[1:])]
         groups = [g for g in groups if g.size > 2]
         _, p_anova = stats.f_oneway(*groups) if len(groups) > 1 else (0.0, 1.0)
+        if not np.isfinite(p_rho):
+            p_rho = 1.0
         score = max(-math.log10(max(p_rho, 1e-300)), -math.log10(max(p_anova, 1e-300)))
         if min(p_rho, p_anova) < 1e-3 and score > best_score:
             best_col, best_rho, best_score = c, rho, score
     if best_col is None:
         return None
     z = exp.data[best_col]
-    inner = np.quantile(z[train], np.linspace(0, 1, 7)[1:-1])
+    inner = np.quantile(z[use], np.linspace(0, 1, 7)[1:-1])
     knots = tuple(np.concatenate([[z.min()] * 4, inner, [z.max()] * 4]))
     n_coef = len(knots) - 4
     spec = CandidateSpec(f"covariate:{best_col}", tuple(f"spline_{i}" for i in range(n_coef)),
@@ -449,9 +1231,13 @@ def _fallback(exp, pred, y, train, held, base_bic, base_held, notes, all_fits):
                          f"smooth correction (cubic B-spline, 5 inner knots) of the measured "
                          f"adhesion in {best_col}: no named extension explains the misfit, but "
                          "it follows this column", covariate=best_col, form="smooth", knots=knots)
-    f = _fit(pred, y, train, held, [], spec, base_bic)
+    f = _fit(pred, y, use, np.zeros_like(use), [], spec, base_bic, problem=problem,
+             base_pred=base)
+    f.round = max((g.round for g in all_fits), default=0) + 1
+    f.reasons = _judge(f, opts, base_held ** 2, noise2, use)
+    f.verdict = "accepted" if not f.reasons else "rejected"
     all_fits.append(f)
-    if f.success and f.delta_bic < -BIC_THRESHOLD and f.heldout_rmse < base_held:
+    if not f.reasons:
         notes.append(f"no named extension explains the misfit; it follows '{best_col}' "
                      f"(Spearman {best_rho:+.2f}, binned means differ): look there")
         return f

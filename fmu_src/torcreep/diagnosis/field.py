@@ -2,7 +2,9 @@
 
 A survey lists every pass from 1 on, with rows at the positions measured
 (``x`` from the applicator). Each pass's load, speed, creepage and applied
-mass are taken from its first row. The field simulator gives the product
+mass are taken from its first row. Covariates act per row on friction (a
+column may vary along the track) and per pass on consumption (the pass's
+mean of the column). The field simulator gives the product
 masses; friction-level extensions (mu_clean drift or covariate, Polach's A and
 B, measurement gain) act on Eq. 8 and Eq. 2 afterwards, because the masses do
 not depend on friction: Eq. 8 is linear in (mu_clean - mu_TOR), so
@@ -16,9 +18,10 @@ import math
 
 import numpy as np
 
-from torcreep.diagnosis.candidates import LATERAL_WANDER, Knobs, measured_from_true
+from torcreep.diagnosis._clean import LongitudinalCleanCurve
+from torcreep.diagnosis.candidates import LATERAL_WANDER, Knobs, covariate_term, measured_from_true
 from torcreep.diagnosis.measured import Experiment
-from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
+from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
 from torcreep.physics.tor import clean_friction_drift, rescale_friction
 from torcreep.products.catalogue import get_product
@@ -60,8 +63,12 @@ class FieldPredictor:
         self.row_Q, self.row_v, self.row_cx = d["Q"], d["speed"], d["creepage"]
         self.a, self.b = self.geometry.semi_axes(self.row_Q)
         self.cov_rows = {c: d[c] for c in exp.covariates}
-        self.cov_pass = {c: d[c][first] for c in exp.covariates}
+        counts = np.bincount(self.row_pass, minlength=P).astype(float)
+        self.cov_pass = {c: np.bincount(self.row_pass, d[c], minlength=P) / counts
+                         for c in exp.covariates}
         self.max_slip_velocity = float(np.max(np.abs(self.row_v * self.row_cx)))
+        self.clean_curve = LongitudinalCleanCurve(self.row_Q, self.row_v, self.row_cx, self.a,
+                                                  self.b, self.geometry.E, self.geometry.nu)
         self._cache = {}
 
     def _mu_base(self, knobs) -> np.ndarray:
@@ -73,9 +80,9 @@ class FieldPredictor:
         w = knobs.wander
         product = dataclasses.replace(self.product, k_transfer=self.product.k_transfer * w)
         mult = None
-        for col, beta in knobs.cov_consumption:
-            z = self.cov_pass[col]
-            mult = (1.0 if mult is None else mult) * np.exp(beta * (z - z.mean()))
+        for entry in knobs.cov_consumption:
+            f = np.broadcast_to(np.exp(covariate_term(entry, self.cov_pass)), (self.P,))
+            mult = f if mult is None else mult * f
         exps = knobs.consumption_exponents
         sc = dataclasses.replace(
             sc, product=product,
@@ -99,13 +106,9 @@ class FieldPredictor:
         if knobs.drift is not None:
             mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs.drift,
                                             knobs.drift_cycles)
-        for col, beta in knobs.cov_mu_clean:
-            z = self.cov_rows[col]
-            mu_clean = mu_clean * (1.0 + beta * (z - z.mean()))
+        for entry in knobs.cov_mu_clean:
+            mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
         mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         mu = rescale_friction(mu, pol.mu0, mu_clean, p.mu_TOR)
-        clean = dataclasses.replace(knobs.polach(pol), mu0=mu_clean)
-        Fx, Fy = tor_creep_force_vec(self.row_Q, self.row_v, self.row_cx, 0.0, 0.0, mu_clean,
-                                     self.a, self.b, self.geometry.E, self.geometry.nu, clean)
-        y = adhesion_coefficient(Fx, Fy, self.row_Q) * mu / mu_clean
+        y = self.clean_curve.adhesion(mu_clean, knobs.polach(pol)) * mu / mu_clean
         return measured_from_true(y, knobs, self.cov_rows)

@@ -1,0 +1,381 @@
+"""Does the model explain the data? Noise without the model, systematic windows, field reach.
+
+The diagnosis compares the final model's residual with the measurement
+noise. The noise is estimated from the data alone (:func:`noise_estimate`):
+the Gasser-Sroka-Jennen-Steinmetz pseudo-residuals of neighbouring rows,
+
+    e_i = (a y_{i-1} + b y_{i+1} - y_i) / sqrt(a^2 + b^2 + 1),
+    a = (t_{i+1} - t_i) / (t_{i+1} - t_{i-1}),  b = 1 - a,
+
+have the noise's variance wherever the signal is locally linear in the row
+coordinate t (cycle, or position x within a pass); their scale is taken
+robustly (median absolute value, then the RMS of those within 4 of it), over
+triples of rows with the same test conditions and no application between
+them. It is valid where the log samples friction faster than friction
+changes, which rig logs (one row per cycle or a few) and surveys (rows a
+few metres apart) do.
+
+Gasser T., Sroka L., Jennen-Steinmetz C. (1986), Residual variance and
+residual pattern in nonlinear regression, Biometrika 73(3), 625-633.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["NoiseEstimate", "noise_estimate", "spike_rows", "systematic_windows", "worse_windows",
+           "field_profiles", "reach", "REACH_TOLERANCE", "conditions_of"]
+
+#: Friction within this of clean counts as returned to clean (the reach metric). [-]
+REACH_TOLERANCE = 0.01
+#: Family-wise false-alarm rate of the systematic windows of one adequate log. [-]
+WINDOW_ALPHA = 0.001
+#: A pseudo-residual beyond this many noise scales is an isolated spike. [-]
+SPIKE_SCALES = 5.0
+_TRIM = 4.0  # pseudo-residuals beyond this many MAD scales are left out of the RMS
+# E[X^2 | |X| <= 4] for a standard normal X: 1 - 8 phi(4) / (2 Phi(4) - 1)
+_TRIM_VARIANCE = 1.0 - 2.0 * _TRIM * math.exp(-0.5 * _TRIM ** 2) / math.sqrt(2 * math.pi) \
+    / math.erf(_TRIM / math.sqrt(2.0))
+
+
+def conditions_of(kind: str) -> tuple:
+    """The test-condition columns of a data kind (creepage, pressure or load, speed)."""
+    return {"twin-disc": ("creepage", "p0", "speed"), "full-scale": ("Q", "creepage", "speed"),
+            "field": ("Q", "creepage", "speed")}[kind]
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """The measurement noise estimated without the model.
+
+    Attributes
+    ----------
+    sigma : float or None
+        Standard deviation of the noise; None when fewer than ``MIN_TRIPLES``
+        triples of rows qualify. [-]
+    triples : int
+        Triples of neighbouring rows used.
+    method : str
+        Which neighbours: ``cycles`` (rigs), ``positions within a pass`` or
+        ``passes at one position`` (field).
+    centre_rows : ndarray of int
+        Row index of each triple's centre.
+    pseudo : ndarray
+        The triples' pseudo-residuals e_i. [-]
+    """
+
+    sigma: float | None
+    triples: int
+    method: str
+    centre_rows: np.ndarray
+    pseudo: np.ndarray
+
+    def as_dict(self) -> dict:
+        return {"sigma": self.sigma, "triples": self.triples, "method": self.method}
+
+
+MIN_TRIPLES = 30
+
+
+def _pseudo(t, y, i):
+    """GSJS pseudo-residuals of the triples centred on rows ``i`` (neighbours i - 1, i + 1)."""
+    t0, t1, t2 = t[i - 1], t[i], t[i + 1]
+    a = (t2 - t1) / (t2 - t0)
+    b = 1.0 - a
+    return (a * y[i - 1] + b * y[i + 1] - y[i]) / np.sqrt(a * a + b * b + 1.0)
+
+
+def _robust_rms(e) -> float:
+    s0 = 1.4826 * float(np.median(np.abs(e)))
+    if s0 == 0.0:
+        return 0.0
+    inner = e[np.abs(e) <= _TRIM * s0]
+    return float(math.sqrt(np.mean(inner ** 2) / _TRIM_VARIANCE))
+
+
+def _applications_up_to(exp) -> np.ndarray:
+    """Number of applications at or before each row's cycle (pass)."""
+    d = exp.data
+    idx = d[exp.index_name]
+    if exp.applications is not None:
+        at = np.sort(np.asarray(exp.applications[exp.index_name], dtype=float))
+        return np.searchsorted(at, idx, side="right")
+    if exp.kind == "field":
+        first = np.concatenate([[True], np.diff(idx) != 0])
+        per_row = (d["applied_mass"] > 0) & first
+    else:
+        per_row = d["applied_mass"] > 0
+    return np.cumsum(per_row)
+
+
+def noise_estimate(exp, y=None, use=None) -> NoiseEstimate:
+    """Noise of the measured adhesion from neighbouring rows (see the module docstring).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The log; its test conditions and applications decide which triples qualify.
+    y : ndarray, optional
+        The values (default ``exp.data["mu"]``). [-]
+    use : ndarray of bool, optional
+        Rows that may take part (default :attr:`Experiment.use`).
+    """
+    d = exp.data
+    y = d["mu"] if y is None else y
+    use = exp.use if use is None else use
+    n = len(y)
+    apps = _applications_up_to(exp)
+    same = np.ones(n - 1, dtype=bool)
+    for c in conditions_of(exp.kind):
+        same &= d[c][1:] == d[c][:-1]
+    ok_pair = same & use[1:] & use[:-1] & np.isfinite(y[1:]) & np.isfinite(y[:-1])
+    families = []
+    if exp.kind == "field":
+        p = d["pass"]
+        along = ok_pair & (p[1:] == p[:-1])
+        i = np.nonzero(along[:-1] & along[1:])[0] + 1
+        families.append(("positions within a pass", d["x"], i))
+        # passes at one position: rows sorted by (x, pass)
+        order = np.lexsort((p, d["x"]))
+        xs, ps, ys = d["x"][order], p[order], y[order]
+        cond = np.ones(n - 1, dtype=bool)
+        for c in conditions_of(exp.kind):
+            v = d[c][order]
+            cond &= v[1:] == v[:-1]
+        u = use[order]
+        pair = (xs[1:] == xs[:-1]) & (ps[1:] == ps[:-1] + 1) & cond & u[1:] & u[:-1] \
+            & (apps[order][1:] == apps[order][:-1]) & np.isfinite(ys[1:]) & np.isfinite(ys[:-1])
+        j = np.nonzero(pair[:-1] & pair[1:])[0] + 1
+        families.append(("passes at one position", (order, ps, ys), j))
+    else:
+        no_app = apps[1:] == apps[:-1]  # no application between the two rows
+        pair = ok_pair & no_app
+        i = np.nonzero(pair[:-1] & pair[1:])[0] + 1
+        families.append(("cycles", d["cycle"], i))
+    best = None
+    for method, coord, i in families:
+        if i.size < MIN_TRIPLES:
+            continue
+        if method == "passes at one position":
+            order, ps, ys = coord
+            e = _pseudo(ps, ys, i)
+            rows = order[i]
+        else:
+            e = _pseudo(coord, y, i)
+            rows = i
+        if best is None or i.size > best[1].size:
+            best = (method, rows, e)
+    if best is None:
+        n_max = max((i.size for _, _, i in families), default=0)
+        return NoiseEstimate(None, int(n_max), "too few neighbouring rows with equal conditions",
+                             np.zeros(0, dtype=np.int64), np.zeros(0))
+    method, rows, e = best
+    return NoiseEstimate(_robust_rms(e), int(e.size), method, rows, e)
+
+
+def spike_rows(noise: NoiseEstimate, n: int) -> np.ndarray:
+    """Rows that are isolated spikes: their pseudo-residual beyond :data:`SPIKE_SCALES` noise
+    scales and at least 1.5 times its neighbours' (a single outlier y_i + o gives e_i = 0.82 o
+    and its neighbours 0.41 o). Boolean mask of ``n`` rows."""
+    out = np.zeros(n, dtype=bool)
+    if noise.sigma is None or noise.sigma == 0.0:
+        return out
+    e, rows = np.abs(noise.pseudo), noise.centre_rows
+    big = e > SPIKE_SCALES * noise.sigma
+    # neighbours in the triple list (the same family, adjacent centres)
+    left = np.concatenate([[0.0], e[:-1]])
+    right = np.concatenate([e[1:], [0.0]])
+    adj_l = np.concatenate([[False], np.abs(np.diff(rows)) == 1])
+    adj_r = np.concatenate([np.abs(np.diff(rows)) == 1, [False]])
+    neigh = np.maximum(np.where(adj_l, left, 0.0), np.where(adj_r, right, 0.0))
+    out[rows[big & (e >= 1.5 * neigh)]] = True
+    return out
+
+
+def _partition(coord, windows=None):
+    """Sort order and window edges: about n/40 windows (5-50) of equal row count, equal
+    coordinates kept in one window."""
+    coord = np.asarray(coord, dtype=float)
+    n = coord.size
+    order = np.argsort(coord, kind="stable")
+    c = coord[order]
+    W = windows or int(np.clip(n // 40, 5, 50))
+    edges = np.linspace(0, n, W + 1).astype(int)
+    edges = np.unique(np.searchsorted(c, c[np.minimum(edges[:-1], n - 1)], side="left"))
+    return order, c, np.append(edges, n)
+
+
+def _z_crit(W, alpha):
+    from scipy import stats
+
+    return float(stats.norm.ppf(1.0 - alpha / (2.0 * W)))
+
+
+def systematic_windows(coord, r, sigma, min_effect, *, windows=None, alpha=WINDOW_ALPHA,
+                       label="cycle") -> list:
+    """Windows of rows where the residual is still systematic.
+
+    The rows, in the order of ``coord``, are cut into windows of equal count
+    (``windows``: n/40 clipped to 5-50). A window is systematic when its mean
+    residual is both significant (|mean| / (sigma / sqrt(rows)) beyond the
+    normal quantile 1 - alpha / (2 windows), Bonferroni: with the default
+    alpha, one adequate log in a thousand shows a window by chance) and practically
+    large (|mean| >= ``min_effect``). Adjacent windows of one sign merge.
+
+    Parameters
+    ----------
+    coord : ndarray
+        Cycle, pass or position of each row.
+    r : ndarray
+        Residual, measured minus model. [-]
+    sigma : float
+        Noise. [-]
+    min_effect : float
+        Smallest mean that matters. [-]
+
+    Returns
+    -------
+    list of dict
+        ``{label: [from, to], "rows": n, "mean": m, "z": z}``.
+    """
+    ok = np.isfinite(r)
+    coord, r = np.asarray(coord, dtype=float)[ok], r[ok]
+    n = r.size
+    if sigma is None or sigma <= 0 or n < 10:
+        return []
+    order, coord, edges = _partition(coord, windows)
+    r = r[order]
+    z_crit = _z_crit(edges.size - 1, alpha)
+    flagged = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b <= a:
+            continue
+        m = float(np.mean(r[a:b]))
+        z = abs(m) / (sigma / math.sqrt(b - a))
+        if z > z_crit and abs(m) >= min_effect:
+            flagged.append([a, b, m])
+    merged = []
+    for a, b, m in flagged:
+        if merged and merged[-1][1] == a and np.sign(merged[-1][2]) == np.sign(m):
+            pa, _, _ = merged[-1]
+            merged[-1] = [pa, b, float(np.mean(r[pa:b]))]
+        else:
+            merged.append([a, b, m])
+    out = []
+    for a, b, m in merged:
+        z = abs(m) / (sigma / math.sqrt(b - a))
+        out.append({label: [float(coord[a]), float(coord[b - 1])], "rows": int(b - a),
+                    "mean": m, "z": float(z)})
+    return out
+
+
+def worse_windows(coord, r_before, r_after, sigma, min_effect, *, alpha=WINDOW_ALPHA,
+                  label="cycle") -> list:
+    """Windows where a model change made the residual systematically worse.
+
+    On the partition of :func:`systematic_windows`: the new mean residual is
+    significant and at least ``min_effect``, and larger in size than before by
+    at least ``min_effect``. A right cause removes misfit without spoiling a
+    region that fitted before; a wrong one bought with the misfit elsewhere
+    (a gain or a steep Polach curve standing in for product far down the track)
+    does not.
+
+    Returns
+    -------
+    list of dict
+        ``{label: [from, to], "rows": n, "before": m0, "after": m1}``.
+    """
+    ok = np.isfinite(r_before) & np.isfinite(r_after)
+    coord = np.asarray(coord, dtype=float)[ok]
+    if sigma is None or sigma <= 0 or coord.size < 10:
+        return []
+    order, c, edges = _partition(coord)
+    r0, r1 = r_before[ok][order], r_after[ok][order]
+    z_crit = _z_crit(edges.size - 1, alpha)
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b <= a:
+            continue
+        m0, m1 = float(np.mean(r0[a:b])), float(np.mean(r1[a:b]))
+        z = abs(m1) / (sigma / math.sqrt(b - a))
+        if z > z_crit and abs(m1) >= min_effect and abs(m1) >= abs(m0) + min_effect:
+            out.append({label: [float(c[a]), float(c[b - 1])], "rows": int(b - a),
+                        "before": m0, "after": m1})
+    return out
+
+
+def reach(x, deficit, tolerance: float = REACH_TOLERANCE):
+    """Where friction has returned to within ``tolerance`` of clean, for good.
+
+    Parameters
+    ----------
+    x : ndarray
+        Positions, increasing. [m]
+    deficit : ndarray
+        Clean friction minus friction at each position (averaged over passes). [-]
+    tolerance : float
+        How close counts as clean. [-]
+
+    Returns
+    -------
+    float or None
+        The first position from which every later deficit is within
+        ``tolerance``; None if the last one is not (the product reaches
+        beyond the survey). [m]
+    """
+    over = np.nonzero(np.abs(deficit) > tolerance)[0]
+    if over.size == 0:
+        return float(x[0])
+    if over[-1] == len(x) - 1:
+        return None
+    return float(x[over[-1] + 1])
+
+
+def field_profiles(exp, y, series: dict, clean: dict, mu_clean: float) -> dict:
+    """Pass-averaged profiles against position and the reach of each series.
+
+    Parameters
+    ----------
+    exp : Experiment
+        The survey.
+    y : ndarray
+        Measured adhesion (NaN where left out). [-]
+    series : dict of ndarray
+        Model predictions per row (``baseline``, ``extended``). [-]
+    clean : dict of ndarray
+        The same models without product (the clean curve at each row). [-]
+    mu_clean : float
+        Clean friction, to express the deficit in friction: Eq. 2 scales the
+        adhesion by mu / mu_clean, so mu = mu_clean y / y_clean. [-]
+
+    Returns
+    -------
+    dict
+        ``x`` and, per series (``measured`` too), the mean adhesion and
+        friction deficit at each position, the residual, and ``reach`` [m]
+        (None: beyond the survey).
+    """
+    x_all = exp.data["x"]
+    use = exp.use & np.isfinite(y)
+    xs, where = np.unique(x_all[use], return_inverse=True)
+    count = np.bincount(where, minlength=xs.size).astype(float)
+
+    def mean(v):
+        return np.bincount(where, v[use], minlength=xs.size) / count
+
+    ref = clean["extended"]
+    out = {"x": xs.tolist(), "rows_per_position": count.astype(int).tolist(),
+           "tolerance": REACH_TOLERANCE, "series": {}}
+    named = {"measured": (y, ref), **{k: (v, clean[k]) for k, v in series.items()}}
+    for name, (v, c) in named.items():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            deficit = mu_clean * (1.0 - np.where(c > 0, v / c, 1.0))
+        d = mean(deficit)
+        out["series"][name] = {"adhesion": mean(v).tolist(), "friction_deficit": d.tolist(),
+                               "reach": reach(xs, d)}
+    for k, v in series.items():
+        out["series"][k]["residual"] = mean(y - v).tolist()
+    return out
