@@ -1,0 +1,244 @@
+"""A diagnosis that knows when it does not know (issue 11).
+
+Blind cases from this suite's own generator (tests/blind_cases.py, written
+from the equations, independently of torcreep.diagnosis), scored: the exact
+set of causes in every case, no false positive in the null and decoy cases,
+``unexplained`` where the effect is outside the candidates, parameters within
+their intervals. Then: the coverage of the 95 % intervals on synthetic truth,
+rotating folds against a creepage schedule aligned with the old fixed blocks,
+the model-free noise estimate, and logs as they come.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import blind_cases as bc  # noqa: E402
+from torcreep.diagnosis.diagnose import diagnose, predictor_for  # noqa: E402
+from torcreep.diagnosis.measured import load_experiment  # noqa: E402
+
+NOISE = 0.005  # measurement noise of the blind logs, unless a case says otherwise [-]
+
+
+def test_generator_reproduces_the_baseline_independently(tmp_path):
+    # The blind generator is a second implementation of the model: without noise and
+    # with an effect switched on through both, it and the diagnosis's predictor agree
+    # to the CSV's 10 significant digits (5e-11 on values ~0.3): a wrong reading in
+    # either would show here, not as a mysterious blind-case failure.
+    for kind, eff, knobs in [
+        ("twin-disc", {"drift": (0.05, 300.0), "exps": (2.0, 0.5), "mass_scale": 0.6},
+         {"drift": 0.05, "drift_cycles": 300.0, "exp_pressure": 2.0, "exp_creepage": 0.5,
+          "mass_scale": 0.6}),
+        ("full-scale", {"falling": (0.5, 1.5), "gain": (1.1, 0.01)},
+         {"polach_A": 0.5, "polach_B": 1.5, "gain": 1.1, "offset": 0.01})]:
+        csv, toml, _, _ = bc.make_rig_case(bc.Case("g", kind, eff, noise=0.0, n=900), tmp_path)
+        exp = load_experiment(csv, toml)
+        np.testing.assert_allclose(predictor_for(exp).predict(knobs), exp.data["mu"], atol=2e-10)
+    csv, toml, _, _ = bc.make_field_case(bc.Case("f", "field", {"wander": 0.4, "drift": (0.04, 15.0)},
+                                                 noise=0.0, covariates=()), tmp_path)
+    exp = load_experiment(csv, toml)
+    np.testing.assert_allclose(predictor_for(exp).predict(
+        {"wander": 0.4, "drift": 0.04, "drift_cycles": 15.0}), exp.data["mu"], atol=2e-10)
+
+
+# --- the blind cases -----------------------------------------------------------------------
+
+def _curvature(x):
+    """A curve of radius 400 m from 60 m to 110 m (1/R in 1/m), tangent elsewhere."""
+    return np.where((x >= 60.0) & (x <= 110.0), 1.0 / 400.0, 0.0)
+
+
+def _step(proto):  # friction dips by 0.02 in cycles 1200-1499: nothing in the candidate list
+    return np.where((proto["cycle"] >= 1200) & (proto["cycle"] < 1500), -0.02, 0.0)
+
+
+def _wave(proto):  # a slow oscillation in cycles (rig vibration), not in any column
+    return 0.012 * np.sin(2 * np.pi * proto["cycle"] / 700.0)
+
+
+def _aligned_schedule(cyc):
+    """Creepage 5 % only in the 3rd, 6th and 9th tenth of the log (the old held-out blocks)."""
+    tenth = (cyc * 10) // cyc.size
+    lv = np.array([0.005, 0.01, 0.02])[(cyc // 100) % 3]
+    return np.where(np.isin(tenth, (2, 5, 8)), 0.05, lv)
+
+
+def _flags_outliers(d, exp):
+    # most injected outliers (|o| >= 0.05 = 10 noise) are flagged by row
+    flagged = {r["row"] for r in d.flagged}
+    injected = {int(i) + 2 for i in exp._outlier_rows}
+    assert len(flagged & injected) >= 0.8 * len(injected), (len(flagged & injected), len(injected))
+
+
+def _lists_dropped(d, exp):
+    assert len(d.dropped) == len(exp.dropped) > 0
+    assert all(r["action"] == "left out of the fit" for r in d.dropped)
+
+
+def _warns_between(d, exp):
+    assert any("falls between logged cycles" in w for w in d.warnings), d.warnings[:3]
+
+
+def _window_at_step(d, exp):
+    # the systematic window is where the step is (cycles 1200-1499)
+    spans = [w["cycle"] for w in d.adequacy["windows"] if "cycle" in w]
+    assert any(a <= 1500 and b >= 1200 for a, b in spans), spans
+
+
+def _far_reach(d, exp):
+    s = d.profiles["series"]
+    measured, extended = s["measured"]["reach"], s["extended"]["reach"]
+    # the product reaches further than any candidate can model: measured reach beyond
+    # the model's by more than 40 m, and windows in position say where
+    assert measured is None or extended is not None and measured > extended + 40.0, (measured,
+                                                                                       extended)
+    assert any("x" in w for w in d.adequacy["windows"])
+
+
+def _level_of(beta, z_ref_truth, col):
+    """The candidate's free level at its own reference z0 (the column's median)."""
+    return lambda exp: beta * (float(np.median(exp.data[col])) - z_ref_truth)
+
+
+C = bc.Case
+CASES = [
+    # null and decoys: no false positive
+    C("null_twin_disc_decoys", "twin-disc", covariates=("temperature", "humidity", "decoy"),
+      seed=1),
+    C("null_full_scale", "full-scale", covariates=("humidity",), seed=2),
+    C("null_field", "field", covariates=("temperature",), seed=3),
+    # one effect each
+    C("gain", "twin-disc", {"gain": (1.15, 0.01)}, {"measurement_gain"},
+      truths={("measurement_gain", "gain"): 1.15, ("measurement_gain", "offset"): 0.01}, seed=4),
+    C("drift", "twin-disc", {"drift": (0.06, 500.0)}, {"clean_friction_drift"},
+      truths={("clean_friction_drift", "drift"): 0.06,
+              ("clean_friction_drift", "drift_cycles"): 500.0}, seed=5),
+    C("mass_scale", "twin-disc", {"mass_scale": 0.4}, {"applied_mass_scale"},
+      truths={("applied_mass_scale", "mass_scale"): 0.4}, seed=6),
+    C("consumption_nonlinearity", "twin-disc", {"exps": (3.0, 0.4)},
+      {"consumption_nonlinearity"},
+      truths={("consumption_nonlinearity", "exp_pressure"): 3.0,
+              ("consumption_nonlinearity", "exp_creepage"): 0.4}, seed=7),
+    C("falling_friction", "full-scale", {"falling": (0.5, 1.5)}, {"falling_friction"},
+      truths={("falling_friction", "polach_A"): 0.5, ("falling_friction", "polach_B"): 1.5},
+      covariates=(), seed=8),
+    # a covariate whose reference (15 degC) is far from the log's mean (25 degC): its own
+    # level takes the offset, no drift or gain beside it
+    C("covariate_with_offset", "twin-disc", {"cov_mu": ("temperature", 0.008, 15.0)},
+      {"covariate:temperature"},
+      truths={("covariate:temperature", "beta"): 0.008,
+              ("covariate:temperature", "level"): _level_of(0.008, 15.0, "temperature")},
+      seed=9),
+    C("covariate_on_consumption", "full-scale", {"cov_cons": ("humidity", 0.03, 60.0)},
+      {"covariate:humidity"},
+      truths={("covariate:humidity", "beta"): 0.03,
+              ("covariate:humidity", "level"): _level_of(0.03, 60.0, "humidity")}, seed=10),
+    # two effects, found one at a time
+    C("gain_and_drift", "twin-disc", {"gain": (1.12, 0.0), "drift": (0.05, 400.0)},
+      {"measurement_gain", "clean_friction_drift"},
+      truths={("measurement_gain", "gain"): 1.12, ("clean_friction_drift", "drift"): 0.05,
+              ("clean_friction_drift", "drift_cycles"): 400.0}, seed=11),
+    # a long log, where a systematic of 0.0005 passes any BIC test: no tiny extra cause
+    C("long_log_no_tiny_extras", "twin-disc", {"drift": (0.04, 3000.0)},
+      {"clean_friction_drift"}, n=12000, noise=0.004,
+      truths={("clean_friction_drift", "drift"): 0.04}, seed=12),
+    C("decoy_follows_time", "twin-disc", {"drift": (0.05, 400.0)}, {"clean_friction_drift"},
+      covariates=("temperature",), fmt={"temperature_ramp": True}, seed=13),
+    # heavy noise, heavy tails
+    C("heavy_noise", "twin-disc", {"gain": (1.25, 0.0)}, {"measurement_gain"}, noise=0.02,
+      truths={("measurement_gain", "gain"): 1.25}, seed=14),
+    C("heavy_tails", "full-scale", {"mass_scale": 0.5}, {"applied_mass_scale"},
+      fmt={"heavy_tails": True}, covariates=(),
+      truths={("applied_mass_scale", "mass_scale"): 0.5}, seed=15),
+    # logs as they come
+    C("outliers_robust_loss", "twin-disc", {"mass_scale": 0.4}, {"applied_mass_scale"},
+      fmt={"outliers": 0.02}, options={"loss": "soft_l1"},
+      truths={("applied_mass_scale", "mass_scale"): 0.4}, check=_flags_outliers, seed=16),
+    C("missing_values", "twin-disc", {"drift": (0.06, 500.0)}, {"clean_friction_drift"},
+      fmt={"missing": {"mu": 0.02, "p0": 0.005, "humidity": 0.005}},
+      options={"drop_missing": True}, check=_lists_dropped,
+      truths={("clean_friction_drift", "drift"): 0.06}, seed=17),
+    C("irregular_with_applications_file", "twin-disc", {"mass_scale": 0.5},
+      {"applied_mass_scale"}, n=3000,
+      fmt={"keep_share": 0.4, "applications_file": True, "weighing": 0.03},
+      check=_warns_between, truths={("applied_mass_scale", "mass_scale"): 0.5}, seed=18),
+    C("time_stamps_semicolons_units", "full-scale", {"falling": (0.5, 1.5)},
+      {"falling_friction"}, covariates=("temperature",),
+      fmt={"index": "time", "delimiter": ";", "decimal_comma": True, "units": True},
+      truths={("falling_friction", "polach_A"): 0.5}, seed=19),
+    C("revolution_counts", "twin-disc", {"exps": (2.0, 0.6)}, {"consumption_nonlinearity"},
+      fmt={"index": "revolutions", "delimiter": "\t"}, covariates=(),
+      truths={("consumption_nonlinearity", "exp_pressure"): 2.0}, seed=20),
+    # the old fixed held-out blocks 3, 6, 9 hold every 5 % creepage row
+    C("schedule_aligned_with_blocks", "full-scale", {"falling": (0.4, 2.0)},
+      {"falling_friction"}, covariates=(), n=3000, fmt={"schedule": _aligned_schedule},
+      truths={("falling_friction", "polach_A"): 0.4, ("falling_friction", "polach_B"): 2.0},
+      seed=21),
+    # effects outside the candidates: "unexplained"
+    C("local_step", "twin-disc", {"additive": _step}, unexplained=True, covariates=(),
+      n=3000, check=_window_at_step, seed=22),
+    C("gain_plus_outside_wave", "twin-disc", {"gain": (1.15, 0.0), "additive": _wave},
+      {"measurement_gain"}, unexplained=True, covariates=(), seed=23),
+    # field surveys
+    C("field_wander", "field", {"wander": 0.4}, {"lateral_wander"}, covariates=(),
+      truths={("lateral_wander", "wander"): 0.4}, seed=24),
+    C("field_gain_with_decoy", "field", {"gain": (1.15, 0.0)}, {"measurement_gain"},
+      covariates=("temperature",), truths={("measurement_gain", "gain"): 1.15}, seed=25),
+    C("field_curvature_per_position", "field", {"cov_mu": ("curvature", -40.0, 0.0)},
+      {"covariate:curvature"}, covariates=("curvature",),
+      fmt={"position_cov": _curvature, "spacing": 2},
+      truths={("covariate:curvature", "beta"): -40.0}, seed=26),
+    C("field_far_reach", "field", {"tail": (5e-5, 300.0)}, unexplained=True, covariates=(),
+      fmt={"length": 300.0, "spacing": 4}, check=_far_reach, seed=27),
+]
+
+
+def _run(case: bc.Case, folder: Path, level=0.999):
+    opts = dict(case.options)
+    drop = opts.pop("drop_missing", False)
+    make = bc.make_field_case if case.kind == "field" else bc.make_rig_case
+    csv, toml, apps, proto = make(case, folder)
+    exp = load_experiment(csv, toml, drop_missing=drop, applications=apps)
+    exp._outlier_rows = proto.get("outlier_rows", [])
+    return exp, diagnose(exp, level=level, **opts)
+
+
+# Scored at 99.9 %: the cases check about 30 parameters against their intervals; at 95 % one
+# or two would fall outside by chance alone (and at 99 % one in four runs of the suite), so
+# the family is held at about 3 % (Bonferroni); the 95 % coverage itself is tested below.
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_blind_case(case, tmp_path):
+    exp, d = _run(case, tmp_path)
+    table = [(c.round, c.name, c.form, round(c.delta_bic, 1), round(c.effect, 4),
+              round(c.share, 2), c.verdict, c.reasons) for c in d.candidates]
+    assert set(d.causes) == set(case.expected), table
+    if case.unexplained:
+        assert d.cause == "unexplained" and d.adequacy["verdict"] == "unexplained", d.adequacy
+    else:
+        assert d.adequacy["verdict"] == "adequate", (d.adequacy, table)
+        assert d.cause == (d.causes[0] if d.causes else "none")
+    for (name, param), truth in case.truths.items():
+        value = truth(exp) if callable(truth) else truth
+        fit = next(a for a in d.accepted if a.name == name)
+        lo, hi = fit.intervals[param]
+        assert lo <= value <= hi, (name, param, value, (lo, hi), fit.params[param])
+    if case.check is not None:
+        case.check(d, exp)
+
+
+def test_blind_cases_cover_every_failure_of_the_issue():
+    names = {c.name for c in CASES}
+    assert len(CASES) >= 20
+    # null/decoy, tiny extras, covariate offset, per-position covariate, far reach,
+    # aligned blocks, local step, NaN, semicolons, time stamps, unlogged applications
+    for must in ("null_twin_disc_decoys", "long_log_no_tiny_extras", "covariate_with_offset",
+                 "field_curvature_per_position", "field_far_reach",
+                 "schedule_aligned_with_blocks", "local_step", "missing_values",
+                 "time_stamps_semicolons_units", "irregular_with_applications_file"):
+        assert must in names
