@@ -200,10 +200,9 @@ def test_ecos_cpp_host_with_libpython_preloaded(fmu_path, tmp_path):
     assert float(rows[-1][col]) == 0.0
     mu = float(rows[-1][header.index("instance::wheel[1].mu[REAL]")])
     assert mu == pytest.approx(0.58, abs=1e-6)
-    # Known upstream limitation (docs/fmu.md): after writing its results the host
-    # may abort while PythonFMU's worker thread finalises the embedded interpreter
-    # (exit status -6/-11). The simulation itself completed, as checked above.
-    assert r.returncode in (0, -6, -11, 134, 139), r.returncode
+    # PythonFMU's exit-order bug (a use-after-free at exit) is ordered away by
+    # torcreep._pythonfmu_exit: the host must exit cleanly.
+    assert r.returncode == 0, r.returncode
 
 
 # --- consistency with the field simulator ---------------------------------------------------
@@ -378,9 +377,7 @@ def test_second_fmu_in_a_fresh_host_after_the_first_folder_is_gone(fmu_path, tmp
         "    s.exitInitializationMode(); s.doStep(0.0, 0.01); s.terminate(); s.freeInstance()\n"
         "    shutil.rmtree(d)\n"
         "    assert 'torcreep' in sys.modules\n"
-        "print('two instances ok', flush=True)\n"
-        "import os\n"
-        "os._exit(0)  # skip interpreter teardown: PythonFMU's known exit race (docs/fmu.md)\n")
+        "print('two instances ok', flush=True)\n")
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
     assert "two instances ok" in r.stdout
@@ -418,14 +415,17 @@ def test_eight_instances_in_one_process_stay_independent(fmu_path):
 def test_huge_finite_inputs_are_accepted_not_fatal():
     # The fast input screen sums the inputs; 1e308 + 1e308 overflows to inf,
     # which must send the step to the exact checks (no problem) rather than fail.
-    from torcreep.sim.rail import RailCoSimulation, RailParameters
+    from torcreep.sim.rail import INPUTS, RailCoSimulation, RailParameters
 
     m = RailCoSimulation(RailParameters(), 2)
-    u = np.zeros((6, 2))
+    u = np.zeros((len(INPUTS), 2))
     u[0] = 80e3
     u[5] = [-1e308, -1e308]
     m.place(u)
-    u[4] = [1e308, 1e308]  # spin: finite, unbounded
+    u[5] = [1e308, 1e308]  # positions: finite, unbounded, forward
     assert m.check_inputs(u) == []
     u[4, 1] = np.nan
     assert m.check_inputs(u) == ["wheel[2].spin = nan is not a finite number"]
+    u[4, 1] = 1e308  # spin: finite but beyond where the model makes sense
+    assert m.check_inputs(u) == [
+        "wheel[2].spin = 1e+308 1/m is outside the accepted range [-1000, 1000] 1/m"]

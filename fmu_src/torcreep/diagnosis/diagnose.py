@@ -1058,8 +1058,8 @@ def _adequacy(exp, opts, noise, base_held, final_held, r_final, r_base, score, u
 def _field_profiles(exp, pred, y, base, extended, accepted):
     chain = [(a.spec, a.values) for a in accepted]
     ext_knobs = knobs_from_fits(chain)
-    clean_base = pred.predict({"mass_scale": 0.0})
-    clean_ext = pred.predict(ext_knobs.merged(mass_scale=0.0))
+    clean_base = pred.predict(clean=True)
+    clean_ext = pred.predict(ext_knobs, clean=True)
     y = np.where(exp.use & np.isfinite(y), y, np.nan)
     return field_profiles(exp, y, {"baseline": base, "extended": extended},
                           {"baseline": clean_base, "extended": clean_ext},

@@ -25,6 +25,7 @@ from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
 from torcreep.physics.tor import clean_friction_drift, rescale_friction
 from torcreep.products.catalogue import get_product
+from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER"]
@@ -76,20 +77,16 @@ class FieldPredictor:
                knobs.cov_consumption)
         if key in self._cache:
             return self._cache[key]
-        sc = self.scenario
-        w = knobs.wander
-        product = dataclasses.replace(self.product, k_transfer=self.product.k_transfer * w)
         mult = None
         for entry in knobs.cov_consumption:
             f = np.broadcast_to(np.exp(covariate_term(entry, self.cov_pass)), (self.P,))
             mult = f if mult is None else mult * f
-        exps = knobs.consumption_exponents
-        sc = dataclasses.replace(
-            sc, product=product,
-            applicator=dataclasses.replace(sc.applicator,
-                                           pickup_efficiency=sc.applicator.pickup_efficiency * w),
-            applied=self.applied * knobs.mass_scale,
-            consumption_exponents=exps, consumption_multiplier=mult)
+        # the mass extensions act through the scenario exactly as in torcreep field;
+        # the friction-level ones (drift, A, B, gain) are applied in predict()
+        ext = Extensions(mass_scale=knobs.mass_scale, wander=knobs.wander,
+                         exp_pressure=knobs.exp_pressure, exp_creepage=knobs.exp_creepage)
+        sc = dataclasses.replace(apply_to_scenario(self.scenario, ext),
+                                 consumption_multiplier=mult)
         res = simulate_field(sc, keep="all", summaries=False)
         mu = res.mu[self.row_pass, self.row_point]
         if len(self._cache) > 64:
@@ -97,11 +94,15 @@ class FieldPredictor:
         self._cache[key] = mu
         return mu
 
-    def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
-        """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
+    def predict(self, knobs: Knobs | dict | None = None, *, clean: bool = False) -> np.ndarray:
+        """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`).
+
+        ``clean``: the same model on clean surfaces (no product), the reference of the
+        reach metric.
+        """
         knobs = Knobs.of(knobs)
         p, pol = self.product, self.scenario.polach
-        mu = self._mu_base(knobs)
+        mu = np.full(len(self.row_pass), pol.mu0) if clean else self._mu_base(knobs)
         mu_clean = np.full(mu.size, pol.mu0)
         if knobs.drift is not None:
             mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs.drift,

@@ -53,8 +53,9 @@ SCENARIOS = {
         33.0, 0.02, {"product": "FM-A", "dose": 2e-4}, 1, _wheel_outputs(1) + _GLOBAL),
     "traction_ramp": Scenario(
         "traction_ramp",
-        "A 4-wheel vehicle (two bogies) in traction at 15 m/s with a longitudinal creepage "
-        "ramp from 0 to 8 %, FM-B applied before every axle (0.1 g).",
+        "A 4-wheel vehicle (two bogies) at 15 m/s with a longitudinal creepage ramp from 0 to "
+        "8 % (cx > 0: the wheels turn slower than they roll, as in braking; Fx < 0 in Kalker's "
+        "sign, docs/fmu.md), FM-B applied before every axle (0.1 g).",
         23.0, 0.02, {"product": "FM-B", "dose": 1e-4}, 4,
         _wheel_outputs(1) + _wheel_outputs(4) + _GLOBAL),
     "curving": Scenario(

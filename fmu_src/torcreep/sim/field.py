@@ -12,12 +12,13 @@ is the plain double loop over the same function, kept for the tests.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from torcreep._validation import check_range
+from torcreep._validation import check_choice, check_range
 from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import POLACH_REPORT, PolachParameters
 from torcreep.physics.tor import (
@@ -31,6 +32,9 @@ from torcreep.products.catalogue import Product
 
 __all__ = ["Applicator", "Traffic", "FieldScenario", "FieldResult", "simulate_field",
            "simulate_field_reference", "application_passes"]
+
+#: Engines of :func:`simulate_field` ("auto": "compiled" where numba is installed).
+ENGINES = ("auto", "compiled", "compiled-libm", "compiled-loop", "diagonal")
 
 
 @dataclass(frozen=True)
@@ -342,10 +346,15 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         Also return per-pass summaries.
     progress : bool
         Show a progress bar (tqdm) on standard error.
-    engine : {"auto", "compiled", "diagonal"}
-        ``compiled``: the plain loop compiled by numba from the library's
-        own physics (:mod:`torcreep.sim._fastloop`); ``diagonal``: numpy, one
-        call per anti-diagonal; ``auto``: compiled where numba is installed.
+    engine : {"auto", "compiled", "compiled-libm", "compiled-loop", "diagonal"}
+        ``compiled``: blocks of passes advanced together as a staircase,
+        compiled by numba from the library's own physics with an exp that
+        vectorises (:mod:`torcreep.sim._wavefront`); ``compiled-libm``: the same
+        with the platform's exp, bit-identical to ``compiled-loop``, the
+        plain double loop compiled (:mod:`torcreep.sim._fastloop`); ``diagonal``:
+        numpy, one call per anti-diagonal, bit-identical to
+        :func:`simulate_field_reference`; ``auto``: ``compiled`` where numba
+        is installed, else ``diagonal``.
 
     Returns
     -------
@@ -360,8 +369,7 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
     (:func:`torcreep.physics.tor.wheel_rail_interaction`) in an order that respects
     its dependencies, and equal :func:`simulate_field_reference`.
     """
-    if engine not in ("auto", "compiled", "diagonal"):
-        raise ValueError(f"engine = {engine!r} is not one of 'auto', 'compiled', 'diagonal'")
+    check_choice("engine", engine, ENGINES)
     if engine == "auto":
         from torcreep.sim import _fastloop  # not imported on the FMU's path (engine="diagonal")
 
@@ -378,7 +386,10 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         from tqdm import tqdm
 
         bar = tqdm(total=P * n, unit="interaction", unit_scale=True, desc="field", leave=False)
-    run = _run_compiled if engine == "compiled" else _run_diagonals
+    run = {"compiled": functools.partial(_run_compiled, build="vector"),
+           "compiled-libm": functools.partial(_run_compiled, build="libm"),
+           "compiled-loop": functools.partial(_run_compiled, build="loop"),
+           "diagonal": _run_diagonals}[engine]
     rail, consumed, carried = run(sc, pre, np.array(kept, dtype=np.int64) - 1, out, summ,
                                   summaries, bar)
     if bar is not None:
@@ -398,21 +409,43 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                        ledger=ledger, **out)
 
 
-def _run_compiled(sc, pre, kept0, out, summ, summaries, bar):
-    from torcreep.sim._fastloop import field_loop
+def _load_engine(engine: str, product) -> None:
+    """Load (or compile) what ``engine`` runs, so that timing a run leaves it out."""
+    if engine == "auto":
+        from torcreep.sim import _fastloop
 
+        engine = "compiled" if _fastloop.available() else "diagonal"
+    if engine in ("compiled", "compiled-libm"):
+        from torcreep.sim import _wavefront
+
+        _wavefront.load("vector" if engine == "compiled" else "libm", product.params)
+
+
+def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
+    block = 1  # passes the kernel advances together
+    if build == "loop":
+        from torcreep.sim._fastloop import field_loop
+    else:
+        from torcreep.sim import _wavefront
+
+        field_loop = functools.partial(_wavefront.wavefront_loop, build)
+        block = _wavefront.LANES
     P, n = sc.traffic.n_passes, sc.n_points
+    # one array layout whatever the traffic (constants are broadcast views): one
+    # compiled signature per kernel, compiled (and cached) once
+    apply, band, m0, f_p, f_c, loaded = (np.ascontiguousarray(pre[k]) for k in
+                                         ("apply", "band", "m0", "f_p", "f_c", "loaded"))
     rail = np.zeros(n)
     acc = np.zeros(4)  # Kahan sums of consumed and carried-off mass
     kptr = 0
-    chunk = max(1, min(P, 2_000_000 // n)) if bar is not None else P
+    # progress: chunks of whole blocks
+    chunk = max(block, min(P, 2_000_000 // n) // block * block) if bar is not None else P
     for j0 in range(0, P, chunk):
         j1 = min(P, j0 + chunk)
-        kptr = field_loop(j0, j1, n, pre["apply"], pre["band"], pre["m0"], pre["f_p"],
-                          pre["f_c"], pre["loaded"], sc.product.params, sc.polach.mu0,
-                          rail, kept0, kptr, out["mu"], out["m_rail"], out["m_wheel"],
-                          summaries, summ["mu_sum"], summ["mu_min"], summ["mu_end"],
-                          summ["consumed_kg"], summ["carried_off_kg"], acc)
+        kptr = field_loop(j0, j1, n, apply, band, m0, f_p, f_c, loaded, sc.product.params,
+                          sc.polach.mu0, rail, kept0, kptr, out["mu"], out["m_rail"],
+                          out["m_wheel"], summaries, summ["mu_sum"], summ["mu_min"],
+                          summ["mu_end"], summ["consumed_kg"], summ["carried_off_kg"], acc)
         if bar is not None:
             bar.update((j1 - j0) * n)
     return rail, float(acc[0]), float(acc[2])
