@@ -221,13 +221,14 @@ def field_truth(proto, effects, position_cov=None):
     # Eq. 8 is linear in mu_clean - mu_TOR at a given mass
     mu = p.mu_TOR + (mu_c - p.mu_TOR) * (mu - p.mu_TOR) / (MU_CLEAN - p.mu_TOR)
     if "tail" in effects:
-        # product reaches far further than R11 carries it (edge liquid on the wheel, issue 10):
-        # an extra mass e(x) = mass x presence x (1 - exp(-x / 30 m)) exp(-x / scale) acts in
-        # Eq. 8: none at the applicator (the edge product is outside the running band there),
-        # most some 50-100 m on, in proportion to the product present at the applicator
-        extra, scale = effects["tail"]
+        # product reaches far further than R11 carries it: edge liquid carried on the wheel
+        # and picked up again where a curve moves the running band (issue 10; the field
+        # finding: not detectable 200 m past the unit, detectable on the curve beyond). An
+        # extra mass e(x) = mass x presence x exp(-((x - centre) / width)^2) acts in Eq. 8,
+        # in proportion to the product present at the applicator (0 clean, 1 saturated)
+        extra, centre, width = effects["tail"]
         presence = (mu_c[:, 0] - mu[:, 0]) / (mu_c[:, 0] - p.mu_TOR)
-        shape = (1.0 - np.exp(-x / 30.0)) * np.exp(-x / scale)
+        shape = np.exp(-((x - centre) / width) ** 2)
         e = extra * presence[:, None] * shape[None, :]
         mu = p.mu_TOR + (mu - p.mu_TOR) * np.exp(-e / p.km)
     A, B = effects.get("falling", (1.0, 1.0))
@@ -353,7 +354,8 @@ def make_rig_case(case: Case, folder: Path):
 
 def make_field_case(case: Case, folder: Path):
     fmt = case.fmt
-    proto = field_protocol(fmt.get("passes", 40), fmt.get("length", 150.0), case.seed)
+    proto = field_protocol(fmt.get("passes", 40), fmt.get("length", 150.0), case.seed,
+                           every=fmt.get("every", 2), dose=fmt.get("dose", 2e-4))
     pos_cov = fmt.get("position_cov")
     mu, x = field_truth(proto, case.effects, pos_cov)
     rng = np.random.default_rng(case.seed + 11)

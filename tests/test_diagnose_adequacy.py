@@ -11,6 +11,7 @@ the model-free noise estimate, and logs as they come.
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 import blind_cases as bc  # noqa: E402
+from torcreep.cli import main  # noqa: E402
 from torcreep.diagnosis.diagnose import diagnose, predictor_for  # noqa: E402
 from torcreep.diagnosis.measured import load_experiment  # noqa: E402
 
@@ -94,10 +96,10 @@ def _window_at_step(d, exp):
 def _far_reach(d, exp):
     s = d.profiles["series"]
     measured, extended = s["measured"]["reach"], s["extended"]["reach"]
-    # the product reaches further than any candidate can model: measured reach beyond
-    # the model's by more than 40 m, and windows in position say where
-    assert measured is None or extended is not None and measured > extended + 40.0, (measured,
-                                                                                       extended)
+    # the product reaches further than any candidate can model (a curve 250-350 m on, past
+    # the model's reach of about 100 m in this survey), and windows in position say where
+    assert extended is not None and (measured is None or measured > extended + 150.0), (
+        measured, extended)
     assert any("x" in w for w in d.adequacy["windows"])
 
 
@@ -194,8 +196,9 @@ CASES = [
       {"covariate:curvature"}, covariates=("curvature",),
       fmt={"position_cov": _curvature, "spacing": 2},
       truths={("covariate:curvature", "beta"): -40.0}, seed=26),
-    C("field_far_reach", "field", {"tail": (5e-5, 300.0)}, unexplained=True, covariates=(),
-      fmt={"length": 300.0, "spacing": 4}, check=_far_reach, seed=27),
+    C("field_far_reach", "field", {"tail": (1e-4, 300.0, 50.0)}, unexplained=True, covariates=(),
+      fmt={"length": 400.0, "spacing": 5, "dose": 5e-5, "every": 4}, check=_far_reach,
+      seed=27),
 ]
 
 
@@ -242,3 +245,216 @@ def test_blind_cases_cover_every_failure_of_the_issue():
                  "schedule_aligned_with_blocks", "local_step", "missing_values",
                  "time_stamps_semicolons_units", "irregular_with_applications_file"):
         assert must in names
+
+
+# --- honest uncertainty -------------------------------------------------------------------
+
+def _coverage(kind, effects, name, truth, n, runs, seed0):
+    """Share of ``runs`` seeded logs whose 95 % profile interval holds each true parameter."""
+    from torcreep.diagnosis.candidates import named_candidates
+    from torcreep.diagnosis.diagnose import fit_extensions
+
+    spec = next(s for s in named_candidates() if s.name == name)
+    with_truth = bc.Case("coverage", kind, effects, noise=0.0, n=n, covariates=(),
+                         fmt={"every": 200}, seed=seed0)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        csv, toml, _, _ = bc.make_rig_case(with_truth, Path(tmp))
+        exp = load_experiment(csv, toml)
+    pred = predictor_for(exp)  # one predictor: its caches serve every run
+    clean = exp.data["mu"].copy()
+    hits = np.zeros(len(truth))
+    for k in range(runs):
+        y = clean + np.random.default_rng(seed0 * 1000 + k).normal(0.0, NOISE, clean.size)
+        ((_, _, _, intervals),) = fit_extensions(pred, y, [spec], level=0.95)
+        hits += [lo <= t <= hi for t, (lo, hi) in zip(truth, intervals)]
+    return hits / runs
+
+
+@pytest.mark.parametrize("name,effects,truth", [
+    # nonlinear in drift_cycles: the profile, not the Wald interval, is what should cover
+    ("clean_friction_drift", {"drift": (0.05, 300.0)}, (0.05, 300.0)),
+    # the mass scale acts through the saturating Eq. 3, 4 and 8
+    ("applied_mass_scale", {"mass_scale": 0.5}, (0.5,)),
+])
+def test_95_percent_intervals_cover_the_truth(name, effects, truth):
+    # 100 seeded 600-cycle twin-disc logs each. A calibrated 95 % interval covers in
+    # 95 of 100 (binomial sd 2.2): the issue's band 90-99 leaves 2.3 sd below and 1.8 above.
+    cover = _coverage("twin-disc", effects, name, truth, n=600, runs=100, seed0=5)
+    for c in cover:
+        assert 0.90 <= c <= 0.99, cover
+
+
+def test_rotating_folds_where_the_schedule_aligns_with_the_old_blocks(tmp_path):
+    import torcreep.diagnosis.diagnose as dg
+    from torcreep.diagnosis.candidates import named_candidates
+
+    case = bc.Case("aligned", "full-scale", {"falling": (0.4, 2.0)}, n=3000, covariates=(),
+                   fmt={"schedule": _aligned_schedule}, seed=22)
+    csv, toml, _, _ = bc.make_rig_case(case, tmp_path)
+    exp = load_experiment(csv, toml)
+    cx = exp.data["creepage"]
+    # the old split: blocks 3, 6, 9 held out, and with them every row at 5 % creepage
+    held = dg.block_split(len(cx))
+    assert not np.any(~held & (cx == 0.05))
+    # rotating folds: ten contiguous blocks, each held out once, together every row
+    folds = dg.rotating_folds(exp)
+    assert sorted(set(folds)) == list(range(10))
+    assert np.all(np.diff(folds) >= 0) and np.all(np.bincount(folds) == 300)
+    # every fold's held-out creepage, load and speed occur in its training rows
+    assert dg.fold_coverage(exp, folds) == []
+    d = diagnose(exp)
+    assert d.causes == ["falling_friction"] and d.adequacy["verdict"] == "adequate"
+    fit = d.accepted[0]
+    for p, truth in (("polach_A", 0.4), ("polach_B", 2.0)):
+        lo, hi = fit.intervals[p]
+        assert lo <= truth <= hi, (p, truth, (lo, hi))
+    # the old split could not use the 5 % rows: its A is several times less certain
+    spec = next(s for s in named_candidates() if s.name == "falling_friction")
+    y = exp.data["mu"]
+    base_bic = dg._bic(float(np.sum((dg.predictor_for(exp).predict() - y)[~held] ** 2)),
+                       int((~held).sum()), 0)
+    old = dg._fit(dg.predictor_for(exp), y, ~held, held, [], spec, base_bic)
+    assert old.params["polach_A"][1] > 3.0 * fit.params["polach_A"][1]
+
+
+def test_fold_coverage_names_a_condition_only_one_block_has(tmp_path):
+    import torcreep.diagnosis.diagnose as dg
+
+    def once(cyc):  # 5 % creepage in the 4th tenth only
+        return np.where((cyc * 10) // cyc.size == 3, 0.05, 0.01)
+
+    case = bc.Case("once", "twin-disc", {}, n=1000, covariates=(), fmt={"schedule": once})
+    csv, toml, _, _ = bc.make_rig_case(case, tmp_path)
+    exp = load_experiment(csv, toml)
+    problems = [c for c in dg.fold_coverage(exp, dg.rotating_folds(exp))
+                if c["condition"] == "creepage"]
+    assert [c["message"] for c in problems] == [
+        "fold 4 (cycles 300-399): creepage 0.05 (100 rows) occurs in no training row: its "
+        "prediction is an extrapolation"]
+    d = diagnose(exp, intervals=False)
+    assert any("fold 4 (cycles 300-399): creepage 0.05" in m for m in d.as_dict()["fold_coverage"])
+
+
+# --- the noise and the clean curve ---------------------------------------------------------
+
+@pytest.mark.parametrize("kind,sigma", [("twin-disc", 0.005), ("full-scale", 0.02)])
+def test_noise_estimate_without_the_model(tmp_path, kind, sigma):
+    # The model's signal jumps at every application and condition change; the estimate
+    # uses neighbouring rows with equal conditions and no application between them.
+    # 2400 rows: the robust scale's relative standard error is about 2 %, so 8 %.
+    from torcreep.diagnosis.adequacy import noise_estimate
+
+    case = bc.Case("n", kind, {"mass_scale": 0.6}, noise=sigma, covariates=(), seed=30)
+    csv, toml, _, _ = bc.make_rig_case(case, tmp_path)
+    est = noise_estimate(load_experiment(csv, toml))
+    assert est.sigma == pytest.approx(sigma, rel=0.08) and est.method == "cycles"
+    assert est.triples > 2000
+
+
+def test_noise_estimate_of_a_survey_and_too_few_rows(tmp_path):
+    from torcreep.diagnosis.adequacy import noise_estimate
+
+    case = bc.Case("f", "field", {}, noise=0.008, covariates=(), seed=31)
+    csv, toml, _, _ = bc.make_field_case(case, tmp_path)
+    est = noise_estimate(load_experiment(csv, toml))
+    assert est.sigma == pytest.approx(0.008, rel=0.1)  # 960 triples: 2-3 % standard error
+    assert est.method == "positions within a pass"
+    (tmp_path / "s.csv").write_text("cycle,mu,creepage,p0,speed,applied_mass\n"
+                                    + "".join(f"{i},0.5,0.01,1.5e9,0.98,0\n" for i in range(10)))
+    (tmp_path / "s.toml").write_text('kind = "twin-disc"\nproduct = "FM-A"\n')
+    small = noise_estimate(load_experiment(tmp_path / "s.csv", tmp_path / "s.toml"))
+    assert small.sigma is None and small.triples == 8
+
+
+def test_spikes_are_found_without_the_model():
+    from torcreep.diagnosis.adequacy import noise_estimate, spike_rows
+    from torcreep.diagnosis.measured import Experiment
+
+    rng = np.random.default_rng(3)
+    n = 1000
+    y = 0.3 + 0.05 * np.sin(np.arange(n) / 80.0) + rng.normal(0, 0.004, n)
+    y[[100, 500, 501, 900]] += [0.05, -0.06, 0.0, 0.08]  # 12-20 noise: spikes
+    data = {"cycle": np.arange(n, dtype=float), "mu": y, "creepage": np.full(n, 0.01),
+            "p0": np.full(n, 1.5e9), "speed": np.full(n, 0.98), "applied_mass": np.zeros(n)}
+    exp = Experiment("twin-disc", {}, data, [])
+    est = noise_estimate(exp)
+    assert est.sigma == pytest.approx(0.004, rel=0.1)
+    assert list(np.nonzero(spike_rows(est, n))[0]) == [100, 500, 900]
+
+
+def test_clean_curve_equals_polach_for_longitudinal_creepage():
+    # The diagnosis's fast clean curve against the library's general Polach force
+    # (spin and lateral creepage zero): the same formulas, so round-off only (1e-12).
+    from torcreep.diagnosis._clean import LongitudinalCleanCurve
+    from torcreep.physics.creep import adhesion_coefficient, tor_creep_force_vec
+    from torcreep.physics.polach import PolachParameters
+
+    rng = np.random.default_rng(0)
+    n = 500
+    Q = rng.uniform(5e3, 1.2e5, n)
+    a = rng.uniform(2e-3, 8e-3, n)
+    b = a * rng.choice([0.5, 1.0, 1.6], n)
+    v = rng.uniform(0.0, 30.0, n)
+    cx = rng.uniform(-0.08, 0.08, n)
+    cx[:5] = 0.0
+    mu = rng.uniform(0.2, 0.7, n)
+    for A, B in ((1.0, 1.0), (0.4, 2.5)):
+        pol = PolachParameters(0.5, 0.85, 0.7, A, B)
+        curve = LongitudinalCleanCurve(Q, v, cx, a, b, 210e9, 0.3)
+        import dataclasses
+
+        Fx, Fy = tor_creep_force_vec(Q, v, cx, 0.0, 0.0, mu, a, b, 210e9, 0.3,
+                                     dataclasses.replace(pol, mu0=mu))
+        np.testing.assert_allclose(curve.adhesion(mu, pol), adhesion_coefficient(Fx, Fy, Q),
+                                   rtol=1e-12, atol=1e-15)
+
+
+# --- the report ---------------------------------------------------------------------------
+
+def test_report_rounds_keep_their_own_values_and_say_why_candidates_fail(tmp_path):
+    import json
+
+    case = next(c for c in CASES if c.name == "gain_and_drift")
+    csv, toml, _, _ = bc.make_rig_case(case, tmp_path)
+    out = tmp_path / "d"
+    assert main(["diagnose", str(csv), "--meta", str(toml), "--out", str(out)]) == 0
+    js = json.loads((out / "diagnosis.json").read_text())
+    first = js["causes"][0]
+    round1 = next(c for c in js["candidates"] if c["round"] == 1 and c["name"] == first)
+    final = next(e for e in js["extensions"] if e["name"] == first)
+    # the bug: the round-1 row showed the final jointly refitted values (one object changed
+    # later); now the round keeps what it fitted, the accepted copy the final values
+    assert round1["verdict"] == "accepted"
+    p = next(iter(final["params"]))
+    assert round1["params"][p]["value"] != final["params"][p]
+    assert js["adequacy"]["verdict"] == "adequate" and js["cause"] == first
+    assert set(js["adequacy"]) >= {"noise", "rmse_over_noise_before", "rmse_over_noise_after",
+                                   "windows", "baseline_adequate"}
+    report = (out / "report.md").read_text()
+    for heading in ("## Adequacy", "## Candidates", "## Accepted extensions",
+                    "## Rejected candidates and why", "## Fold coverage"):
+        assert heading in report
+    assert "**Verdict: adequate**" in report
+    assert re.search(r"- round 3, `applied_mass_scale`: ΔBIC [-0-9.]+ does not pass -10", report)
+    model = (out / "model.toml").read_text()
+    assert 'verdict = "adequate"' in model and "[simulation]" in model and "drift_cycles" in model
+
+
+def test_field_report_has_profiles_and_the_reach(tmp_path):
+    import json
+
+    case = next(c for c in CASES if c.name == "field_far_reach")
+    csv, toml, _, _ = bc.make_field_case(case, tmp_path)
+    out = tmp_path / "d"
+    assert main(["diagnose", str(csv), "--meta", str(toml), "--out", str(out),
+                 "--no-intervals"]) == 0
+    report = (out / "report.md").read_text()
+    assert "per 1000 passes" in report and "passs" not in report
+    assert "## Profiles against position" in report and "![profiles.png](profiles.png)" in report
+    assert "**Cause: `unexplained`**" in report and "**Verdict: unexplained**" in report
+    assert (out / "profiles.png").stat().st_size > 10_000
+    pr = json.loads((out / "diagnosis.json").read_text())["profiles"]
+    assert set(pr["series"]) == {"measured", "baseline", "extended"}
+    assert len(pr["x"]) == len(pr["series"]["measured"]["friction_deficit"]) == 28

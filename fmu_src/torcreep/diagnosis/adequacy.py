@@ -22,7 +22,7 @@ residual pattern in nonlinear regression, Biometrika 73(3), 625-633.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +65,10 @@ class NoiseEstimate:
         Row index of each triple's centre.
     pseudo : ndarray
         The triples' pseudo-residuals e_i. [-]
+    left_rows, right_rows : ndarray of int
+        Row index of each triple's neighbours.
+    weights : ndarray, shape (triples, 2)
+        a, b of each triple.
     """
 
     sigma: float | None
@@ -72,6 +76,15 @@ class NoiseEstimate:
     method: str
     centre_rows: np.ndarray
     pseudo: np.ndarray
+    left_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    right_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    weights: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def pseudo_of(self, v) -> np.ndarray:
+        """The same triples' pseudo-residuals of another per-row quantity ``v``."""
+        a, b = self.weights[:, 0], self.weights[:, 1]
+        return (a * v[self.left_rows] + b * v[self.right_rows] - v[self.centre_rows]) \
+            / np.sqrt(a * a + b * b + 1.0)
 
     def as_dict(self) -> dict:
         return {"sigma": self.sigma, "triples": self.triples, "method": self.method}
@@ -80,11 +93,17 @@ class NoiseEstimate:
 MIN_TRIPLES = 30
 
 
-def _pseudo(t, y, i):
-    """GSJS pseudo-residuals of the triples centred on rows ``i`` (neighbours i - 1, i + 1)."""
+def _weights(t, i):
+    """GSJS weights a, b of the triples centred on positions ``i`` (neighbours i - 1, i + 1)."""
     t0, t1, t2 = t[i - 1], t[i], t[i + 1]
     a = (t2 - t1) / (t2 - t0)
-    b = 1.0 - a
+    return np.column_stack([a, 1.0 - a])
+
+
+def _pseudo(t, y, i):
+    """GSJS pseudo-residuals of the triples centred on rows ``i`` (neighbours i - 1, i + 1)."""
+    w = _weights(t, i)
+    a, b = w[:, 0], w[:, 1]
     return (a * y[i - 1] + b * y[i + 1] - y[i]) / np.sqrt(a * a + b * b + 1.0)
 
 
@@ -162,28 +181,34 @@ def noise_estimate(exp, y=None, use=None) -> NoiseEstimate:
         if method == "passes at one position":
             order, ps, ys = coord
             e = _pseudo(ps, ys, i)
-            rows = order[i]
+            rows, left, right, w = order[i], order[i - 1], order[i + 1], _weights(ps, i)
         else:
             e = _pseudo(coord, y, i)
-            rows = i
+            rows, left, right, w = i, i - 1, i + 1, _weights(coord, i)
         if best is None or i.size > best[1].size:
-            best = (method, rows, e)
+            best = (method, rows, e, left, right, w)
     if best is None:
         n_max = max((i.size for _, _, i in families), default=0)
         return NoiseEstimate(None, int(n_max), "too few neighbouring rows with equal conditions",
                              np.zeros(0, dtype=np.int64), np.zeros(0))
-    method, rows, e = best
-    return NoiseEstimate(_robust_rms(e), int(e.size), method, rows, e)
+    method, rows, e, left, right, w = best
+    return NoiseEstimate(_robust_rms(e), int(e.size), method, rows, e, left, right, w)
 
 
-def spike_rows(noise: NoiseEstimate, n: int) -> np.ndarray:
+def spike_rows(noise: NoiseEstimate, n: int, r=None) -> np.ndarray:
     """Rows that are isolated spikes: their pseudo-residual beyond :data:`SPIKE_SCALES` noise
     scales and at least 1.5 times its neighbours' (a single outlier y_i + o gives e_i = 0.82 o
-    and its neighbours 0.41 o). Boolean mask of ``n`` rows."""
+    and its neighbours 0.41 o). Boolean mask of ``n`` rows.
+
+    With ``r`` (a residual, measured minus a model) the pseudo-residuals are those of ``r``
+    on the same triples: where the signal itself bends sharply (friction recovering in the
+    first metres behind the applicator) a model follows the bend and only a real spike is
+    left. The noise scale stays the model-free one."""
     out = np.zeros(n, dtype=bool)
     if noise.sigma is None or noise.sigma == 0.0:
         return out
-    e, rows = np.abs(noise.pseudo), noise.centre_rows
+    e = np.abs(noise.pseudo if r is None else noise.pseudo_of(r))
+    rows = noise.centre_rows
     big = e > SPIKE_SCALES * noise.sigma
     # neighbours in the triple list (the same family, adjacent centres)
     left = np.concatenate([[0.0], e[:-1]])

@@ -122,7 +122,7 @@ from torcreep.sim.twindisc import mass_history
 __all__ = ["BIC_THRESHOLD", "MIN_SHARE", "MIN_EFFECT", "ADEQUACY_RATIO", "FOLDS", "LOSSES",
            "CandidateSpec", "CANDIDATES", "DiagnoseOptions", "RepeatedContactPredictor",
            "predictor_for", "FitResult", "Diagnosis", "diagnose", "block_split",
-           "rotating_folds", "fold_coverage"]
+           "rotating_folds", "fold_coverage", "fit_extensions", "profile_intervals"]
 
 
 class RepeatedContactPredictor:
@@ -539,7 +539,6 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
     _, w = _rho((r / problem.f_scale) ** 2, problem.loss)
     sw = np.sqrt(w)
     out = np.full(full.size, np.nan)
-    fold_x = []
     for k in range(int(folds.max()) + 1):
         held = folds == k
         tr = use & ~held
@@ -566,10 +565,8 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
                 break
             delta = 0.25 * delta
         else:
-            pk, xk = full, x
-        fold_x.append(xk)
+            pk = full
         out[held] = np.where(np.isfinite(pk[held]), pk[held], full[held])
-    problem.last_fold_x = np.array(fold_x)
     return out
 
 
@@ -821,13 +818,13 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     noise = noise_estimate(exp, y_raw, use)
     sigma = noise.sigma
     noise2 = sigma ** 2 if sigma else None
-    spikes = spike_rows(noise, n) & use
-    score = use & ~spikes
     folds = rotating_folds(exp, opts.folds)
     coverage = fold_coverage(exp, folds)
     base = pred.predict()
     if not np.all(np.isfinite(base)):
         raise ValueError("the baseline simulation gave non-finite values; check the meta file")
+    spikes = spike_rows(noise, n, y - base) & use
+    score = use & ~spikes
     f_scale = ROBUST_SCALES * sigma if (opts.loss != "linear" and sigma) else 1.0
     if opts.loss != "linear" and not sigma:
         f_scale = ROBUST_SCALES * float(np.std(y[use] - base[use]))
@@ -1188,6 +1185,62 @@ def profile_intervals(problem: _Problem, chain, x_hat, lo, hi, se, level=0.95, i
                 t = x_hat[j] + side * min(d_new, abs(bound - x_hat[j]))
             ends.append(float(t if end is None else end))
         out.append((min(ends), max(ends)))
+    return out
+
+
+def fit_extensions(pred, y, specs, *, level: float = 0.95, loss: str = "linear",
+                   f_scale: float = 1.0, rows=None) -> list:
+    """Fit extensions jointly on every row and give their profile-likelihood intervals.
+
+    What the diagnosis does with the extensions it accepts, for a known list:
+    each spec is fitted from its near start, far start and grid start
+    (refitting the ones before it), then every parameter's profile interval
+    is taken at ``level`` (:func:`profile_intervals`, no widening).
+
+    Parameters
+    ----------
+    pred : predictor
+        :class:`RepeatedContactPredictor` or :class:`~torcreep.diagnosis.field.FieldPredictor`.
+    y : ndarray
+        Measured adhesion. [-]
+    specs : list of CandidateSpec
+        The extensions, fitted in this order.
+    level : float
+        Confidence level. [-]
+    loss, f_scale : str, float
+        least_squares' loss and its scale. [-], [-]
+    rows : ndarray of bool, optional
+        Rows to use (default: every finite ``y``).
+
+    Returns
+    -------
+    list of (spec, values, stderr, intervals)
+        ``intervals`` a list of (low, high), one per parameter.
+    """
+    y = np.asarray(y, dtype=float)
+    use = np.isfinite(y) if rows is None else np.asarray(rows, dtype=bool) & np.isfinite(y)
+    yy = np.where(use, y, 0.0)
+    problem = _Problem(pred, yy, use, use, np.full(y.size, -1), loss, f_scale)
+    chain: list = []
+    fit = None
+    base = pred.predict()
+    for spec in specs:
+        fit = _fit(pred, yy, use, np.zeros_like(use), chain, spec,
+                   _bic(problem.cost((base - yy)[use]), int(use.sum()), 0), problem=problem)
+        if not fit.success:
+            raise RuntimeError(f"{spec.name}: {fit.message}")
+        chain = [(s, v) for s, v, _ in fit.joint] + [(spec, fit.values)]
+    x = np.array(fit.x_all)
+    lo = np.concatenate([np.array(s.lower, dtype=float) for s, _ in chain])
+    hi = np.concatenate([np.array(s.upper, dtype=float) for s, _ in chain])
+    se = np.concatenate([np.array(e, dtype=float) for _, _, e in fit.joint]
+                        + [np.array([e for _, e in fit.params.values()])])
+    ivals = profile_intervals(problem, chain, x, lo, hi, se, level)
+    out, i = [], 0
+    for spec, values in chain:
+        k = len(spec.params)
+        out.append((spec, values, tuple(se[i:i + k]), ivals[i:i + k]))
+        i += k
     return out
 
 
