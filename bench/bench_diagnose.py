@@ -1,34 +1,91 @@
-"""Diagnosis of a 50 000-row twin-disc log (goal: within 60 s on the 2-core target).
+"""Diagnosis of a 50 000-row twin-disc log (goal: within 10 s on the 2-core target).
 
-    python bench/bench_diagnose.py [--rows 50000]
+    python bench/bench_diagnose.py [--rows 50000] [--repeat 1]
+
+Prints wall and CPU seconds for one process and for the default (two processes
+for logs of 20 000 rows or more), and where the time goes: the clean Polach
+curve with its per-row constants computed once (Kalker's c11 once per distinct
+a/b) against the general vectorised force, the contact-mass cache, and BLAS
+held to one thread while fitting. Wall times depend on what else the machine
+runs; CPU seconds of one process do not, much.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import time
+import warnings
 
-from torcreep.diagnosis.diagnose import diagnose
+import numpy as np
+
+from torcreep.diagnosis.diagnose import RepeatedContactPredictor, diagnose
 from torcreep.diagnosis.synthetic import make_experiment
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the fitting workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _per_call(f, repeat=20):
+    f()
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        f()
+    return (time.perf_counter() - t0) / repeat * 1e3
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rows", type=int, default=50_000)
+    ap.add_argument("--repeat", type=int, default=1, help="diagnoses per configuration (best kept)")
     args = ap.parse_args()
+    warnings.simplefilter("ignore")
     t0 = time.perf_counter()
     exp = make_experiment("twin-disc", {"drift": 0.06, "drift_cycles": 8000.0}, 0.005, seed=2,
                           n=args.rows, covariates=("temperature", "humidity"))
-    t1 = time.perf_counter()
-    fits = []
-    d = diagnose(exp, progress=fits.append)
-    t2 = time.perf_counter()
-    print(f"twin-disc log, {args.rows} rows, 2 covariates, hidden effect clean_friction_drift")
-    print(f"{'step':<28}{'seconds':>10}")
-    print(f"{'make the synthetic log':<28}{t1 - t0:>10.2f}")
-    print(f"{'diagnose (' + str(len(fits)) + ' fits)':<28}{t2 - t1:>10.2f}")
-    print(f"cause: {d.cause}; held-out RMSE {d.baseline_heldout_rmse:.5f} -> "
-          f"{d.extended_heldout_rmse:.5f} (goal: diagnosis within 60 s)")
+    t_make = time.perf_counter() - t0
+    print(f"twin-disc log, {args.rows} rows, 2 covariates, hidden effect clean_friction_drift; "
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+    print(f"{'step':<44}{'wall s':>9}{'cpu s':>9}")
+    print(f"{'make the synthetic log':<44}{t_make:>9.2f}")
+    results = {}
+    for label, workers in (("diagnose, one process", 1), ("diagnose, default (two processes)", None)):
+        best = None
+        for _ in range(args.repeat):
+            fits = []
+            w0, c0 = time.perf_counter(), _cpu()
+            d = diagnose(exp, progress=fits.append, workers=workers)
+            wall, cpu = time.perf_counter() - w0, _cpu() - c0
+            if best is None or wall < best[0]:
+                best = (wall, cpu, d, len(fits))
+        results[label] = best
+        print(f"{label + ' (' + str(best[3]) + ' fits)':<44}{best[0]:>9.2f}{best[1]:>9.2f}")
+    d = results["diagnose, default (two processes)"][2]
+    pred = RepeatedContactPredictor(exp)
+    mu_c = np.full(len(exp), 0.6)
+    from torcreep.sim.twindisc import clean_adhesion
+
+    general = _per_call(lambda: clean_adhesion(pred.cx, pred.Q, pred.a, pred.b, pred.v, mu_c,
+                                               pred.polach, 210e9, 0.3), 5)
+    fast = _per_call(lambda: pred.clean_curve.adhesion(mu_c, pred.polach))
+    cached = _per_call(lambda: pred.predict({"drift": 0.05, "drift_cycles": 100.0}))
+    fresh = _per_call(lambda: (pred._mass_cache.clear(), pred._clean_cache.clear(),
+                               pred.predict({"mass_scale": 1.3})), 10)
+    print()
+    print(f"{'one prediction of the log':<44}{'ms':>9}")
+    print(f"{'clean curve, general force (per-row Kalker)':<44}{general:>9.2f}")
+    print(f"{'clean curve, per-row constants once':<44}{fast:>9.2f}")
+    print(f"{'predict, contact mass from the cache':<44}{cached:>9.2f}")
+    print(f"{'predict, nothing cached':<44}{fresh:>9.2f}")
+    wall = results["diagnose, default (two processes)"][0]
+    print()
+    print(f"cause: {d.cause}; verdict {d.adequacy['verdict']}; held-out RMSE "
+          f"{d.baseline_heldout_rmse:.5f} -> {d.extended_heldout_rmse:.5f}; "
+          f"{'within' if wall <= 10.0 else 'OVER'} the 10 s goal ({wall:.1f} s)")
 
 
 if __name__ == "__main__":

@@ -458,3 +458,17 @@ def test_field_report_has_profiles_and_the_reach(tmp_path):
     pr = json.loads((out / "diagnosis.json").read_text())["profiles"]
     assert set(pr["series"]) == {"measured", "baseline", "extended"}
     assert len(pr["x"]) == len(pr["series"]["measured"]["friction_deficit"]) == 28
+
+
+def test_two_fitting_processes_give_the_same_diagnosis(tmp_path):
+    # large logs are fitted in two processes; the numbers must not depend on it
+    case = bc.Case("two", "twin-disc", {"gain": (1.1, 0.0)}, n=800, covariates=("humidity",))
+    csv, toml, _, _ = bc.make_rig_case(case, tmp_path)
+    exp = load_experiment(csv, toml)
+    one, two = diagnose(exp, workers=1), diagnose(exp, workers=2)
+    assert one.causes == two.causes == ["measurement_gain"]
+    import json  # NaN (the share of a reference fit) compares equal as text
+
+    assert json.dumps([c.as_dict() for c in one.candidates]) == \
+        json.dumps([c.as_dict() for c in two.candidates])
+    assert one.accepted[0].intervals == two.accepted[0].intervals

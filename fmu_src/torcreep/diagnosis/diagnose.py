@@ -538,30 +538,36 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
     r = np.where(use, full - y, 0.0)
     _, w = _rho((r / problem.f_scale) ** 2, problem.loss)
     sw = np.sqrt(w)
+    A_all = J * sw[:, None]
+    b_all = -r * sw
+    H_all = A_all[use].T @ A_all[use]  # each fold's system: all used rows minus its own
+    g_all = A_all[use].T @ b_all[use]
+    cost_all = problem.cost(r[use])
     out = np.full(full.size, np.nan)
     for k in range(int(folds.max()) + 1):
         held = folds == k
+        mine = held & use
         tr = use & ~held
         if not held.any() or not tr.any():
             continue
-        A = J[tr] * sw[tr, None]
-        b = -r[tr] * sw[tr]
+        A, b = A_all[mine], b_all[mine]
+        H = H_all - A.T @ A
+        g = g_all - A.T @ b
         # Levenberg-Marquardt damping 1e-3 of the diagonal: parameters the training rows
         # cannot tell apart (two levels, a flat saturated direction) do not run away
-        H = A.T @ A
-        g = A.T @ b
         D = np.diag(np.maximum(np.diag(H), 1e-300))
         try:
             delta = np.linalg.solve(H + 1e-3 * D, g)
         except np.linalg.LinAlgError:
             delta = np.zeros_like(x)
-        cost0 = problem.cost(r[tr])
+        cost0 = cost_all - problem.cost(r[mine])
         for _ in range(3):  # a step must not raise the fold's own training cost
             xk = np.clip(x + delta, lo, hi)
             with np.errstate(all="ignore"):
                 pk = pred.predict(knobs_from_fits(_split(chain, xk)))
-            ok = np.all(np.isfinite(pk[tr])) and problem.cost(pk[tr] - y[tr]) <= cost0 * (1 + 1e-9)
-            if ok:
+                rk = pk - y
+                cost_k = problem.cost(rk[use]) - problem.cost(rk[mine])
+            if np.isfinite(cost_k) and cost_k <= cost0 * (1 + 1e-9) + 1e-300:
                 break
             delta = 0.25 * delta
         else:

@@ -87,6 +87,8 @@ def _figures(exp, d: Diagnosis, folder: Path) -> list:
         styles = {"measured": dict(color="grey", marker=".", ls="none"),
                   "baseline": dict(color="tab:red"), "extended": dict(color="tab:blue")}
         for name, s in pr["series"].items():
+            if name == "extended" and not d.accepted:
+                continue  # the same as the baseline
             axes[0].plot(x, s["friction_deficit"], label=f"{name} (reach "
                          f"{_reach_text(s['reach'], x)})", **styles[name])
             if "residual" in s:
@@ -199,7 +201,8 @@ def _report(exp, d: Diagnosis, figures) -> str:
         if c.success and missed:
             flags.append(f"{' and '.join(missed)} start alone did not reach it")
         verdict = f"**{c.verdict}**" if c.verdict == "accepted" else c.verdict
-        share = "-" if not math.isfinite(c.share) else f"{100 * c.share:.0f} %"
+        share = "-" if not math.isfinite(c.share) else ("< 0" if c.share < 0 else
+                                                         f"{100 * c.share:.0f} %")
         lines.append(f"| {c.round} | {c.name} | {c.form or '-'} | {c.delta_bic:.1f} | "
                      f"{_fmt(c.heldout_rmse, '.5f')} | {_fmt(c.effect, '.2g')} | {share} | "
                      f"{params} | {verdict} | {'; '.join(flags)} |")
