@@ -11,6 +11,7 @@ the model-free noise estimate, and logs as they come.
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 from pathlib import Path
@@ -472,3 +473,25 @@ def test_two_fitting_processes_give_the_same_diagnosis(tmp_path):
     assert json.dumps([c.as_dict() for c in one.candidates]) == \
         json.dumps([c.as_dict() for c in two.candidates])
     assert one.accepted[0].intervals == two.accepted[0].intervals
+
+
+def test_weighing_uncertainty_widens_the_mass_scale_and_is_noted(tmp_path):
+    # 8 applications weighed to 10 % each: the total to 10 % / sqrt(8) = 3.5 %. A mass
+    # scale of 1.06 is then within twice that of 1: noted, and its 95 % interval (widened
+    # in quadrature by 1.96 x 3.5 % x 1.06 = 0.074) holds 1; weighed exactly, it does not.
+    out = {}
+    for u in (0.10, 0.0):
+        folder = tmp_path / f"u{u}"
+        folder.mkdir()
+        case = bc.Case("w", "twin-disc", {"mass_scale": 1.06}, covariates=(), seed=40,
+                       fmt={"applications_file": True, "weighing": u})
+        csv, toml, apps, _ = bc.make_rig_case(case, folder)
+        d = diagnose(load_experiment(csv, toml, applications=apps))
+        assert d.causes == ["applied_mass_scale"] and d.adequacy["verdict"] == "adequate"
+        out[u] = d
+    lo, hi = out[0.10].accepted[0].intervals["mass_scale"]
+    assert lo < 1.0 < hi and hi - lo == pytest.approx(2 * 1.96 * 0.10 / math.sqrt(8) * 1.06,
+                                                      rel=0.05)
+    assert any("within twice the weighing uncertainty" in n for n in out[0.10].notes)
+    lo, hi = out[0.0].accepted[0].intervals["mass_scale"]
+    assert 1.0 < lo < 1.06 < hi

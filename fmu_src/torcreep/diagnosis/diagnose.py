@@ -18,10 +18,14 @@ A candidate is accepted when, all at once (:class:`DiagnoseOptions`):
   (MSE_before - MSE_after) / (MSE_before - noise^2), on held-out rows;
 - its effect on the predicted adhesion, the RMS change over the rows, is at
   least ``min_effect`` (0.002);
+- no parameter is at a bound, and no window of rows that fitted before is
+  made systematically worse;
 - a covariate's slope also pays its way (the same BIC and effect tests)
-  against the same form's level alone;
-- ``applied_mass_scale`` differs from 1 by more than twice the weighing
-  uncertainty where an applications file gives it.
+  against the same form's level alone.
+
+Where an applications file gives the weighing uncertainty, an accepted
+``applied_mass_scale`` within twice that uncertainty of 1 is noted as one
+the weighing alone can explain, and its interval is widened by it.
 
 Accepted extensions are added one at a time while each still pays its way;
 every round refits the extensions accepted before together with the new
@@ -743,7 +747,7 @@ def _weighing_uncertainty(exp) -> float | None:
 
 
 def _judge(f: FitResult, opts: DiagnoseOptions, cur_mse: float, noise2, rows, reference=None,
-           weighing=None, spoils=None) -> list:
+           spoils=None) -> list:
     """Why ``f`` is not accepted (empty: it passes). Sets ``f.share``.
 
     ``spoils(prediction)`` lists the windows a prediction makes worse than the
@@ -786,11 +790,6 @@ def _judge(f: FitResult, opts: DiagnoseOptions, cur_mse: float, noise2, rows, re
             reasons.append(f"spoils the fit elsewhere: {len(worse)} window(s) worse than before "
                            f"(first: {unit} {w[key][0]:g}-{w[key][1]:g}, mean residual "
                            f"{w['before']:+.4f} -> {w['after']:+.4f})")
-    if weighing is not None and f.name == "applied_mass_scale":
-        s = f.params["mass_scale"][0]
-        if abs(s - 1.0) <= 2.0 * weighing:
-            reasons.append(f"mass_scale {s:.3g} is within twice the weighing uncertainty "
-                           f"({100 * weighing:.1f} %) of 1")
     return reasons
 
 
@@ -884,8 +883,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
             spoils = _spoils(exp, y, score, current_pred, sigma, opts.min_effect)
             for f in fits:
                 f.reasons = _judge(f, opts, current_mse, noise2, use,
-                                   ref_of.get(f.form) if f.spec.covariate else None, weighing,
-                                   spoils)
+                                   ref_of.get(f.form) if f.spec.covariate else None, spoils)
                 f.verdict = "passes" if not f.reasons else "rejected"
             all_fits.extend(fits + refs)
             good = [f for f in fits if f.verdict == "passes"]
@@ -916,6 +914,14 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     flagged = _flag_rows(exp, opts, spikes, extended - y, use, sigma)
     if opts.intervals and accepted:
         _intervals(problem, accepted, opts.level, extended - y, weighing, notes)
+    for a in accepted:
+        if weighing is not None and a.name == "applied_mass_scale":
+            s = a.params["mass_scale"][0]
+            a.flags["within_weighing_uncertainty"] = bool(abs(s - 1.0) <= 2.0 * weighing)
+            if a.flags["within_weighing_uncertainty"]:
+                notes.append(f"mass_scale {s:.4g} lies within twice the weighing uncertainty "
+                             f"of the applied mass ({100 * weighing:.1f} %) of 1: the weighing "
+                             "alone can explain it")
     adequacy = _adequacy(exp, opts, noise, base_held, float(np.sqrt(current_mse)),
                          extended - y, base - y, score, use, spikes)
     if adequacy["verdict"] == "adequate":
