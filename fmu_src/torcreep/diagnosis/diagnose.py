@@ -710,6 +710,7 @@ class _Fitter:
     def close(self):
         if self.pool is not None:
             self.pool.shutdown()
+        _WORKER.clear()  # the problem holds the log and its predictor
 
 
 def _work_with(task_current):
