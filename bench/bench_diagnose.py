@@ -2,8 +2,9 @@
 
     python bench/bench_diagnose.py [--rows 50000] [--repeat 1]
 
-Prints wall and CPU seconds for one process and for the default (two processes
-for logs of 20 000 rows or more), and where the time goes: the clean Polach
+Prints wall and CPU seconds for one and for two fitting processes (the default
+takes two for logs of 20 000 rows or more when a second core is free), and where
+the time goes: the clean Polach
 curve with its per-row constants computed once (Kalker's c11 once per distinct
 a/b) against the general vectorised force, the contact-mass cache, and BLAS
 held to one thread while fitting. Wall times depend on what else the machine
@@ -53,7 +54,7 @@ def main() -> None:
     print(f"{'step':<44}{'wall s':>9}{'cpu s':>9}")
     print(f"{'make the synthetic log':<44}{t_make:>9.2f}")
     results = {}
-    for label, workers in (("diagnose, one process", 1), ("diagnose, default (two processes)", None)):
+    for label, workers in (("diagnose, one process", 1), ("diagnose, two processes", 2)):
         best = None
         for _ in range(args.repeat):
             fits = []
@@ -64,7 +65,7 @@ def main() -> None:
                 best = (wall, cpu, d, len(fits))
         results[label] = best
         print(f"{label + ' (' + str(best[3]) + ' fits)':<44}{best[0]:>9.2f}{best[1]:>9.2f}")
-    d = results["diagnose, default (two processes)"][2]
+    d = results["diagnose, one process"][2]
     pred = RepeatedContactPredictor(exp)
     mu_c = np.full(len(exp), 0.6)
     from torcreep.sim.twindisc import clean_adhesion
@@ -81,7 +82,7 @@ def main() -> None:
     print(f"{'clean curve, per-row constants once':<44}{fast:>9.2f}")
     print(f"{'predict, contact mass from the cache':<44}{cached:>9.2f}")
     print(f"{'predict, nothing cached':<44}{fresh:>9.2f}")
-    wall = results["diagnose, default (two processes)"][0]
+    wall = min(r[0] for r in results.values())
     print()
     print(f"cause: {d.cause}; verdict {d.adequacy['verdict']}; held-out RMSE "
           f"{d.baseline_heldout_rmse:.5f} -> {d.extended_heldout_rmse:.5f}; "

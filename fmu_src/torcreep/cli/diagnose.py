@@ -82,6 +82,7 @@ def add_diagnose_parser(sub) -> None:
     p.add_argument("--no-intervals", action="store_true", help="skip the profile-likelihood "
                    "intervals (faster)")
     p.add_argument("--workers", type=int, default=None, help="processes fitting candidates "
-                   f"(default: 2 for logs of {dg.PARALLEL_ROWS} rows or more, else 1)")
+                   f"(default: 2 for logs of {dg.PARALLEL_ROWS} rows or more when a second core "
+                   "is free, else 1)")
     p.add_argument("--verbose", action="store_true", help="say which candidate is being fitted")
     p.set_defaults(func=_cmd)

@@ -738,6 +738,24 @@ def _one_blas_thread():
 
 # --- the diagnosis ------------------------------------------------------------------------
 
+def _auto_workers(rows: int) -> int:
+    """Two fitting processes for a long log when a second core is free, else one.
+
+    Measured on the 2-core target (bench/bench_diagnose.py, 50 000 rows): two
+    processes cost about 20 % more CPU (each keeps its own caches) and gain
+    wall time only when the other core is idle; with the machine's other jobs
+    running, one process is faster. The numbers are the same either way.
+    """
+    cores = os.cpu_count() or 1
+    if rows < PARALLEL_ROWS or cores < 2:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # pragma: no cover - not on this platform
+        return 2
+    return 2 if load <= cores - 1.5 else 1
+
+
 def _weighing_uncertainty(exp) -> float | None:
     """Relative standard uncertainty of the total applied mass (independent weighings)."""
     app = exp.applications
@@ -854,9 +872,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     forms = sorted({s.form for s in specs if s.covariate})
     references = level_candidates(forms=forms)
     weighing = _weighing_uncertainty(exp)
-    workers = opts.workers
-    if workers is None:
-        workers = 2 if (n >= PARALLEL_ROWS and (os.cpu_count() or 1) >= 2) else 1
+    workers = opts.workers if opts.workers is not None else _auto_workers(n)
     fitter = _Fitter(problem, workers)
     accepted: list = []
     all_fits: list = []

@@ -56,7 +56,8 @@ class DiagnoseOptions:
     intervals : bool
         Profile-likelihood intervals of the accepted extensions.
     workers : int or None
-        Processes fitting candidates (None: two for logs of 20 000 rows or more).
+        Processes fitting candidates (None: two for logs of 20 000 rows or more
+        when a second core is free, else one).
     """
 
     bic_threshold: float = BIC_THRESHOLD
