@@ -1,0 +1,1 @@
+"""Measured data: formats, candidate extensions, fitting, adequacy, report."""

@@ -1,0 +1,1 @@
+"""The TorCreep FMU: variable table, direct get/set, build, reference results."""

@@ -1,0 +1,1 @@
+"""The simulators that adapt the physics: field (engines), lanes, twin-disc rig, the FMU's stateful rail, extensions."""

@@ -1,0 +1,1 @@
+"""Scenario files and study runs (profiles, summaries, figures)."""

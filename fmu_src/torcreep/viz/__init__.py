@@ -1,0 +1,1 @@
+"""Figures in the report's style and the explorer (Dash)."""
