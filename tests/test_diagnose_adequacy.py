@@ -23,6 +23,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import blind_cases as bc  # noqa: E402
 from torcreep.cli import main  # noqa: E402
+
+# The blind field surveys run light wheels whose mean contact pressure (696-877 MPa)
+# lies partly below the range Eq. 5 was calibrated on (707-1414 MPa, R8): the
+# warning is intended there and its text is tested in test_field.py and test_tor.py.
+pytestmark = pytest.mark.filterwarnings("ignore::torcreep.CalibrationRangeWarning")
 from torcreep.diagnosis.diagnose import diagnose, predictor_for  # noqa: E402
 from torcreep.diagnosis.measured import load_experiment  # noqa: E402
 
