@@ -202,7 +202,7 @@ def _cmd_field(args) -> int:
 
     out = Path(args.out)
     with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation
-        _load_engine("auto", study.scenario)  # compiling is not part of the rate below
+        _load_engine("auto", study.scenario.product)  # compiling is not part of the rate below
         t_sim = time.perf_counter()
         result, comparisons = run_study(study, args.progress)
         t_sim = time.perf_counter() - t_sim

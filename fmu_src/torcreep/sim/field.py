@@ -34,8 +34,7 @@ from torcreep.products.catalogue import Product
 __all__ = ["Applicator", "Traffic", "FieldScenario", "FieldResult", "simulate_field",
            "simulate_field_reference", "application_passes"]
 
-#: Engines of :func:`simulate_field` ("auto": "compiled" where numba is installed and the run has
-#: at least AUTO_COMPILED_MIN interactions, else "diagonal").
+#: Engines of :func:`simulate_field` ("auto": "compiled" where numba is installed).
 ENGINES = ("auto", "compiled", "compiled-libm", "compiled-loop", "diagonal")
 
 
@@ -412,7 +411,9 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
     """
     check_choice("engine", engine, ENGINES)
     if engine == "auto":
-        engine = _auto_engine(sc)
+        from torcreep.sim import _fastloop  # not imported on the FMU's path (engine="diagonal")
+
+        engine = "compiled" if _fastloop.available() else "diagonal"
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
     pre = _prepare(sc, "numpy" if engine == "diagonal" else "auto")  # diagonal: no numba at all
@@ -448,29 +449,16 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
                        ledger=ledger, **out)
 
 
-#: Below this many interactions ``engine="auto"`` runs the numpy engine: loading numba
-#: and the compiled kernel in a fresh process (about 0.6 s) costs more than it saves
-#: (the numpy engine runs 1e7 interactions/s). Both give the reference's numbers to 1e-12.
-AUTO_COMPILED_MIN = 2_000_000
-
-
-def _auto_engine(sc: FieldScenario) -> str:
-    """The engine ``"auto"`` picks: compiled for large runs when numba is installed."""
-    if sc.traffic.n_passes * sc.n_points < AUTO_COMPILED_MIN:
-        return "diagonal"
-    from torcreep.sim import _fastloop  # not imported on the FMU's path (engine="diagonal")
-
-    return "compiled" if _fastloop.available() else "diagonal"
-
-
-def _load_engine(engine: str, sc: FieldScenario) -> None:
-    """Load (or compile) what ``engine`` runs for ``sc``, so that timing a run leaves it out."""
+def _load_engine(engine: str, product) -> None:
+    """Load (or compile) what ``engine`` runs, so that timing a run leaves it out."""
     if engine == "auto":
-        engine = _auto_engine(sc)
+        from torcreep.sim import _fastloop
+
+        engine = "compiled" if _fastloop.available() else "diagonal"
     if engine in ("compiled", "compiled-libm"):
         from torcreep.sim import _wavefront
 
-        _wavefront.load("vector" if engine == "compiled" else "libm", sc.product.params)
+        _wavefront.load("vector" if engine == "compiled" else "libm", product.params)
 
 
 def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
