@@ -11,17 +11,19 @@ host all FMUs share one interpreter and one ``sys.modules``.
 
 import traceback
 
-import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from torcreep import __version__
+from torcreep._pythonfmu_exit import order_exit
+from torcreep._threadstate import keep_thread_state
+from torcreep.fmu.access import DirectRealAccess
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
-from torcreep.sim.rail import INPUTS, RailCoSimulation, RailParameters
+from torcreep.sim.rail import INPUTS, OUTPUTS, RailCoSimulation, RailParameters
 
 
-class TorCreep(Fmi2Slave):
+class TorCreep(DirectRealAccess, Fmi2Slave):
 
     author = "torcreep developers"
     description = (
@@ -34,13 +36,22 @@ class TorCreep(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.n_wheels = n_wheels
         self.params = RailParameters()
         self.model = None
         self.specs = variable_specs(n_wheels)
-        self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = np.zeros((6, n_wheels))
+        self.u = [[0.0] * n_wheels for _ in INPUTS]  # rows as INPUTS (fmu.access)
+        self._zero_outputs()
         register_variables(self, self.specs)
+        self.index_variables(self.specs)  # direct get/set of inputs and outputs (fmu.access)
+
+    def _zero_outputs(self):
+        self.y = tuple((0.0,) * self.n_wheels for _ in OUTPUTS)  # rows as OUTPUTS
+        self.yw = [(0.0,) * len(OUTPUTS) for _ in range(self.n_wheels)]  # one tuple per wheel
+
+    def _take_outputs(self):
+        self.y, self.yw = self.model.out, self.model.out_wheels
 
     _GLOBALS = {"applied_mass": "applied", "consumed_mass": "consumed",
                 "mass_on_track": "mass_on_track", "mass_carried_off": "carried_off",
@@ -49,36 +60,41 @@ class TorCreep(Fmi2Slave):
     def global_value(self, name):
         return 0 if self.model is None else getattr(self.model, self._GLOBALS[name])
 
-    def to_xml(self, model_options=dict()):
-        return complete_model_description(super().to_xml(model_options), self.specs)
+    def to_xml(self, model_options=None):
+        # the state options are part of the description the GUID is derived from
+        options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
+                   **(model_options or {})}
+        root = complete_model_description(super().to_xml(options), self.specs)
+        self.guid = root.get("guid")
+        return root
 
     def exit_initialization_mode(self):
         try:
             self.model = RailCoSimulation(self.params, self.n_wheels)
-        except ValueError as exc:  # a bad parameter: say which, then fail initialisation
-            self.log(f"parameter error: {exc}", Fmi2Status.error)
-            raise
-        self.y = self.model.out
-        problems = self.model.check_inputs(self.u)
-        if problems:
-            self.log("; ".join(problems), Fmi2Status.error)
-            raise ValueError("; ".join(problems))
-        self.model.place(self.u)
+            self.model.place(self.u)
+            self._take_outputs()
+        except ValueError as exc:  # a bad parameter or start value: say which, then fail
+            # The message travels in the exception, not the log queue: PythonFMU flushes
+            # the queue to the host's logger while the exception is still set, which
+            # Python 3.12+ refuses (SystemError in the host's callback, "unknown error").
+            pending = [m.msg for m in self.log_queue]
+            del self.log_queue[:]
+            raise ValueError("; ".join(pending + [f"initialisation error: {exc}"])) from None
         self._flush()
 
     def do_step(self, current_time, step_size):
-        problems = self.model.check_inputs(self.u)
-        if problems:  # Discard, state untouched: the instance lives on
-            for text in problems:
-                self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
-            return False
-        try:
-            self.model.advance(self.u)
+        keep_thread_state()  # C hosts: one Python thread state per OS thread (_threadstate.py)
+        try:  # atomic: on any problem or exception the model's state is unchanged
+            problems = self.model.step(self.u)
         except Exception:  # never let an exception kill the host's instance
-            self.log("internal error, step discarded: " + traceback.format_exc(), Fmi2Status.error)
+            self.log("internal error, step discarded (state unchanged): " + traceback.format_exc(),
+                     Fmi2Status.error)
             return False
+        self._take_outputs()  # new tuples after a committed step
+        for text in problems:
+            self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
         self._flush()
-        return True
+        return not problems
 
     def _flush(self):
         while self.model.messages:
@@ -92,12 +108,15 @@ class TorCreep(Fmi2Slave):
     def _set_fmu_state(self, state):
         state = dict(state)
         model_state = state.pop("__model__", None)
-        super()._set_fmu_state(state)
+        super()._set_fmu_state(state)  # parameters and inputs, through their setters
         if model_state is None:
             self.model = None
-            self.y = np.zeros((6, self.n_wheels))
+            self._zero_outputs()
             return
+        # the model keeps a copy of the parameters it was built from: rebuild whenever the
+        # restored ones differ (the pre-conditioning is not re-run: the state replaces it)
         if self.model is None or self.model.p != self.params:
-            self.model = RailCoSimulation(self.params, self.n_wheels)
-        self.model.set_state(model_state)
-        self.y = self.model.out
+            self.model = RailCoSimulation(self.params, self.n_wheels, state=model_state)
+        else:
+            self.model.set_state(model_state)
+        self._take_outputs()

@@ -1,8 +1,10 @@
 """Polach's creep force model (Polach 1999, 2005), scalar and vectorised.
 
 One formulation, written once against a small math backend, evaluated either
-with the :mod:`math` module (scalars, used per contact in the FMU) or with
-numpy (arrays of contacts). Both paths run the same expressions in the same
+with the :mod:`math` module (scalars, used per contact in the FMU), with numpy
+(arrays of contacts), or compiled by numba for scalars inside one loop over
+the contacts (:mod:`torcreep.physics._polach_compiled`, the optional
+``torcreep[fast]`` extra). All paths run the same expressions in the same
 order, so they agree to round-off.
 
 References
@@ -22,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from torcreep._validation import check_range
+from torcreep._validation import check_choice, check_range
 from torcreep.defaults import DEFAULTS
 
 __all__ = [
@@ -34,8 +36,11 @@ __all__ = [
     "polach_friction_coefficient",
     "polach_creep_force",
     "polach_creep_force_vec",
+    "ENGINES",
     "CreepStiffness",
     "polach_creep_force_jacobian",
+    "polach_creep_stiffness_scaled",
+    "polach_contact_terms",
 ]
 
 
@@ -136,7 +141,7 @@ def _polach(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p: PolachParameters)
     sy_spin = cy + spin * a
     syc = xp.where(xp.abs(sy_spin) > xp.abs(cy), sy_spin, cy)
     sc = xp.sqrt(cx * cx + syc * syc)
-    loaded = (Q > 0.0) & (sc > 0.0) if xp is _NUMPY else (Q > 0.0 and sc > 0.0)
+    loaded = (Q > 0.0) & (sc > 0.0)  # bools or boolean arrays alike
     sc_ = xp.where(loaded, sc, 1.0)
     s_ = xp.where(s > 0.0, s, 1.0)
     Q_ = xp.where(loaded, Q, 1.0)
@@ -152,12 +157,43 @@ def _polach(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p: PolachParameters)
     eps_m = (8.0 * b * xp.sqrt(a * b) * G * c23 / (3.0 * kpsi)) * xp.abs(syc) / (Q_ * mu)
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
-    KM = xp.abs(eps_m) * (d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0) - xp.sqrt((1.0 - d * d) ** 3) / 3.0
+    # cubes as products, not pow: the same operations on every backend (numba multiplies
+    # for ** 3, math and numpy call pow), which matters as K_M cancels at large eps_m
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = xp.abs(eps_m) * (d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0) - xp.sqrt(omd2 * omd2 * omd2) / 3.0
     Fys = -(9.0 / 16.0) * a * Q_ * mu * KM * kpsi * spin / sc_
     # R19.6: components in Polach's convention, then the force on the wheel opposes creep
     Fx = xp.where(loaded, -(F * cx / sc_), 0.0)
     Fy = xp.where(loaded, -(F * cy / sc_ + Fys), 0.0)
     return Fx, Fy
+
+
+class _Coefficients(NamedTuple):
+    """What :func:`_polach` reads of :class:`PolachParameters`, for one contact.
+
+    The compiled loop cannot pass the dataclass; a named tuple of floats has
+    the same attributes in numba and in Python.
+    """
+
+    mu0: float
+    kA: float
+    kS: float
+    A: float
+    B: float
+
+
+def _polach_elements(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B, Fx, Fy):
+    """:func:`_polach` with the scalar backend, contact by contact, into ``Fx`` and ``Fy``.
+
+    Every input is a 1-D array of length ``Fx.size``. This is the loop
+    :mod:`torcreep.physics._polach_compiled` compiles, with ``_MATH`` and
+    ``_polach`` rebound to compiled versions; run as Python it is the scalar
+    path, one contact at a time.
+    """
+    for i in range(Fx.size):
+        p = _Coefficients(mu0[i], kA[i], kS[i], A[i], B[i])
+        Fx[i], Fy[i] = _polach(_MATH, Q[i], v[i], cx[i], cy[i], spin[i], a[i], b[i], c11[i],
+                               c22[i], c23[i], G[i], p)
 
 
 def _check_contact(Q, v, cx, cy, spin, a, b):
@@ -217,21 +253,52 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     return _polach(_MATH, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params)
 
 
+#: The evaluation paths of :func:`polach_creep_force_vec`.
+ENGINES = ("auto", "compiled", "numpy")
+
+
 def polach_creep_force_vec(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
-                           params: PolachParameters = POLACH_REPORT, *, check=True):
+                           params: PolachParameters = POLACH_REPORT, *, check=True,
+                           engine="auto"):
     """Creep forces on the wheel from Polach's model, arrays of contacts.
 
     Same parameters, units and Notes as :func:`polach_creep_force`; all
     arguments broadcast (a, b and the c may be arrays, for contacts of
-    different loads). Returns arrays ``(Fx, Fy)`` [N] equal to the scalar
-    path to round-off.
+    different loads, and so may the fields of ``params``). Returns arrays
+    ``(Fx, Fy)`` [N] equal to the scalar path to round-off.
+
+    Parameters
+    ----------
+    engine : {"auto", "compiled", "numpy"}
+        ``compiled``: one loop over the contacts compiled by numba from the
+        same formulas (:mod:`torcreep.physics._polach_compiled`, the
+        ``torcreep[fast]`` extra); ``numpy``: array operations; ``auto``:
+        ``compiled`` from
+        :data:`~torcreep.physics._polach_compiled.COMPILED_MIN_CONTACTS`
+        contacts where numba is installed, else ``numpy`` (small calls do
+        not pay for loading numba).
     """
+    if engine != "auto":
+        check_choice("engine", engine, ENGINES)
     Q, v, cx, cy, spin = (np.asarray(x, dtype=float) for x in (Q, v, cx, cy, spin))
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if check:
         _check_contact(Q, v, cx, cy, spin, a, b)
+    if engine != "numpy":
+        from torcreep.physics import _polach_compiled
+
+        p = params
+        shape = np.broadcast_shapes(*(np.shape(x) for x in (Q, v, cx, cy, spin, a, b, c11, c22,
+                                                             c23, G, p.mu0, p.kA, p.kS, p.A, p.B)))
+        if engine == "compiled" or _polach_compiled.use_compiled(math.prod(shape)):
+            if engine == "compiled":
+                from torcreep._extras import require
+
+                require("numba")  # if missing: which extra to install
+            return _polach_compiled.polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23,
+                                                       G, params)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        Fx, Fy = _polach(_NUMPY, Q, v, cx, cy, spin, np.asarray(a, dtype=float),
-                         np.asarray(b, dtype=float), c11, c22, c23, G, params)
+        Fx, Fy = _polach(_NUMPY, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params)
     return np.asarray(Fx, dtype=float), np.asarray(Fy, dtype=float)
 
 
@@ -388,8 +455,9 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     eps_m = Km * abs(syc) / (Q * mu)
     e2 = eps_m * eps_m
     d = (e2 - 1.0) / (e2 + 1.0)
-    fd = d ** 3 / 3.0 - d * d / 2.0 + 1.0 / 6.0
-    KM = abs(eps_m) * fd - math.sqrt((1.0 - d * d) ** 3) / 3.0
+    fd = d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = abs(eps_m) * fd - math.sqrt(omd2 * omd2 * omd2) / 3.0
     Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
     Fx = -(F * cx / sc)
     Fy = -(F * cy / sc + Fys)
@@ -455,3 +523,170 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
 
     return _tuple_new(CreepStiffness, (Fx, Fy, -(Px + xP_x), -xP_y, -(yP_x + Fys_x),
                                        -(Py + yP_y + Fys_y), -xP_p, -(yP_p + Fys_p)))
+
+
+_sqrt, _exp, _atan, _PI = math.sqrt, math.exp, math.atan, math.pi
+
+
+def polach_contact_terms(a, b, c23, G):
+    """The terms of :func:`polach_creep_stiffness_scaled` that depend on the contact only.
+
+    Parameters
+    ----------
+    a, b : float
+        Contact semi-axes, longitudinal and lateral. [m]
+    c23 : float
+        Kalker's spin coefficient for a/b. [-]
+    G : float
+        Shear modulus. [Pa]
+
+    Returns
+    -------
+    tuple of float
+        ``(pi G a b [N], k_psi [-], K_m [N], G a b / 2 [N], (3/2) G (ab)^1.5 c23 [N m],
+        -(9/16) a [m])``: the gradient's factor (Polach 1999 eq. 6), the spin's shape
+        factor and gradient factor (eqs. 10-14), the stiffness factors; the same
+        expressions as :func:`polach_creep_force_jacobian`, so passing them changes
+        no bit of the result.
+    """
+    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
+    return (math.pi * G * a * b, kpsi, 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi),
+            0.5 * G * a * b, 1.5 * G * (a * b) ** 1.5 * c23, -(9.0 / 16.0) * a)
+
+
+def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
+                                  params: PolachParameters, scale, terms=None):
+    """:func:`polach_creep_force_jacobian` times ``scale``, specialised for one contact per call.
+
+    The FMU's per-step path (one call per wheel and communication step): the
+    same expressions in the same order as :func:`polach_creep_force_jacobian`
+    (so every value is bit-identical to it, then multiplied by ``scale``), with
+    the subexpressions the forces and their derivatives share computed once
+    (``kA eps``, its square, ``atan(kS eps)``), the slope terms and signs
+    inlined and the parameters read once. No input checks: the caller passes
+    Python floats inside the ranges of :func:`polach_creep_force`.
+
+    Parameters
+    ----------
+    Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params
+        As :func:`polach_creep_force_jacobian`: load [N], speed [m/s],
+        creepages [-], spin [1/m], semi-axes [m], Kalker's coefficients [-],
+        shear modulus [Pa], Polach's parameters.
+    scale : float
+        Factor applied to every value: mu/mu_clean of Eq. 2 (the clean curve
+        scaled to the friction with product, mu latched). [-]
+    terms : tuple, optional
+        :func:`polach_contact_terms` of this contact, when the caller keeps them
+        (the same contact for several wheels or steps); computed if omitted.
+
+    Returns
+    -------
+    tuple of float
+        ``(Fx, Fy, dFx_dcx, dFx_dcy, dFy_dcx, dFy_dcy, dFx_dspin, dFy_dspin)``,
+        each ``scale`` times :func:`polach_creep_force_jacobian`'s value: forces
+        [N], stiffness by the creepages [N] and by the spin [N m].
+
+    Notes
+    -----
+    R19, R20, Eq. 2; the derivation is in :func:`polach_creep_force_jacobian`'s
+    Notes. Tested bit-for-bit against it (tests/test_stiffness.py).
+    """
+    s = math.sqrt(cx * cx + cy * cy)
+    sy_spin = cy + spin * a
+    asp, acy = abs(sy_spin), abs(cy)
+    syc = sy_spin if asp > acy else cy
+    sc = math.sqrt(cx * cx + syc * syc)
+    if not Q > 0.0 or sc == 0.0:  # the rare branches: through the reference function
+        J = polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, params,
+                                        check=False)
+        return tuple([x * scale for x in J])
+    mu0, kA, kS, A, B = params.mu0, params.kA, params.kS, params.A, params.B
+    piGab, kpsi, Km, kab, S, a916 = polach_contact_terms(a, b, c23, G) if terms is None else terms
+    s_ = s if s > 0.0 else 1.0
+    ebvs = _exp(-B * v * s)
+    mu = mu0 * ((1.0 - A) * ebvs + A)
+    cjj = _sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
+    Qmu = Q * mu
+    eps = piGab * cjj * sc / (4.0 * Q * mu)
+    kAe = kA * eps
+    x2 = kAe ** 2
+    z = kS * eps
+    atan_kz = _atan(z)
+    F = (2.0 * Q * mu / _PI) * (kAe / (1.0 + x2) + atan_kz)
+    m = abs(syc)
+    eps_m = Km * m / Qmu
+    e2 = eps_m * eps_m
+    d = (e2 - 1.0) / (e2 + 1.0)
+    fd = d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0
+    omd2 = 1.0 - d * d  # 1 - d^2
+    KM = abs(eps_m) * fd - _sqrt(omd2 * omd2 * omd2) / 3.0
+    Fys = a916 * Q * mu * KM * kpsi * spin / sc
+    Fx = -(F * cx / sc)
+    Fy = -(F * cy / sc + Fys)
+
+    # --- derivatives (polach_creep_force_jacobian, same order)
+    tx, ty, tm = cx / sc, cy / sc, m / sc
+    if asp > acy:
+        m_y = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
+        m_p = m_y * a
+    elif asp < acy:
+        m_y, m_p = (1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)), 0.0
+    else:
+        sgs = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
+        sgy = 1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)
+        m_y, m_p = 0.5 * (sgs + sgy), 0.5 * sgs * a
+    sc_x, sc_y, sc_p = tx, tm * m_y, tm * m_p
+    nx, ny = (cx / s, cy / s) if s > 0.0 else (0.0, 0.0)
+    dmu = -mu0 * (1.0 - A) * B * v * ebvs
+    lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu
+    D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
+
+    # _polach_slope_terms(eps, kA, kS), inlined with kA eps, its square and atan(kS eps) shared
+    r = 1.0 / (1.0 + x2)
+    z2 = z * z
+    rz = 1.0 / (1.0 + z2)
+    if z < 1e-3:
+        atan_z = 1.0 - z2 * (1.0 / 3.0 - z2 * (1.0 / 5.0 - z2 / 7.0))
+        atan_z_minus_rz = z2 * (2.0 / 3.0 - z2 * (4.0 / 5.0 - z2 * 6.0 / 7.0))
+    else:
+        atan_z = atan_kz / z
+        atan_z_minus_rz = atan_z - rz
+    kAr = kA * r
+    c = kab * cjj
+    P = c * (kAr + kS * atan_z)
+    Pw = c * (kAr * (2.0 * r - 1.0) + kS * rz)
+    Pd = c * (2.0 * kA * x2 * r * r + kS * atan_z_minus_rz)
+    if s > 0.0:
+        Px = Py = P
+    else:  # pure spin
+        eps1 = piGab * sc / (4.0 * Q * mu)
+        Px = kab * c11 * _polach_slope_terms(c11 * eps1, kA, kS)[0]
+        Py = kab * c22 * _polach_slope_terms(c22 * eps1, kA, kS)[0]
+    PwD = Pw * D
+    xP_x = Pd * (cx * lmu_x - tx * sc_x) + PwD * nx * ny
+    xP_y = Pd * (cx * lmu_y - tx * sc_y) - PwD * nx * nx
+    xP_p = Pd * (-tx * sc_p)
+    yP_x = Pd * (cy * lmu_x - ty * sc_x) + PwD * ny * ny
+    yP_y = Pd * (cy * lmu_y - ty * sc_y) - PwD * nx * ny
+    yP_p = Pd * (-ty * sc_p)
+
+    den = e2 + 1.0
+    den3 = den * den * den
+    KMe = fd - (8.0 / 3.0) * e2 / den3
+    dKMe = (8.0 / 3.0) * eps_m / den3
+    kq = Km / Qmu
+    e_x = -eps_m * lmu_x
+    e_y = kq * m_y - eps_m * lmu_y
+    e_p = kq * m_p
+    ps = spin / sc
+    pstx = ps * tx
+    tm_x = -ps * tx * tm
+    tm_y = pstx * tx * m_y
+    tm_p = pstx * tx * m_p
+    pt = spin * tm * dKMe
+    Fys_x = -S * (tm_x * KMe + pt * e_x)
+    Fys_y = -S * (tm_y * KMe + pt * e_y)
+    Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
+    return (Fx * scale, Fy * scale, -(Px + xP_x) * scale, -xP_y * scale,
+            -(yP_x + Fys_x) * scale, -(Py + yP_y + Fys_y) * scale, -xP_p * scale,
+            -(yP_p + Fys_p) * scale)

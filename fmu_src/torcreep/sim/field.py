@@ -12,12 +12,14 @@ is the plain double loop over the same function, kept for the tests.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from torcreep._validation import check_range
+from torcreep._validation import check_choice, check_range
 from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import POLACH_REPORT, PolachParameters
 from torcreep.physics.tor import (
@@ -31,6 +33,9 @@ from torcreep.products.catalogue import Product
 
 __all__ = ["Applicator", "Traffic", "FieldScenario", "FieldResult", "simulate_field",
            "simulate_field_reference", "application_passes"]
+
+#: Engines of :func:`simulate_field` ("auto": "compiled" where numba is installed).
+ENGINES = ("auto", "compiled", "compiled-libm", "compiled-loop", "diagonal")
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,15 @@ class Applicator:
         _check_int("last_pass", self.last_pass, 0)
         check_range("pickup_efficiency", self.pickup_efficiency, 0.0, 1.0, lo_open=True)
 
+    def fires_before(self, axle):
+        """True where an application precedes pass (axle) number ``axle`` (R13).
+
+        Every ``every``-th pass from ``first_pass`` up to ``last_pass`` (0: no limit);
+        ``axle`` is a 1-based pass number or an array of them.
+        """
+        last = np.inf if not self.last_pass else self.last_pass
+        return (axle >= self.first_pass) & (axle <= last) & ((axle - self.first_pass) % self.every == 0)
+
     @property
     def band_mass(self) -> float:
         """Mass that one activation puts into the running band, dose x efficiency. [kg]"""
@@ -90,9 +104,7 @@ def application_passes(applicator: Applicator, n_passes: int) -> np.ndarray:
     ndarray of bool, shape (n_passes,)
         Element j-1 is True where pass j follows an application.
     """
-    p = np.arange(1, n_passes + 1)
-    last = applicator.last_pass or n_passes
-    return (p >= applicator.first_pass) & (p <= last) & ((p - applicator.first_pass) % applicator.every == 0)
+    return applicator.fires_before(np.arange(1, n_passes + 1))
 
 
 @dataclass(frozen=True)
@@ -245,7 +257,38 @@ class FieldResult:
     ledger: dict
 
 
-def _prepare(sc: FieldScenario):
+class PassTable(NamedTuple):
+    """Per-pass constants of a field simulation (one value per pass, arrays of n_passes).
+
+    Attributes
+    ----------
+    apply : ndarray of bool
+        The applicator fires before this pass.
+    band : ndarray
+        Mass into the running band before the pass (dose x pick-up efficiency, R13). [kg]
+    dispensed : ndarray
+        Mass the applicator dispensed before the pass. [kg]
+    m0 : ndarray
+        The most recent application's band mass, m_0 of Eq. 3 (R7); 0 before the first. [kg]
+    f_p, f_c : ndarray
+        Pressure and creepage factors of consumption (Eq. 5, 6 or the power law). [-]
+    adh_clean : ndarray
+        Adhesion of the clean Polach curve at the pass's load, speed and creepages. [-]
+    loaded : ndarray of bool
+        The wheel has load (a lifted wheel does not interact).
+    """
+
+    apply: np.ndarray
+    band: np.ndarray
+    dispensed: np.ndarray
+    m0: np.ndarray
+    f_p: np.ndarray
+    f_c: np.ndarray
+    adh_clean: np.ndarray
+    loaded: np.ndarray
+
+
+def _prepare(sc: FieldScenario, polach_engine: str = "auto") -> PassTable:
     """Per-pass constants: m0, f_p, f_c, clean adhesion; applications."""
     tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
@@ -256,7 +299,7 @@ def _prepare(sc: FieldScenario):
     f_p, f_c = sc.consumption_law.factors(p_mean, cx, cy)
     if sc.consumption_multiplier is not None:
         f_c = f_c * np.asarray(sc.consumption_multiplier, dtype=float)
-    adh_clean = _clean_adhesion(sc, sc.polach.mu0)
+    adh_clean = _clean_adhesion(sc, sc.polach.mu0, engine=polach_engine)
     eta = sc.applicator.pickup_efficiency
     if sc.applied is not None:
         dispensed = np.asarray(sc.applied, dtype=float)
@@ -271,13 +314,13 @@ def _prepare(sc: FieldScenario):
     # A wheel with no load does not interact (FMU behaviour): factors are irrelevant
     # then, but the interaction must not move or consume mass.
     loaded = np.broadcast_to(Q > 0, (tr.n_passes,))
-    return dict(apply=apply, band=band, dispensed=dispensed, m0=m0,
+    return PassTable(apply=apply, band=band, dispensed=dispensed, m0=m0,
                 f_p=np.broadcast_to(f_p, (tr.n_passes,)),
                 f_c=np.broadcast_to(f_c, (tr.n_passes,)),
                 adh_clean=np.broadcast_to(adh_clean, (tr.n_passes,)), loaded=loaded)
 
 
-def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
+def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None, engine: str = "auto"):
     """Adhesion of the clean Polach curve at each pass's load, speed and creepages."""
     tr, geom = sc.traffic, sc.geometry
     Q, v, cx, cy, spin = (tr.per_pass(k) for k in ("Q", "v", "cx", "cy", "spin"))
@@ -286,7 +329,8 @@ def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None):
     a, b = geom.semi_axes(Q)
     a, b = np.where(Q > 0, a, 1.0), np.where(Q > 0, b, 1.0)
     polach = dataclasses.replace(sc.polach, mu0=mu_clean)
-    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach)
+    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu_clean, a, b, geom.E, geom.nu, polach,
+                                 engine=engine)
     return adhesion_coefficient(Fx, Fy, Q)
 
 
@@ -342,10 +386,15 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         Also return per-pass summaries.
     progress : bool
         Show a progress bar (tqdm) on standard error.
-    engine : {"auto", "compiled", "diagonal"}
-        ``compiled``: the plain loop compiled by numba from the library's
-        own physics (:mod:`torcreep.sim._fastloop`); ``diagonal``: numpy, one
-        call per anti-diagonal; ``auto``: compiled where numba is installed.
+    engine : {"auto", "compiled", "compiled-libm", "compiled-loop", "diagonal"}
+        ``compiled``: blocks of passes advanced together as a staircase,
+        compiled by numba from the library's own physics with an exp that
+        vectorises (:mod:`torcreep.sim._wavefront`); ``compiled-libm``: the same
+        with the platform's exp, bit-identical to ``compiled-loop``, the
+        plain double loop compiled (:mod:`torcreep.sim._fastloop`); ``diagonal``:
+        numpy, one call per anti-diagonal, bit-identical to
+        :func:`simulate_field_reference`; ``auto``: ``compiled`` where numba
+        is installed, else ``diagonal``.
 
     Returns
     -------
@@ -360,15 +409,14 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
     (:func:`torcreep.physics.tor.wheel_rail_interaction`) in an order that respects
     its dependencies, and equal :func:`simulate_field_reference`.
     """
-    if engine not in ("auto", "compiled", "diagonal"):
-        raise ValueError(f"engine = {engine!r} is not one of 'auto', 'compiled', 'diagonal'")
+    check_choice("engine", engine, ENGINES)
     if engine == "auto":
         from torcreep.sim import _fastloop  # not imported on the FMU's path (engine="diagonal")
 
         engine = "compiled" if _fastloop.available() else "diagonal"
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
-    pre = _prepare(sc)
+    pre = _prepare(sc, "numpy" if engine == "diagonal" else "auto")  # diagonal: no numba at all
     out = {k: np.zeros((len(kept), n)) for k in ("mu", "m_rail", "m_wheel")}
     summ = dict(mu_sum=np.zeros(P), mu_min=np.full(P, np.inf), mu_end=np.zeros(P),
                 consumed_kg=np.zeros(P), carried_off_kg=np.zeros(P)) if summaries else \
@@ -378,41 +426,66 @@ def simulate_field(sc: FieldScenario, keep=None, *, summaries: bool = True,
         from tqdm import tqdm
 
         bar = tqdm(total=P * n, unit="interaction", unit_scale=True, desc="field", leave=False)
-    run = _run_compiled if engine == "compiled" else _run_diagonals
+    run = {"compiled": functools.partial(_run_compiled, build="vector"),
+           "compiled-libm": functools.partial(_run_compiled, build="libm"),
+           "compiled-loop": functools.partial(_run_compiled, build="loop"),
+           "diagonal": _run_diagonals}[engine]
     rail, consumed, carried = run(sc, pre, np.array(kept, dtype=np.int64) - 1, out, summ,
                                   summaries, bar)
     if bar is not None:
         bar.close()
-    adh = np.asarray(pre["adh_clean"])[np.array(kept, dtype=np.int64) - 1]
+    adh = np.asarray(pre.adh_clean)[np.array(kept, dtype=np.int64) - 1]
     out["adhesion"] = adh[:, None] * out["mu"] / sc.polach.mu0
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0, consumed,
+    ledger = _ledger(math.fsum(pre.band), math.fsum(pre.dispensed), rail, 0.0, consumed,
                      carried)
     summary = None
     if summaries:
         summary = dict(mu_mean=summ["mu_sum"] / n, mu_min=summ["mu_min"], mu_end=summ["mu_end"],
                        consumed_kg=summ["consumed_kg"], carried_off_kg=summ["carried_off_kg"],
-                       applied_kg=np.array(pre["band"]))
+                       applied_kg=np.array(pre.band))
     if sc.mu_clean_drift is not None:
         _apply_drift(sc, pre, kept, out, summary)
     return FieldResult(x=sc.x, kept_passes=kept, rail_final=rail, summary=summary,
                        ledger=ledger, **out)
 
 
-def _run_compiled(sc, pre, kept0, out, summ, summaries, bar):
-    from torcreep.sim._fastloop import field_loop
+def _load_engine(engine: str, product) -> None:
+    """Load (or compile) what ``engine`` runs, so that timing a run leaves it out."""
+    if engine == "auto":
+        from torcreep.sim import _fastloop
 
+        engine = "compiled" if _fastloop.available() else "diagonal"
+    if engine in ("compiled", "compiled-libm"):
+        from torcreep.sim import _wavefront
+
+        _wavefront.load("vector" if engine == "compiled" else "libm", product.params)
+
+
+def _run_compiled(sc, pre, kept0, out, summ, summaries, bar, build="vector"):
+    block = 1  # passes the kernel advances together
+    if build == "loop":
+        from torcreep.sim._fastloop import field_loop
+    else:
+        from torcreep.sim import _wavefront
+
+        field_loop = functools.partial(_wavefront.wavefront_loop, build)
+        block = _wavefront.LANES
     P, n = sc.traffic.n_passes, sc.n_points
+    # one array layout whatever the traffic (constants are broadcast views): one
+    # compiled signature per kernel, compiled (and cached) once
+    apply, band, m0, f_p, f_c, loaded = (np.ascontiguousarray(getattr(pre, k)) for k in
+                                         ("apply", "band", "m0", "f_p", "f_c", "loaded"))
     rail = np.zeros(n)
     acc = np.zeros(4)  # Kahan sums of consumed and carried-off mass
     kptr = 0
-    chunk = max(1, min(P, 2_000_000 // n)) if bar is not None else P
+    # progress: chunks of whole blocks
+    chunk = max(block, min(P, 2_000_000 // n) // block * block) if bar is not None else P
     for j0 in range(0, P, chunk):
         j1 = min(P, j0 + chunk)
-        kptr = field_loop(j0, j1, n, pre["apply"], pre["band"], pre["m0"], pre["f_p"],
-                          pre["f_c"], pre["loaded"], sc.product.params, sc.polach.mu0,
-                          rail, kept0, kptr, out["mu"], out["m_rail"], out["m_wheel"],
-                          summaries, summ["mu_sum"], summ["mu_min"], summ["mu_end"],
-                          summ["consumed_kg"], summ["carried_off_kg"], acc)
+        kptr = field_loop(j0, j1, n, apply, band, m0, f_p, f_c, loaded, sc.product.params,
+                          sc.polach.mu0, rail, kept0, kptr, out["mu"], out["m_rail"],
+                          out["m_wheel"], summaries, summ["mu_sum"], summ["mu_min"],
+                          summ["mu_end"], summ["consumed_kg"], summ["carried_off_kg"], acc)
         if bar is not None:
             bar.update((j1 - j0) * n)
     return rail, float(acc[0]), float(acc[2])
@@ -424,8 +497,8 @@ def _run_diagonals(sc, pre, kept0, out, summ, summaries, bar):
     rail, wout, w_in = np.zeros(n), np.zeros(n), np.zeros(n)
     N = np.arange(1, n + 1, dtype=float)
     consumed, carried = [], []  # per-diagonal partial sums, added exactly (math.fsum)
-    apply, band, m0 = pre["apply"], pre["band"], pre["m0"]
-    f_p, f_c, loaded = pre["f_p"], pre["f_c"], pre["loaded"]
+    apply, band, m0 = pre.apply, pre.band, pre.m0
+    f_p, f_c, loaded = pre.f_p, pre.f_c, pre.loaded
     all_loaded = bool(np.all(loaded))
     for d in range(P + n - 1):
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
@@ -483,14 +556,14 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
     out = {k: np.zeros((len(kept), n)) for k in ("mu", "adhesion", "m_rail", "m_wheel")}
     consumed, carried = [], []
     for j in range(P):
-        if pre["apply"][j]:
-            rail[0] += pre["band"][j]
+        if pre.apply[j]:
+            rail[0] += pre.band[j]
         wheel = 0.0  # every wheel arrives clean (R12)
         for i in range(n):
-            if pre["loaded"][j]:
+            if pre.loaded[j]:
                 r, w, dm, mu = wheel_rail_interaction(
-                    rail[i], wheel, i + 1.0, pre["m0"][j], prod, mu_clean,
-                    pre["f_p"][j], pre["f_c"][j], check=False)
+                    rail[i], wheel, i + 1.0, pre.m0[j], prod, mu_clean,
+                    pre.f_p[j], pre.f_c[j], check=False)
             else:
                 r, w, dm, mu = rail[i], wheel, 0.0, mu_clean
             rail[i], wheel = float(r), float(w)
@@ -498,11 +571,11 @@ def simulate_field_reference(sc: FieldScenario, keep=None) -> FieldResult:
             if j + 1 in kept:
                 kk = kept.index(j + 1)
                 out["mu"][kk, i] = mu
-                out["adhesion"][kk, i] = pre["adh_clean"][j] * mu / mu_clean
+                out["adhesion"][kk, i] = pre.adh_clean[j] * mu / mu_clean
                 out["m_rail"][kk, i] = rail[i]
                 out["m_wheel"][kk, i] = wheel
         carried.append(wheel)
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail, 0.0,
+    ledger = _ledger(math.fsum(pre.band), math.fsum(pre.dispensed), rail, 0.0,
                      math.fsum(consumed), math.fsum(carried))
     if sc.mu_clean_drift is not None:
         _apply_drift(sc, pre, kept, out, None)
