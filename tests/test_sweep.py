@@ -312,7 +312,7 @@ passes = 5
 name = "good"
 dose = "0.2 g"
 [[scenarios]]
-name = "no density"
+name = "volume dose"
 dose = "3 ml"
 [[scenarios]]
 name = "unknown product"
@@ -326,13 +326,16 @@ name = "mu_clean below mu_TOR"
                  "--no-progress"]) == 0
     rows = {r["name"]: r for r in _table(out)}
     assert rows["good"]["status"] == "ok" and rows["good"]["error"] == ""
-    assert rows["no density"]["error"].startswith("dose = '3 ml' is a volume")
+    # every catalogue product has a density (1000 kg/m^3 where the catalogue gives none,
+    # an assumption stated in the catalogue): a dose in ml is a mass
+    assert rows["volume dose"]["status"] == "ok" and rows["volume dose"]["error"] == ""
     assert rows["unknown product"]["error"].startswith("product = 'FM-Z' is not in the catalogue")
     assert rows["mu_clean below mu_TOR"]["error"] == \
-        "ValueError: mu_clean = 0.1 is outside the accepted range (0.15, 2]"
+        ("ValueError: scenario: model.mu_clean = 0.1 is outside the accepted range (0.15, 2] "
+         "(above the product's mu_TOR = 0.15)")
     for r in rows.values():
         assert "\n" not in r["error"]
-        assert r["status"] == ("ok" if r["name"] == "good" else "error")
+        assert r["status"] == ("ok" if r["name"] in ("good", "volume dose") else "error")
         assert (r["mu_mean"] == r["mu_mean"]) == (r["status"] == "ok")  # NaN where it failed
     from torcreep.studies.sweep import load_sweep, run_sweep
 
@@ -340,7 +343,7 @@ name = "mu_clean below mu_TOR"
     assert again.computed == 0 and again.skipped == 4
     retry = run_sweep(load_sweep(study), out, scheduler="inprocess", progress=False,
                       retry_errors=True)
-    assert retry.computed == 3 and retry.errors == 3
+    assert retry.computed == 2 and retry.errors == 2  # the two error rows, computed again
 
 
 def test_a_cluster_without_workers_fails_rows_instead_of_hanging(tmp_path):

@@ -202,7 +202,8 @@ def test_rows_that_cannot_be_expanded_are_recorded_not_raised():
     study = expand({"base": {"track": {"length": 30.0}},
                     "grid": {"product": ["FM-A", "FM-Z"], "dose": ["3 ml"]}})
     errs = [s.error for s in study.specs]
-    assert errs[0].startswith("dose = '3 ml' is a volume")  # no density anywhere
+    # FM-A has a density (the catalogue's assumed 1000 kg/m^3): 3 ml is a mass
+    assert errs[0] == ""
     assert errs[1].startswith("product = 'FM-Z' is not in the catalogue")
 
 
