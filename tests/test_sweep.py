@@ -312,8 +312,8 @@ passes = 5
 name = "good"
 dose = "0.2 g"
 [[scenarios]]
-name = "no density"
-dose = "3 ml"
+name = "not a dose"
+dose = "3 m"
 [[scenarios]]
 name = "unknown product"
 product = "FM-Z"
@@ -326,10 +326,11 @@ name = "mu_clean below mu_TOR"
                  "--no-progress"]) == 0
     rows = {r["name"]: r for r in _table(out)}
     assert rows["good"]["status"] == "ok" and rows["good"]["error"] == ""
-    assert rows["no density"]["error"].startswith("dose = '3 ml' is a volume")
+    assert rows["not a dose"]["error"].startswith("dose = '3 m' is neither a mass nor a volume")
     assert rows["unknown product"]["error"].startswith("product = 'FM-Z' is not in the catalogue")
-    assert rows["mu_clean below mu_TOR"]["error"] == \
-        "ValueError: mu_clean = 0.1 is outside the accepted range (0.15, 2]"
+    assert rows["mu_clean below mu_TOR"]["error"] == (
+        "ValueError: scenario: model.mu_clean = 0.1 is outside the accepted range (0.15, 2] "
+        "(above the product's mu_TOR = 0.15)")
     for r in rows.values():
         assert "\n" not in r["error"]
         assert r["status"] == ("ok" if r["name"] == "good" else "error")

@@ -5,14 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from torcreep.studies.metrics import (
-    MetricSettings,
-    force_direction,
-    reach,
-    share_in_band,
-    t_gamma,
-    zone_mask,
-)
+from torcreep.studies.metrics import MetricSettings, reach, share_in_band, zone_mask
 from torcreep.studies.sweep import expand
 from torcreep.studies.traffic import axle_sequence, load_consists, load_timetable, traffic_mix
 from torcreep.studies.units import parse_axle_load, parse_density, parse_dose, parse_speed
@@ -142,26 +135,34 @@ def test_reach_and_band_by_hand():
     assert share_in_band(mu, mask, (0.25, 0.35)) == pytest.approx(1 / 3, rel=1e-15)
 
 
-def test_t_gamma_against_the_creep_forces():
-    """Tγ from the adhesion and the clean curve's direction = |Fx cx| + |Fy cy| from the forces."""
+def test_t_gamma_metric_against_the_creep_forces():
+    """tgamma_mean_N = mean of |Fx cx| + |Fy cy| with the forces at each contact's friction."""
     from torcreep.physics.creep import tor_creep_force_vec
-    from torcreep.physics.polach import POLACH_REPORT
     from torcreep.products.catalogue import get_product
-    from torcreep.sim.field import Applicator, FieldScenario, Traffic
+    from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
+    from torcreep.studies.metrics import scenario_metrics
 
-    Q, v, cx, cy, spin = (np.array(a) for a in ([80e3, 60e3], [10.0, 20.0], [0.02, -0.004],
-                                                [0.003, 0.0], [0.5, 0.0]))
-    sc = FieldScenario(get_product("FM-A"), Applicator(2e-4), Traffic(2, Q=Q, v=v, cx=cx, cy=cy,
+    # loads and creepages inside the consumption model's calibrated range (no warning)
+    Q, v, cx, cy, spin = (np.array(a) for a in ([80e3, 100e3, 90e3], [10.0, 20.0, 15.0],
+                                                [0.02, -0.006, 0.01], [0.003, 0.0, -0.002],
+                                                [0.5, 0.0, 0.2]))
+    sc = FieldScenario(get_product("FM-A"), Applicator(2e-4), Traffic(3, Q=Q, v=v, cx=cx, cy=cy,
                                                                      spin=spin), 30.0)
+    settings = MetricSettings(zones=((5.0, 25.0),), passes=(2, 0))
+    r = simulate_field(sc, keep=[2, 3])
+    got = scenario_metrics(sc, r, settings, None)
+    zone = zone_mask(r.x, settings.zones)
     a, b = sc.geometry.semi_axes(Q)
-    mu = 0.3  # with product: the curve scaled by 0.3 / 0.58 (Eq. 2)
-    Fx, Fy = tor_creep_force_vec(Q, v, cx, cy, spin, mu, a, b, sc.geometry.E, sc.geometry.nu,
-                                 POLACH_REPORT)
-    adhesion = np.hypot(Fx, Fy) / Q
-    ux, uy = force_direction(sc, np.array([0, 1]))
-    got = t_gamma(adhesion[:, None], Q, cx, cy, ux, uy)[:, 0]
-    # rtol: round-off of the scaling and the unit vector (a few ulp)
-    np.testing.assert_allclose(got, np.abs(Fx * cx) + np.abs(Fy * cy), rtol=1e-12)
+    tg = []
+    for row, p in enumerate(r.kept_passes):
+        j = p - 1
+        for mu in r.mu[row, zone]:  # the forces with product at this contact (Eq. 2)
+            Fx, Fy = tor_creep_force_vec(Q[j], v[j], cx[j], cy[j], spin[j], mu, a[j], b[j],
+                                         sc.geometry.E, sc.geometry.nu, sc.polach)
+            tg.append(abs(Fx * cx[j]) + abs(Fy * cy[j]))
+    # rtol: the scaling by mu / mu_clean in another order (round-off)
+    assert got["tgamma_mean_N"] == pytest.approx(np.mean(tg), rel=1e-12)
+    assert got["tgamma_max_N"] == pytest.approx(np.max(tg), rel=1e-12)
 
 
 @pytest.mark.parametrize("settings,message", [
@@ -200,10 +201,26 @@ def test_same_scenario_same_hash():
 
 def test_rows_that_cannot_be_expanded_are_recorded_not_raised():
     study = expand({"base": {"track": {"length": 30.0}},
-                    "grid": {"product": ["FM-A", "FM-Z"], "dose": ["3 ml"]}})
+                    "grid": {"product": ["FM-A", "FM-Z"], "dose": ["3 m"]}})
     errs = [s.error for s in study.specs]
-    assert errs[0].startswith("dose = '3 ml' is a volume")  # no density anywhere
+    assert errs[0] == ("dose = '3 m' is neither a mass nor a volume (examples: '2 g', '3 ml', "
+                       "'0.3 L per 1000 axles')")
     assert errs[1].startswith("product = 'FM-Z' is not in the catalogue")
+
+
+def test_density_of_the_study_else_of_the_catalogue():
+    # 3 ml at the study's 1.05 g/ml = 3.15 g; without it, the catalogue entry's density
+    # (1000 kg/m^3 by default, torcreep.defaults) gives 3 g
+    def dose(doc):
+        return expand(doc).specs[0].payload["scenario"]["application"]["dose"]
+
+    base = {"base": {"track": {"length": 30.0}}, "grid": {"dose": ["3 ml"]}}
+    assert dose(dict(base, study={"density": "1.05 g/ml"})) == pytest.approx(3.15e-3, rel=1e-15)
+    from torcreep.products.catalogue import get_product
+
+    rho = getattr(get_product("FM-A"), "density", None)
+    if rho is not None:
+        assert dose(base) == pytest.approx(3e-6 * rho, rel=1e-15)
 
 
 def test_study_mistakes_are_errors():

@@ -15,7 +15,6 @@ EXTRAS = {
     "distributed": ("studies", "torcreep sweep"),
     "pyarrow": ("studies", "Parquet output"),
     "SALib": ("studies", "torcreep sensitivity (Sobol indices)"),
-    "pint": ("studies", "units in study files (torcreep sweep, plan, sensitivity)"),
 }
 
 

@@ -14,8 +14,7 @@ import numpy as np
 
 from torcreep._validation import check_range
 
-__all__ = ["METRICS", "MetricSettings", "zone_mask", "reach", "share_in_band", "t_gamma",
-           "force_direction", "scenario_metrics"]
+__all__ = ["METRICS", "MetricSettings", "zone_mask", "reach", "share_in_band", "scenario_metrics"]
 
 #: metric column -> (unit, description)
 METRICS: dict[str, tuple[str, str]] = {
@@ -36,8 +35,13 @@ METRICS: dict[str, tuple[str, str]] = {
     "product_L_per_1000_axles": ("L", "product dispensed per 1000 axles, by volume "
                                       "(NaN without a density)"),
     "activations": ("-", "applicator activations"),
-    "tgamma_mean_N": ("N", "mean Tγ = |Fx cx| + |Fy cy| per contact over the zones and window"),
+    "tgamma_mean_N": ("N", "mean Tγ = |Fx cx| + |Fy cy| per contact over the zones and window "
+                           "(torcreep.sim.damage.field_damage)"),
     "tgamma_max_N": ("N", "highest Tγ per contact over the zones and window"),
+    "fi_surf_mean": ("-", "mean surface fatigue index FI_surf over the zones and window "
+                          "(torcreep.physics.damage; shear yield 300 MPa, an assumption)"),
+    "fi_surf_max": ("-", "highest FI_surf over the zones and window (> 0: surface fatigue "
+                         "beyond shakedown)"),
 }
 
 
@@ -213,56 +217,6 @@ def share_in_band(mu, mask, band) -> float:
     return float(np.mean(ok)) if ok.size else math.nan
 
 
-def force_direction(sc, rows) -> tuple[np.ndarray, np.ndarray]:
-    """Unit direction (ux, uy) of the clean creep force for each pass in ``rows`` (0-based).
-
-    With the product the whole creep curve is scaled by mu/mu_clean (Eq. 2, R5), so
-    the force keeps the clean curve's direction. Zero creepage: (0, 0).
-    """
-    from torcreep.physics.creep import tor_creep_force_vec
-
-    tr = sc.traffic
-    P = tr.n_passes
-    cols = np.stack([np.broadcast_to(tr.per_pass(k), (P,))[rows]
-                     for k in ("Q", "v", "cx", "cy", "spin")], axis=1)
-    uniq, inverse = np.unique(cols, axis=0, return_inverse=True)
-    Q, v, cx, cy, spin = uniq.T
-    loaded = Q > 0
-    a, b = sc.geometry.semi_axes(np.where(loaded, Q, 1.0))
-    Fx, Fy = tor_creep_force_vec(np.where(loaded, Q, 1.0), v, cx, cy, spin, sc.polach.mu0, a, b,
-                                 sc.geometry.E, sc.geometry.nu, sc.polach)
-    F = np.hypot(Fx, Fy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ux = np.where(F > 0, Fx / F, 0.0)
-        uy = np.where(F > 0, Fy / F, 0.0)
-    inverse = np.ravel(inverse)
-    return ux[inverse], uy[inverse]
-
-
-def t_gamma(adhesion, Q, cx, cy, ux, uy):
-    """Tγ = |Fx cx| + |Fy cy| per contact from the adhesion coefficient. [N]
-
-    Parameters
-    ----------
-    adhesion : ndarray, shape (passes, n)
-        T/N = |F|/Q per pass and point. [-]
-    Q : ndarray, shape (passes,)
-        Wheel load. [N]
-    cx, cy : ndarray, shape (passes,)
-        Longitudinal and lateral creepage. [-]
-    ux, uy : ndarray, shape (passes,)
-        Unit direction of the creep force (:func:`force_direction`). [-]
-
-    Notes
-    -----
-    |Fx| = (T/N) Q |ux|, |Fy| = (T/N) Q |uy|. Exact where the lateral creepage
-    and spin are zero (then ux = ±1, uy = 0 and Tγ = (T/N) Q |cx|); otherwise the
-    direction is the clean Polach curve's, which the scaling of Eq. 2 keeps.
-    """
-    w = (np.abs(ux * cx) + np.abs(uy * cy)) * Q
-    return np.asarray(adhesion) * w[:, None]
-
-
 def scenario_metrics(sc, result, settings: MetricSettings, density: float | None) -> dict:
     """The summary metrics (:data:`METRICS`) of one field result.
 
@@ -289,15 +243,10 @@ def scenario_metrics(sc, result, settings: MetricSettings, density: float | None
     reach_m, reached = reach(result.x, mu.mean(axis=0), mu_clean, settings.reach_tolerance)
     lg = result.ledger
     per_axle = lg["dispensed_kg"] / P
-    rows = np.array(window) - 1
-    tr = sc.traffic
-    Q, cx, cy, spin = (np.broadcast_to(tr.per_pass(k), (P,))[rows] for k in ("Q", "cx", "cy", "spin"))
-    if np.all(cy == 0) and np.all(spin == 0):
-        ux, uy = np.where(cx != 0, 1.0, 0.0), np.zeros_like(cx)
-    else:
-        ux, uy = force_direction(sc, rows)
-    tg = t_gamma(result.adhesion, Q, cx, cy, ux, uy)[:, mask]
+    from torcreep.sim.damage import field_damage
     from torcreep.sim.field import application_passes
+
+    tg, fi = (d[:, mask] for d in field_damage(sc, result))
 
     activations = int(np.count_nonzero(application_passes(sc.applicator, P))) \
         if sc.applied is None else int(np.count_nonzero(np.asarray(sc.applied) > 0))
@@ -312,4 +261,5 @@ def scenario_metrics(sc, result, settings: MetricSettings, density: float | None
         "product_L_per_1000_axles": per_axle / density * 1e3 * 1000 if density else math.nan,
         "activations": float(activations),
         "tgamma_mean_N": float(tg.mean()), "tgamma_max_N": float(tg.max()),
+        "fi_surf_mean": float(fi.mean()), "fi_surf_max": float(fi.max()),
     }

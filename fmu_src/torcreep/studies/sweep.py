@@ -14,7 +14,7 @@ Study file layout::
 
     [study]        name, description, base (a scenario file or a built-in name),
                    catalogue (a product catalogue file), density ("1.0 g/ml": for
-                   doses by volume when the product has none)
+                   doses by volume; default the catalogue entry's density)
     [base]         a scenario inline: [base.traffic], [base.track], ... (over ``base``)
     [metrics]      zones [[start, end], ...] m, passes [first, last], band [low, high],
                    reach_tolerance (torcreep.studies.metrics)
@@ -204,9 +204,13 @@ def _product_text(product, overrides: dict) -> str:
     """A one-product catalogue (TOML) with ``overrides`` on the product's parameters."""
     import tomli_w
 
+    from torcreep.products import catalogue
     from torcreep.products.catalogue import PRODUCT_KEYS
 
     entry = {k: float(overrides.get(k, getattr(product, k))) for k in PRODUCT_KEYS}
+    for k in getattr(catalogue, "PROPERTY_KEYS", {}):  # density (SI, the [units] default)
+        if getattr(product, k, None) is not None:
+            entry[k] = float(getattr(product, k))
     entry.update(description=product.description, type=product.type, k_source=product.k_source)
     return tomli_w.dumps({"format": 1, "products": {product.name: entry}})
 
@@ -265,8 +269,11 @@ class _Context:
         return copy.deepcopy(self._traffic[name])
 
     def product_density(self, product) -> float | None:
-        d = getattr(product, "density", None)  # a catalogue entry may carry one
-        return float(d) if d else self.density
+        """The study's density where it states one, else the catalogue entry's. [kg/m^3]"""
+        if self.density is not None:
+            return self.density
+        d = getattr(product, "density", None)
+        return float(d) if d else None
 
 
 def _check_names(rows, ctx: _Context):

@@ -2,7 +2,9 @@
 
 A study file may write ``dose = "3 ml"``, ``axle_load = "25 t"``, ``speed = "60 km/h"``
 or ``density = "1.05 g/ml"``; everything is converted to SI here, once, on the
-client, so the scenarios sent to the workers hold plain SI numbers. A plain
+client, so the scenarios sent to the workers hold plain SI numbers. The units are
+those of torcreep._units' registry; what is particular to studies lives here: doses
+per 1000 axles, axle loads given as a mass, densities. A plain
 number is already SI (kg, N, m/s, kg/m^3), except where a function says it
 needs a unit.
 """
@@ -28,12 +30,11 @@ def _clean(v: float) -> float:
     return float(f"{v:.15g}") if math.isfinite(v) else v
 
 
-@functools.lru_cache(maxsize=1)
 def _registry():
-    from torcreep._extras import require
+    """The shared pint registry of torcreep._units (the units this field uses)."""
+    from torcreep._units import unit_registry
 
-    pint = require("pint")
-    return pint.UnitRegistry()
+    return unit_registry()
 
 
 def quantity(value, name: str):
@@ -84,7 +85,7 @@ def parse_density(value, name: str = "density") -> float:
 
 def parse_fraction(value, name: str) -> float:
     """A plain number or a percentage ("0.5 %"). [-]"""
-    return _si(value, name, "a dimensionless number", "dimensionless", "0.5 %")
+    return _si(value, name, "a dimensionless number", "", "0.5 %")
 
 
 def parse_axle_load(value, name: str = "axle_load") -> float:
