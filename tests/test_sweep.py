@@ -240,15 +240,16 @@ def test_scheduler_and_local_cluster_equal_torcreep_field(tmp_path, cluster):
     assert ds.dataset(ext / "results", format="parquet").to_table().num_rows == 4
 
 
-# 12 scenarios of 20000 passes over 300 m (2e6 interactions, a few tenths of a second each)
+# 36 scenarios of 20000 passes over 300 m (2e6 interactions, a tenth of a second or more each)
 KILL_STUDY = STUDY.replace('passes = [25, 0]', 'passes = [19901, 0]') \
     .replace('length = 30.0', 'length = 300.0') \
     .replace('[grid]', '[base.traffic]\npasses = 20000\n\n[grid]') \
-    .replace('traffic = ["freight"]\n', '"model.mu_clean" = [0.5, 0.55, 0.58]\n')
+    .replace('traffic = ["freight"]\n',
+             '"model.mu_clean" = [0.5, 0.51, 0.52, 0.53, 0.54, 0.55, 0.56, 0.57, 0.58]\n')
 
 
 def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
-    """12 scenarios, one per task; kill a worker after some results are written."""
+    """36 scenarios, one per task; kill a worker after some results are written."""
     study = _write_study(tmp_path / "study", KILL_STUDY)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "torcreep", "sweep", str(study), "--out",
@@ -259,13 +260,17 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
         parts = out / "results"
         deadline = time.monotonic() + 120
         w1 = f":{cluster.worker_pids['w1']}"
+        seen: dict = {}  # part -> whether w1 wrote it (each file read once)
 
         def by_w1():
-            return sum(pq.read_table(p, columns=["worker"]).column(0)[0].as_py().endswith(w1)
-                       for p in parts.glob("*.parquet"))
+            for p in parts.glob("*.parquet"):
+                if p.name not in seen:
+                    w = pq.read_table(p, columns=["worker"]).column(0)[0].as_py()
+                    seen[p.name] = w.endswith(w1)
+            return sum(seen.values())
 
         # kill w1 once it has finished a scenario (so it is working) and 3 are done in all
-        while len(list(parts.glob("*.parquet"))) < 3 or by_w1() < 1:
+        while by_w1() < 1 or len(seen) < 3:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no results after 120 s"
             time.sleep(0.02)
@@ -276,18 +281,18 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, stderr
-    assert "12 computed" in stdout and "0 failed" in stdout, stdout
-    assert len(before) < 12, "the study ended before the worker was killed"
+    assert "36 computed" in stdout and "0 failed" in stdout, stdout
+    assert len(before) < 36, "the study ended before the worker was killed"
     table = _table(out)
     manifest = json.loads((out / "manifest.json").read_text())
     hashes = [r["hash"] for r in table]
-    assert len(table) == 12 and len(set(hashes)) == 12  # no row lost, none twice
+    assert len(table) == 36 and len(set(hashes)) == 36  # no row lost, none twice
     assert sorted(hashes) == sorted(r["hash"] for r in manifest["rows"])
     assert sorted(p.stem for p in parts.glob("*.parquet")) == sorted(hashes)
     assert all(r["status"] == "ok" for r in table), [r["error"] for r in table]
     by = {pid: sum(r["worker"].endswith(f":{pid}") for r in table)
           for pid in cluster.worker_pids.values()}
-    assert by[cluster.worker_pids["w1"]] >= 1 and sum(by.values()) == 12  # w1 worked, w2 finished
+    assert by[cluster.worker_pids["w1"]] >= 1 and sum(by.values()) == 36  # w1 worked, w2 finished
     for name, (mtime, data) in before.items():  # what was finished stays as it was
         p = parts / name
         assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data
@@ -296,7 +301,7 @@ def test_a_worker_killed_mid_study_loses_nothing(tmp_path, cluster):
     from torcreep.studies.sweep import load_sweep, run_sweep
 
     again = run_sweep(load_sweep(study), out, progress=False)
-    assert (again.computed, again.skipped, again.scheduler) == (0, 12, "nothing to run")
+    assert (again.computed, again.skipped, again.scheduler) == (0, 36, "nothing to run")
     assert {p.name: p.stat().st_mtime_ns for p in parts.glob("*.parquet")} == after
 
 
