@@ -112,6 +112,13 @@ class Cluster:
                 raise RuntimeError("dask scheduler did not start: "
                                    + (tmp / "scheduler.log").read_text()[-2000:])
             time.sleep(0.1)
+        try:  # whatever fails from here on, stop what was started
+            self._connect(tmp, sched_file, workers)
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect(self, tmp: Path, sched_file: Path, workers: int):
         self.address = json.loads(sched_file.read_text())["address"]
         assert self.address.startswith("tcp://127.0.0.1:")
         for name in [f"w{k + 1}" for k in range(workers)]:
