@@ -42,7 +42,15 @@ def _jit_rebound(func, **compiled):
 
 
 @functools.lru_cache(maxsize=1)
-def _kernels():
+def compiled_interaction():
+    """The compiled interaction of Eq. 3-9 (R11) and consumption rate, from tor.py's source.
+
+    Returns
+    -------
+    (interaction, consumption_rate)
+        numba functions of :func:`torcreep.physics.tor._interaction` and
+        :func:`torcreep.physics.tor._consumption_rate` with their callees compiled.
+    """
     import numba
 
     jit = numba.njit(cache=True)
@@ -52,6 +60,12 @@ def _kernels():
     cons = _jit_rebound(tor._consumption_rate, interaction_factor=f_i)
     inter = _jit_rebound(tor._interaction, tor_friction_coefficient=fric,
                          _consumption_rate=cons, distribution_ratio=dist)
+    return inter, cons
+
+
+@functools.lru_cache(maxsize=1)
+def _kernels():
+    inter, cons = compiled_interaction()
     return (_jit_rebound(_loop_source, _interaction=inter),
             _jit_rebound(_mass_history_source, _consumption_rate=cons))
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import math
 
-from torcreep.sim._fastloop import _jit_rebound
+from torcreep.sim._fastloop import _jit_rebound, compiled_interaction
 
 __all__ = ["lane_loop"]
 
@@ -23,16 +23,8 @@ __all__ = ["lane_loop"]
 def _kernel():
     import numba
 
-    from torcreep.physics import tor
-
-    jit = numba.njit(cache=True)
-    fric = jit(tor.tor_friction_coefficient)
-    f_i = jit(tor.interaction_factor)
-    dist = jit(tor.distribution_ratio)
-    cons = _jit_rebound(tor._consumption_rate, interaction_factor=f_i)
-    inter = _jit_rebound(tor._interaction, tor_friction_coefficient=fric,
-                         _consumption_rate=cons, distribution_ratio=dist)
-    g = jit(_G)
+    inter, _ = compiled_interaction()
+    g = numba.njit(cache=True)(_G)
     return _jit_rebound(_lane_loop_source, _interaction=inter, _G=g)
 
 
