@@ -6,6 +6,8 @@ Its doStep does nothing; the difference to TorCreep is the cost of the model.
 import numpy as np
 from pythonfmu import Fmi2Slave
 
+from torcreep._pythonfmu_exit import order_exit
+from torcreep._threadstate import keep_thread_state
 from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
 from torcreep.sim.rail import INPUTS, OUTPUTS, RailParameters
 
@@ -16,10 +18,11 @@ class TorCreepEmpty(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
+        order_exit(self.resources)  # as TorCreep: PythonFMU's exit-order bug (_pythonfmu_exit.py)
         self.params = RailParameters()
         self.specs = variable_specs(n_wheels)
         self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = np.zeros((len(OUTPUTS), n_wheels))
+        self.y = tuple((0.0,) * n_wheels for _ in OUTPUTS)  # rows of tuples, as TorCreep keeps them
         register_variables(self, self.specs)
 
     def global_value(self, name):
@@ -29,4 +32,5 @@ class TorCreepEmpty(Fmi2Slave):
         return complete_model_description(super().to_xml(model_options), self.specs)
 
     def do_step(self, current_time, step_size):
+        keep_thread_state()  # the same C-host call overhead as TorCreep (no-op under fmpy)
         return True

@@ -6,7 +6,7 @@ __all__ = ["EXTRAS", "missing_extra_message", "require"]
 
 #: top-level module -> (extra, what needs it)
 EXTRAS = {
-    "numba": ("fast", "the compiled field engine"),
+    "numba": ("fast", "the compiled engines (field simulator, Polach on many contacts)"),
     "dash": ("explore", "torcreep explore"),
     "plotly": ("explore", "torcreep explore"),
     "werkzeug": ("explore", "torcreep explore"),
@@ -14,6 +14,7 @@ EXTRAS = {
     "dask": ("studies", "torcreep sweep"),
     "distributed": ("studies", "torcreep sweep"),
     "pyarrow": ("studies", "Parquet output"),
+    "SALib": ("studies", "torcreep sensitivity (Sobol indices)"),
 }
 
 

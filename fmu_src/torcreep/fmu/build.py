@@ -8,7 +8,7 @@ no plotting, explorer or diagnosis code ends up inside it.
 
 from __future__ import annotations
 
-import importlib.util
+import importlib.machinery
 import shutil
 import sys
 import tempfile
@@ -23,8 +23,17 @@ FMU_REQUIREMENTS = ("numpy>=1.24",)
 
 
 def slave_script() -> Path:
-    """Path of the PythonFMU slave script ``torcreep_slave.py``."""
-    spec = importlib.util.find_spec("torcreep_slave")
+    """Path of the PythonFMU slave script ``torcreep_slave.py``.
+
+    The one installed (or checked out) beside this torcreep package; failing
+    that, the first on ``sys.path``. Never the one in ``sys.modules``: after a
+    TorCreep FMU ran in this process that is the FMU's extracted copy, whose
+    folder the host may have deleted.
+    """
+    beside = Path(__file__).resolve().parents[2] / "torcreep_slave.py"
+    if beside.is_file():
+        return beside
+    spec = importlib.machinery.PathFinder.find_spec("torcreep_slave")
     if spec is None or spec.origin is None:
         raise FileNotFoundError("the FMU slave script torcreep_slave.py is not installed "
                                 "beside the torcreep package")
@@ -44,6 +53,27 @@ def _stage_package(dest: Path) -> Path:
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py",
                                                       "calibration*.py"))
     return pkg
+
+
+def _unique_slave_script(script: Path, wheels: int, pkg: Path, folder: Path) -> Path:
+    """A copy of the slave script named after the FMU's content: ``torcreep_slave_<hash>.py``.
+
+    Inside a Python host every PythonFMU FMU shares one ``sys.modules``: two TorCreep
+    FMUs built differently (another wheel count or another torcreep) with one module
+    name would both run the first one imported. The name is derived from the
+    script, the wheel count and the packaged sources, so a rebuild of the same
+    source gives the same FMU.
+    """
+    import hashlib
+
+    h = hashlib.sha256(script.read_bytes() + f"|wheels={int(wheels)}|".encode())
+    for f in sorted(pkg.rglob("*")):
+        if f.is_file():
+            h.update(str(f.relative_to(pkg)).encode() + b"\0" + f.read_bytes())
+    folder.mkdir(parents=True)
+    unique = folder / f"{script.stem}_{h.hexdigest()[:12]}.py"
+    shutil.copy2(script, unique)
+    return unique
 
 
 def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
@@ -67,12 +97,12 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
         raise ValueError(f"wheels = {wheels!r} is outside the accepted range: whole number >= 1")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    script = slave_script()
     with tempfile.TemporaryDirectory(prefix="torcreep-fmu-") as tmp:
         tmp = Path(tmp)
         pkg = _stage_package(tmp / "stage")
         req = tmp / "stage" / "requirements.txt"
         req.write_text("\n".join(FMU_REQUIREMENTS) + "\n")
+        script = _unique_slave_script(slave_script(), wheels, pkg, tmp / "script")
         sys.path.insert(0, str(script.parent))
         try:
             path = FmuBuilder.build_FMU(
@@ -81,4 +111,5 @@ def build_fmu(wheels: int = 4, out: Path | str = "dist/TorCreep.fmu") -> Path:
                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
             sys.path.remove(str(script.parent))
+            sys.modules.pop(script.stem, None)  # the builder's import, not a host's
     return Path(path)
