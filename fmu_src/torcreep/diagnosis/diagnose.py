@@ -188,8 +188,10 @@ class RepeatedContactPredictor:
         self._mass_cache: dict = {}
 
     def _capped_mass(self, knobs: Knobs) -> np.ndarray:
-        """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs."""
-        key = (knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage, knobs.cov_consumption)
+        """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs
+        and the product (which a calibration changes between predictions)."""
+        key = (self.product.params, knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage,
+               knobs.cov_consumption)
         m_c = self._mass_cache.get(key)
         if m_c is None:
             p = self.product

@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from torcreep._validation import CalibrationRangeWarning
 from torcreep.defaults import DEFAULTS
 from torcreep.diagnosis.measured import META_DEFAULTS, Experiment
 from torcreep.products.catalogue import Product
@@ -187,8 +189,10 @@ def suros_log(product: Product, condition: Condition, *, applications: int = 5,
     hold = np.searchsorted(rows, np.arange(n), side="right") - 1
     applied = np.zeros(n)
     applied[apps] = condition.dose
-    res = simulate_twin_disc(product, applied, c_row[hold], condition.p0, mu_clean=mu_clean, rig=rig,
-                             speed=rig.speed)
+    with warnings.catch_warnings():  # the creepage dip leaves the calibrated range on purpose
+        warnings.simplefilter("ignore", CalibrationRangeWarning)
+        res = simulate_twin_disc(product, applied, c_row[hold], condition.p0, mu_clean=mu_clean,
+                                 rig=rig, speed=rig.speed)
     truth = res.adhesion[rows]
     data = {"cycle": rows.astype(float), "mu": truth + rng.normal(0.0, noise, rows.size),
             "creepage": c_row, "p0": np.full(rows.size, condition.p0),
