@@ -41,15 +41,25 @@ Method (docs/calibration.md):
 5. **A posteriori identifiability** at the optimum (:func:`_a_posteriori`): a
    parameter that moves no prediction (a cap the mass never reaches: a flat
    profile) is fixed at its default; one whose standard error is beyond
-   :attr:`ParameterSpec.tol` (a null direction of the Jacobian), and the
-   switch-off parameters k0, kx, kx0, are fixed at their defaults if that does
-   not raise BIC; otherwise they stay, flagged.
+   :attr:`ParameterSpec.tol` (a null direction of the Jacobian), or a cap within
+   three standard errors of the largest mass it could act on, is fixed at its
+   default if that does not raise AIC (fixing what the logs support would bias the
+   rest beyond their errors); otherwise it stays, flagged.
 6. **Uncertainty** (:func:`_result`): covariance (J^T W J)^-1 s^2 in the fitted
-   scale (with Eq. 7: of the staircase's envelope, widened along the Eq. 7 family
-   to its profile and by the roughness), standard errors (for log-scaled
-   parameters value x the log-scale error), the correlation matrix, chi-square,
-   reduced chi-square, AIC and BIC as lmfit reports them, flags at a bound, and
-   per-log residuals.
+   scale; parameters correlated beyond 0.9 get profile-likelihood errors (the
+   others refitted, lmfit's conf_interval idea) and every parameter is widened to
+   where chi-square alone rises by 9 on a flat side (a one-sided bound); with
+   Eq. 7 the covariance is that of the staircase's envelope, inflated by its
+   roughness. Standard errors (for log-scaled parameters value x the log-scale
+   error), the correlation matrix, chi-square, reduced chi-square, AIC and BIC as
+   lmfit reports them, flags (at a bound, poorly determined, correlated,
+   asymmetric), and per-log residuals.
+
+Limits: the search is not a global optimiser. Where Eq. 7 acts with a cap far below
+the applied mass (TOR-hybrid), a second family of minima (km and ki2 several times
+lower, km1, km2 and kx higher) fits within about 1 % in chi-square, and the fit may
+end there (the friction is still fitted at the noise); give a start near a similar
+product's values (TESTS.toml [start]) and compare.
 """
 
 from __future__ import annotations
@@ -531,11 +541,10 @@ def a_priori_fixed(logs, specs: dict, free: list, rig_factor: float, fit_rig_fac
 class _Model:
     """Predictions of every log for a dict of parameter values, and the fit's vector space."""
 
-    def __init__(self, logs, template: Product, specs: dict, meta_rig: float):
+    def __init__(self, logs, template: Product, specs: dict):
         self.logs = logs
         self.template = template
         self.specs = specs
-        self.meta_rig = meta_rig
         self.weights = np.ones(len(logs))
         self.evals = 0
         self.fast = False  # forward rather than central differences where Eq. 7 acts
@@ -551,7 +560,8 @@ class _Model:
         for i in (range(len(self.logs)) if which is None else which):
             lg = self.logs[i]
             lg.pred.product = p  # the predictor runs the library's Eq. 10 with this product
-            knobs = (Knobs(mass_scale=values["rig_factor"] / self.meta_rig)
+            # the predictor applies its meta's rig factor; the knob makes it the candidate's
+            knobs = (Knobs(mass_scale=values["rig_factor"] / lg.pred.rig_factor)
                      if lg.kind == "twin-disc" else None)
             with np.errstate(all="ignore"):
                 out.append(lg.pred.predict(knobs))
@@ -774,6 +784,38 @@ def _solve_kp_kc(model: _Model, values: dict, factors: dict, free) -> dict:
     return dict(values, **dict(zip(keys, (float(v) for v in res.x))))
 
 
+#: The masses of Table 7 (what scales with the rig factor on the twin-disc, Eq. 10).
+_MASSES = ("k0", "km1", "ki2", "km", "kx", "kx0")
+
+
+def _scan_rig_factor(model: _Model, values: dict, free: list) -> dict:
+    """Best rig factor for the full-scale logs, the twin-disc logs kept exactly as they are.
+
+    The twin-disc predictions do not change when the rig factor and every mass (k0, km1,
+    ki2, km, kx, kx0; not a cap at its 'none' default) are scaled by the same lambda
+    (Eq. 10: all masses relative to the applied one); the full-scale ones do. A search in
+    lambda on the full-scale logs alone finds the mass scale they want.
+    """
+    fs = [i for i, lg in enumerate(model.logs) if lg.kind == "full-scale"]
+    if not fs:
+        return values
+    s = model.specs
+
+    def scaled(lam):
+        v = dict(values, rig_factor=values["rig_factor"] * lam)
+        for k in _MASSES:
+            if k in free and not (s[k].default is not None and values[k] >= s[k].default > 0):
+                v[k] = min(max(values[k] * lam, s[k].lower), s[k].upper)
+        return v
+
+    grid = np.log(np.geomspace(0.1, 10.0, 21))
+    costs = [model.cost(scaled(math.exp(g)), fs) for g in grid]
+    j = int(np.argmin(costs))
+    lg, c = _golden(lambda x: model.cost(scaled(math.exp(x)), fs), grid[max(j - 1, 0)],
+                    grid[min(j + 1, grid.size - 1)], iters=10)
+    return scaled(math.exp(lg if c < costs[j] else grid[j]))
+
+
 def _scan_kx0(model: _Model, values: dict, rig: float, ref_mass: float) -> dict:
     """Best cap kx0 among the gaps between the applied masses, keeping km2 min(m0, kx0) of the
     reference logs (what they determined)."""
@@ -812,7 +854,9 @@ class LogFit:
     rmse, bias : float
         Root mean square and mean of model - measured. [-]
     noise : float
-        The log's noise estimate (its RMSE with the degrees of freedom shared). [-]
+        The log's white noise, sqrt(mean(diff(r)^2) / 2) of its residuals r (Rice 1984): a
+        misfit that varies slowly over the rows does not enter it, so RMSE / noise well
+        above 1 flags a condition the model does not fit. [-]
     cycle, measured, model, applied : ndarray
         For the figures.
     """
@@ -1054,8 +1098,7 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
     (:func:`_sample_starts`) on the first application of the reference logs, the best
     refined there; up to ``n_out`` distinct optima, each completed with the other logs'
     consumption factors (kp, kc) and the cap kx0."""
-    windows = _Model([_first_window(model.logs[i]) for i in ref], model.template, model.specs,
-                     model.meta_rig)
+    windows = _Model([_first_window(model.logs[i]) for i in ref], model.template, model.specs)
     shape = [k for k in ("km1", "km2", "mu_TOR", "km", "kx") if k in free]
     if with_f_i:
         shape += ["ki1", "ki2"]
@@ -1073,6 +1116,8 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
     out = []
     others = [i for i in range(len(model.logs)) if i not in ref]
     for v in picked:
+        if "rig_factor" in free:
+            v = _scan_rig_factor(model, v, free)
         if others and ({"kp", "kc"} & set(free)):
             factors = _consumption_factors(model, v, others, free)
             v = _solve_kp_kc(model, v, factors, free)
@@ -1089,7 +1134,7 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
 _HOPS = (0.5, 0.7, 1.4, 2.0)
 
 
-def _hop(model: _Model, values: dict, cost: float, free: list, rounds: int = 2):
+def _hop(model: _Model, values: dict, cost: float, free: list, rounds: int = 1):
     """Hop between the basins of Eq. 7 that keep the friction at its step.
 
     With Eq. 7 the friction law can be matched by another friction mass scale km with the
@@ -1129,8 +1174,8 @@ def _fix(fixed_info: dict, values: dict, free: list, k: str, info: FixedParamete
 
 def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
               fit_rig_factor: bool = False, fixed: dict | None = None, starts=None,
-              search: bool = True, distribution: dict | None = None, description: str = "",
-              type: str = "", progress=None) -> CalibrationResult:
+              search: bool = True, profiles: bool = True, distribution: dict | None = None,
+              description: str = "", type: str = "", progress=None) -> CalibrationResult:
     """Fit a product's Table 7 parameters jointly to rig logs (see the module docstring).
 
     Parameters
@@ -1153,6 +1198,9 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     search : bool
         Start from the data-driven search (step 3 of the method); False uses
         only ``starts``.
+    profiles : bool
+        Profile-likelihood errors for parameters correlated beyond
+        :data:`PROFILE_CORRELATION` (step 6; a few seconds more).
     distribution : dict, optional
         Table 8's k(m, N) constants for the entry; default FM-A's (R3).
     description, type : str
@@ -1198,7 +1246,7 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     template = Product(name=name, k0=0.0, km1=1e-6, km2=1.0, kp=0.0, kc=0.0, ki1=0.0, ki2=0.0,
                        mu_TOR=0.15, km=1e-4, kx=1.0, kx0=1.0, description=description,
                        type=type, k_source=k_source, **dist)
-    model = _Model(logs, template, specs, float(rig_factor))
+    model = _Model(logs, template, specs)
 
     # what is fixed before any fit: by the user, and what the conditions cannot identify
     fixed_info = {k: FixedParameter(float(v), "fixed by the user") for k, v in fixed.items()}
@@ -1235,9 +1283,9 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         user.append((f"start {j}", "with Eq. 7" if with_i else base_label, v))
     fits = []
 
-    def fit_model(mlabel):
+    def fit_model(mlabel, force_user=False, do_search=True):
         mfree = mfree_of[mlabel]
-        if search:
+        if search and do_search:
             say(f"searching for starts ({mlabel})")
             cands = _search(model, base, mfree, ref, ref_mass, rig_factor,
                             with_f_i="ki1" in mfree and mlabel == "with Eq. 7")
@@ -1247,17 +1295,17 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
             short = [_local_fit(model, v, mfree, None, max_nfev=25)[:2] for v in cands]
             model.fast = False
             v = min(short, key=lambda t: t[1])[0]
-            fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=200)
+            fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=120)
             if "ki1" in mfree:
                 fv, cost = _hop(model, fv, cost, mfree)
             fits.append({"label": "search", "model": mlabel, "values": fv,
                          "chi2_unweighted": cost})
         for label, ml, v in user:
-            if ml == mlabel:
+            if (ml == mlabel and not force_user) or (ml == "with Eq. 7" and force_user):
+                if ml != mlabel:
+                    v = dict(v, ki1=0.0, ki2=0.0)
                 say(f"joint fit of every log ({label})")
-                fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=100)
-                if "ki1" in mfree:
-                    fv, cost = _hop(model, fv, cost, mfree)
+                fv, cost, _ = _local_fit(model, v, mfree, None, max_nfev=40)
                 fits.append({"label": label, "model": mlabel, "values": fv,
                              "chi2_unweighted": cost})
         return min((f for f in fits if f["model"] == mlabel), key=lambda f: f["chi2_unweighted"])
@@ -1276,6 +1324,8 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         limit = EXCESS_VARIANCE * math.sqrt(5.0 / n)
         f_i["excess_variance"] = excess
         if excess <= limit:
+            if any(ml == "with Eq. 7" for _, ml, _ in user):  # their starts, without Eq. 7
+                best = fit_model(base_label, force_user=True, do_search=False)
             reason = (f"not identifiable: the fit without Eq. 7 leaves no structure to explain "
                       f"(residual variance {100 * excess:+.1f} % over the noise of successive "
                       f"differences; Eq. 7 is tried above {100 * limit:.2g} %); f_i = 1 "
@@ -1317,7 +1367,8 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
                                               and c <= chi2 * (1 + 1e-3) + 1.0),
                               "values": {k: float(f["values"][k])
                                          for k in mfree_of[f["model"]]}})
-    return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic))
+    return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic),
+                   profiles)
 
 
 #: Eq. 7 is tried only where the fit without it leaves more residual variance over the noise
@@ -1361,10 +1412,15 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
         cov, _ = _covariance(model, values, free)
         se = {k: (math.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) else math.inf)
               for i, k in enumerate(free)}
-        # tested: the weak ones, and the switch-off parameters k0 and the caps, which may sit
-        # at the edge of the range where they act (a cap just below the largest dose)
+        # tested: the weak ones, and a cap within three standard errors of the largest mass
+        # it could act on (a cap there cannot be told from none)
+        edge = {}
+        if {"kx", "kx0"} & set(free):
+            m_max, dose_max = _mass_bounds(model, dict(values, kx=1.0, kx0=1.0))
+            edge = {"kx": m_max, "kx0": dose_max}
         cands = [k for k in free if specs[k].default is not None and k not in kept
-                 and (se[k] > specs[k].tol or k in ("k0", "kx", "kx0"))]
+                 and (se[k] > specs[k].tol
+                      or (k in edge and math.log(edge[k] / values[k]) < 3.0 * se[k]))]
         if not cands:
             break
         k = max(cands, key=lambda c: se[c] / specs[c].tol)
@@ -1373,11 +1429,13 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
         if k == "ki1":
             v_fix["ki2"] = 0.0
         vf, cf, _ = _local_fit(model, v_fix, trial, None, max_nfev=100)
-        if _bic(model, vf, trial) <= _bic(model, values, free):
+        # fixed only if that costs less than one parameter's worth (AIC): fixing a
+        # parameter the logs support biases the others beyond their errors
+        if _stats(model, vf, trial)[1] <= _stats(model, values, free)[1]:
             why = (f"standard error {_se_text(specs[k], se[k])}" if se[k] > specs[k].tol
                    else f"{k} = {values[k]:.4g} {specs[k].unit}")
             reason = (f"not identifiable: {why}, and fixing it at {specs[k].default_text} does "
-                      "not raise BIC")
+                      "not raise AIC")
             if k in ("kx", "kx0"):  # a cap at the edge of the masses: say what the logs tell
                 m_max, dose_max = _mass_bounds(model, dict(values, kx=1.0, kx0=1.0))
                 edge = m_max if k == "kx" else dose_max
@@ -1385,7 +1443,7 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
                     reason = (f"not identifiable: the cap acts at most on the largest "
                               f"{'mass in the contact' if k == 'kx' else 'application'} "
                               f"({edge:.3g} kg), and fixing it at {specs[k].default_text} does "
-                              f"not raise BIC: kx >= about {0.9 * edge:.3g} kg is all the logs "
+                              f"not raise AIC: kx >= about {0.9 * edge:.3g} kg is all the logs "
                               "tell").replace("kx >=", f"{k} >=")
             info = FixedParameter(specs[k].default, reason, specs[k].needs)
             _fix(fixed_info, vf, trial, k, info)
@@ -1401,13 +1459,23 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
 
 
 def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: dict, f_i: dict,
-            starts_report: list, stats: tuple) -> CalibrationResult:
+            starts_report: list, stats: tuple, profiles: bool = True) -> CalibrationResult:
     chi2, aic, bic = stats
     cov, J = _covariance(model, values, free)
     rough, inflation = 0.0, 1.0
-    if values.get("ki1", 0.0) > 0 and np.all(np.isfinite(cov)):
+    widened, intervals = {}, {}
+    staircase = values.get("ki1", 0.0) > 0
+    if staircase and np.all(np.isfinite(cov)):
         cov, rough = _envelope_covariance(model, values, free, J, cov)
-        cov = _family_profile(model, values, free, cov)
+    if np.all(np.isfinite(cov)):
+        sd = np.sqrt(np.diag(cov))
+        corr = cov / np.outer(sd, sd)
+        np.fill_diagonal(corr, 0.0)
+        which = [k for i, k in enumerate(free) if np.nanmax(np.abs(corr[i])) > PROFILE_CORRELATION]
+        if profiles and which:
+            cov, intervals, _ = _profile_intervals(model, values, free, cov, which)
+        cov, widened = _widen_flat_sides(model, values, free, cov)
+    if rough > 0:
         inflation = max(1.0, ROUGHNESS_INFLATION * rough)
         cov = cov * inflation
     se_scaled, se_si, flags = {}, {}, {}
@@ -1424,6 +1492,14 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
             fl.append("at upper bound")
         if e > s.tol:
             fl.append(f"poorly determined (standard error {_se_text(s, e)}); {s.needs} would help")
+        if k in intervals:
+            lo_e, hi_e = intervals[k]
+            if max(lo_e, hi_e) > 1.2 * min(lo_e, hi_e):
+                fl.append(f"asymmetric: profile errors -{_se_text(s, lo_e)} / +{_se_text(s, hi_e)}"
+                          " (the larger used)")
+        if k in widened:
+            fl.append(f"flatter than its standard error says ({widened[k]}): error widened to "
+                      "where chi-square rises by 9")
         if inflation > 1.0:
             fl.append(f"rough objective: standard error x {math.sqrt(inflation):.2g}")
         flags[k] = fl
@@ -1451,12 +1527,13 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
             (f": it changes BIC by {f_i['delta_bic']:+.1f} (accepted below -{BIC_THRESHOLD:g})"
              if f_i["delta_bic"] is not None else ""))
     preds = model.predict(values)
-    noise = _log_noise(model, values, len(free))
     log_fits = []
-    for lg, pr, nz in zip(model.logs, preds, noise):
+    for lg, pr in zip(model.logs, preds):
         r = pr - lg.y
+        # the white noise, from successive differences: a slow misfit does not enter it
+        nz = math.sqrt(float(np.mean(np.diff(r) ** 2)) / 2.0) if r.size > 2 else math.nan
         log_fits.append(LogFit(lg.label, lg.kind, lg.condition_text(), int(r.size),
-                               float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), float(nz),
+                               float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), nz,
                                lg.exp.data["cycle"], lg.y, pr, lg.exp.data["applied_mass"]))
     n = sum(lg.y.size for lg in model.logs)
     return CalibrationResult(
@@ -1521,51 +1598,126 @@ def _envelope_covariance(model: _Model, values: dict, free: list, J, cov):
     return cov_env, rough
 
 
-#: Factors on km and ki2 of the profile of :func:`_family_profile`.
-_PROFILE = (0.6, 0.8, 1.25, 1.67)
+def _widen_flat_sides(model: _Model, values: dict, free: list, cov, reach: float = 3.0):
+    """Widen a standard error to the distance where chi-square rises by ``reach**2``.
 
+    Each parameter alone (the others held) is moved to +- ``reach`` standard errors; where
+    chi-square rises by less than ``reach**2`` on a side (a flat side: the edge of a range
+    where the parameter acts, a one-sided bound), the step is doubled until it does or a
+    bound is met, and the variance of that parameter is scaled to (distance / reach)^2,
+    its correlations kept. Holding the others makes this a lower bound of the profile's
+    width, never an overstatement.
 
-def _family_profile(model: _Model, values: dict, free: list, cov):
-    """Widen the covariance along the Eq. 7 family (km and ki2 together) to its profile.
-
-    The family that :func:`_hop` hops along is a long, shallow valley whose floor is a
-    staircase: the local curvature says little about how far it extends. Its profile:
-    km and ki2 scaled together by the factors of :data:`_PROFILE` (held), mu_TOR solved
-    anew and the rest refitted briefly; chi-square against t = ln(factor) fitted by
-    c t^2 gives the variance 1/c of t, and the refitted points the direction d of the
-    family in the fitted scale. Where 1/c exceeds what ``cov`` implies along d, the
-    difference is added along d.
+    Returns
+    -------
+    (cov, widened)
+        The covariance and, per widened parameter, which side was flat.
     """
-    if not {"km", "ki2", "mu_TOR"} <= set(free):
-        return cov
-    s2 = model.cost(values) / max(sum(lg.y.size for lg in model.logs) - len(free), 1)
-    x0 = model.to_x(values, free)
+    n = sum(lg.y.size for lg in model.logs)
     c0 = model.cost(values)
-    lo, hi = model.specs["mu_TOR"].lower, model.specs["mu_TOR"].upper
-    rest = [k for k in free if k not in ("km", "ki2")]
-    ts, es, dx = [], [], []
-    model.fast = True
-    try:
-        for f in _PROFILE:
-            h = dict(values, km=values["km"] * f, ki2=values["ki2"] * f)
-            h["mu_TOR"] = _affine_mu_tor(model, h, None, lo, hi)[0]
-            hv, hc, _ = _local_fit(model, h, rest, None, max_nfev=20)
-            ts.append(math.log(f))
-            es.append(max(hc - c0, 0.0) / s2)
-            dx.append(model.to_x(hv, free) - x0)
-    finally:
-        model.fast = False
-    t = np.array(ts)
-    c = float(np.dot(es, t * t) / np.dot(t * t, t * t))
-    if c <= 0:
-        return cov
-    d = np.array(dx).T @ t / float(t @ t)  # x(t) - x0 ~ t d
-    try:
-        v_cov = 1.0 / float(d @ np.linalg.solve(cov, d))
-    except np.linalg.LinAlgError:
-        return cov
-    extra = 1.0 / c - v_cov
-    return cov + extra * np.outer(d, d) if extra > 0 else cov
+    s2 = c0 / max(n - len(free), 1)
+    x0 = model.to_x(values, free)
+    lo, hi = model.bounds(free)
+    cov = cov.copy()
+    widened = {}
+    for i, k in enumerate(free):
+        sd = math.sqrt(cov[i, i])
+        if not (sd > 0 and math.isfinite(sd)):
+            continue
+        best = sd
+        for sign, side in ((1.0, "above"), (-1.0, "below")):
+            t = reach * sd
+            while True:
+                x = x0.copy()
+                x[i] = min(max(x0[i] + sign * t, lo[i]), hi[i])
+                d = abs(x[i] - x0[i])
+                if d == 0.0:
+                    break
+                rise = (model.cost(model.to_values(x, free, values)) - c0) / s2
+                at_bound = x[i] in (lo[i], hi[i])
+                if rise >= reach * reach or at_bound:  # steep enough, or nowhere further to go
+                    if rise < reach * reach:
+                        d = max(d, t)
+                    break
+                t *= 2.0
+            dist = d if d > 0 else reach * sd
+            if dist / reach > best * 1.05:
+                best = dist / reach
+                widened[k] = f"flat {side}"
+        if best > sd:
+            f = best / sd
+            cov[i, :] *= f
+            cov[:, i] *= f
+    return cov, widened
+
+
+#: A parameter is profiled (:func:`_profile_intervals`) when it correlates with another
+#: beyond this. [-]
+PROFILE_CORRELATION = 0.9
+
+
+def _profile_intervals(model: _Model, values: dict, free: list, cov, which, reach=3.0):
+    """Profile-likelihood errors (lmfit's conf_interval idea) for the parameters ``which``.
+
+    Each is held at +- ``reach`` local standard errors and the others refitted briefly;
+    where chi-square rises by less than ``reach**2`` the step doubles until it does (or a
+    bound is met), and the distance where it reaches ``reach**2`` is interpolated (in the
+    square root of the rise, linear for a quadratic): the side's error is that distance
+    over ``reach``. The larger side widens the parameter's variance (correlations kept),
+    never narrows it.
+
+    Returns
+    -------
+    (cov, intervals, better)
+        The covariance; per parameter (error below, error above) in the fitted scale; and
+        a point of lower chi-square met on the way (or None).
+    """
+    n = sum(lg.y.size for lg in model.logs)
+    c0 = model.cost(values)
+    s2 = c0 / max(n - len(free), 1)
+    x0 = model.to_x(values, free)
+    lo, hi = model.bounds(free)
+    cov = cov.copy()
+    out, better = {}, None
+    for k in which:
+        i = free.index(k)
+        sd = math.sqrt(cov[i, i])
+        if not (sd > 0 and math.isfinite(sd)):
+            continue
+        rest = [f for f in free if f != k]
+        sides = []
+        for sign in (-1.0, 1.0):
+            t, prev, start, dist = reach * sd, (0.0, 0.0), dict(values), None
+            for _ in range(6):
+                x = min(max(x0[i] + sign * t, lo[i]), hi[i])
+                d = abs(x - x0[i])
+                if d == 0.0:
+                    dist = reach * sd
+                    break
+                v = dict(start, **{k: model.specs[k].from_x(x)})
+                model.fast = True
+                try:
+                    hv, hc, _ = _local_fit(model, v, rest, None, max_nfev=15)
+                finally:
+                    model.fast = False
+                rise = (hc - c0) / s2
+                if rise < -1.0 and (better is None or hc < better[1]):
+                    better = (hv, hc)
+                if rise >= reach * reach or x in (lo[i], hi[i]):
+                    if rise >= reach * reach:
+                        r0, r1 = math.sqrt(max(prev[1], 0.0)), math.sqrt(rise)
+                        dist = prev[0] + (reach - r0) * (d - prev[0]) / max(r1 - r0, 1e-12)
+                    else:
+                        dist = d * reach / math.sqrt(max(rise, 1e-6)) if rise > 0 else d * 10.0
+                    break
+                prev, start, t = (d, rise), hv, t * 2.0
+            sides.append((dist if dist is not None else t) / reach)
+        out[k] = tuple(sides)
+        f = max(sides) / sd
+        if f > 1.0:
+            cov[i, :] *= f
+            cov[:, i] *= f
+    return cov, out, better
 
 
 def _se_text(spec: ParameterSpec, e: float) -> str:
