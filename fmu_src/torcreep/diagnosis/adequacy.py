@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["NoiseEstimate", "noise_estimate", "spike_rows", "systematic_windows", "worse_windows",
-           "field_profiles", "reach", "REACH_TOLERANCE", "conditions_of"]
+           "field_profiles", "reach", "first_return", "detected_spans", "REACH_TOLERANCE",
+           "conditions_of"]
 
 #: Friction within this of clean counts as returned to clean (the reach metric). [-]
 REACH_TOLERANCE = 0.01
@@ -359,6 +360,63 @@ def reach(x, deficit, tolerance: float = REACH_TOLERANCE):
     return float(x[over[-1] + 1])
 
 
+def first_return(x, deficit, tolerance: float = REACH_TOLERANCE):
+    """The first position where friction is within ``tolerance`` of clean (it may come back).
+
+    The field finding of issue 10 in one number: on tangent track a product
+    that is "not detectable ~200 m past the unit" returns there, although it
+    is detected again on a curve further on (:func:`detected_spans`).
+
+    Parameters
+    ----------
+    x : ndarray
+        Positions, increasing. [m]
+    deficit : ndarray
+        Clean friction minus friction at each position (averaged over passes). [-]
+    tolerance : float
+        How close counts as clean. [-]
+
+    Returns
+    -------
+    float or None
+        The first position whose deficit is within ``tolerance``; None if none is. [m]
+    """
+    ok = np.nonzero(np.abs(deficit) <= tolerance)[0]
+    return float(x[ok[0]]) if ok.size else None
+
+
+def detected_spans(x, deficit, tolerance: float = REACH_TOLERANCE, min_positions: int = 3) -> list:
+    """Stretches of track where friction is further than ``tolerance`` from clean.
+
+    Runs of at least ``min_positions`` consecutive positions beyond the
+    tolerance (shorter ones, a single noisy mean, are left out); runs
+    separated by fewer than ``min_positions`` positions within it merge.
+
+    Returns
+    -------
+    list of [from, to]
+        Positions of each stretch's first and last point. [m]
+    """
+    over = np.abs(np.asarray(deficit, dtype=float)) > tolerance
+    runs, i, n = [], 0, over.size
+    while i < n:
+        if over[i]:
+            j = i
+            while j + 1 < n and over[j + 1]:
+                j += 1
+            runs.append([i, j])
+            i = j + 1
+        else:
+            i += 1
+    merged = []
+    for a, b in runs:
+        if merged and a - merged[-1][1] - 1 < min_positions:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    return [[float(x[a]), float(x[b])] for a, b in merged if b - a + 1 >= min_positions]
+
+
 def field_profiles(exp, y, series: dict, clean: dict, mu_clean: float) -> dict:
     """Pass-averaged profiles against position and the reach of each series.
 
@@ -381,7 +439,8 @@ def field_profiles(exp, y, series: dict, clean: dict, mu_clean: float) -> dict:
     dict
         ``x`` and, per series (``measured`` too), the mean adhesion and
         friction deficit at each position, the residual, and ``reach`` [m]
-        (None: beyond the survey).
+        (None: beyond the survey), ``first_return`` [m] (:func:`first_return`)
+        and ``detected`` (:func:`detected_spans`, [m]).
     """
     x_all = exp.data["x"]
     use = exp.use & np.isfinite(y)
@@ -400,7 +459,8 @@ def field_profiles(exp, y, series: dict, clean: dict, mu_clean: float) -> dict:
             deficit = mu_clean * (1.0 - np.where(c > 0, v / c, 1.0))
         d = mean(deficit)
         out["series"][name] = {"adhesion": mean(v).tolist(), "friction_deficit": d.tolist(),
-                               "reach": reach(xs, d)}
+                               "reach": reach(xs, d), "first_return": first_return(xs, d),
+                               "detected": detected_spans(xs, d)}
     for k, v in series.items():
         out["series"][k]["residual"] = mean(y - v).tolist()
     return out

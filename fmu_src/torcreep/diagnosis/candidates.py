@@ -12,13 +12,15 @@ from __future__ import annotations
 import dataclasses
 import difflib
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
 __all__ = ["CandidateSpec", "Knobs", "knobs_from_fits", "measured_from_true",
            "named_candidates", "covariate_candidates", "level_candidates", "covariate_term",
-           "column_spread", "position_candidates", "LATERAL_WANDER", "CANDIDATES"]
+           "column_spread", "position_candidates", "PositionCandidate", "register_position_candidate",
+           "unregister_position_candidate", "registered_position_candidates", "EDGE_TRANSFER",
+           "LATERAL_WANDER", "CANDIDATES"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,9 @@ class Knobs:
         the short form has z0 = the column's mean and level = 0. [-], [1/unit of z]
     smooth : tuple of (column, knots, coefficients)
         The B-spline fallback on the measured adhesion.
+    position : tuple of (name, values)
+        Field surveys: position-dependent candidates (:func:`register_position_candidate`),
+        each its registered name and its parameter values in the spec's order.
     """
 
     mass_scale: float = 1.0
@@ -78,6 +83,7 @@ class Knobs:
     cov_mu_clean: tuple = ()
     cov_consumption: tuple = ()
     smooth: tuple = ()
+    position: tuple = ()
 
     @classmethod
     def of(cls, knobs: Knobs | Mapping | None) -> Knobs:
@@ -93,7 +99,9 @@ class Knobs:
                 hint = f" (did you mean {near[0]!r}?)" if near else ""
                 raise ValueError(f"knob {key!r} is not one of {', '.join(names)}{hint}")
         values = {k: (tuple(tuple(x) for x in v) if k in ("cov_mu_clean", "cov_consumption")
-                      else tuple(v) if k == "smooth" else v) for k, v in knobs.items()}
+                      else tuple(v) if k == "smooth"
+                      else tuple((str(e[0]), tuple(float(x) for x in e[1])) for e in v)
+                      if k == "position" else v) for k, v in knobs.items()}
         if (values.get("exp_pressure") is None) != (values.get("exp_creepage") is None):
             raise ValueError("knobs exp_pressure and exp_creepage go together: give both or neither")
         if (values.get("drift") is None) != (values.get("drift_cycles") is None):
@@ -154,6 +162,9 @@ def knobs_from_fits(specs_values) -> Knobs:
                 entry = (spec.covariate, vals.get("beta", 0.0), spec.reference,
                          vals.get("level", 0.0))
             k[key] = k.get(key, ()) + (entry,)
+        elif spec.form == "position":
+            k["position"] = k.get("position", ()) + ((spec.name, tuple(float(v) for v in
+                                                                       values)),)
         elif spec.covariate and spec.form == "smooth":
             k["smooth"] = k.get("smooth", ()) + ((spec.covariate, np.array(spec.knots),
                                                   np.array(values)),)
@@ -285,21 +296,122 @@ def level_candidates(forms=("mu_clean", "consumption")) -> list[CandidateSpec]:
     return out
 
 
-def position_candidates(exp) -> list[CandidateSpec]:
-    """Field surveys: candidates that depend on position along the track (none yet).
+@dataclass(frozen=True)
+class PositionCandidate:
+    """A position-dependent candidate of field-survey diagnosis (:func:`register_position_candidate`).
 
-    The hook for the edge-transfer / reach candidate of the lateral (lanes)
-    model (issue 10): product squeezed to the edges of the running band and
-    carried far down the track. It needs the field simulator's lanes and edge
-    transfer, which do not exist yet; until then a survey with that
-    signature is reported as ``unexplained``, with the positions where the
-    residual stays systematic and the measured reach (where friction returns
-    to within 0.01 of clean) beside the modelled one
-    (:func:`torcreep.diagnosis.adequacy.field_profiles`). A candidate added
-    here is fitted like every other: its knobs go in :class:`Knobs` and
-    :class:`~torcreep.diagnosis.field.FieldPredictor` must honour them.
+    Attributes
+    ----------
+    spec : CandidateSpec
+        Name, parameters, starts and bounds (its ``form`` is ``"position"``).
+    friction : callable
+        ``friction(pred, values, mu, knobs) -> ndarray``: the friction
+        coefficient at every survey row with the candidate on. ``pred`` is the
+        :class:`~torcreep.diagnosis.field.FieldPredictor` (``pred.row_x`` [m],
+        ``pred.row_pass`` (0-based), ``pred.lanes``, ``pred.lane_friction(knobs,
+        edge_share=...)``, ``pred.exp``), ``values`` a dict of the candidate's
+        parameters, ``mu`` the friction at every row from the product model
+        before this candidate (``knobs``' mass extensions included). [-]
+    applies : callable or None
+        ``applies(exp) -> bool``: whether the survey can tell the candidate
+        (None: always).
+    needs : str
+        What the survey lacks when ``applies`` is False (said in the report's notes).
     """
-    return []
+
+    spec: CandidateSpec
+    friction: Callable
+    applies: Callable | None = None
+    needs: str = ""
+
+
+_POSITION: dict = {}
+
+
+def register_position_candidate(spec: CandidateSpec, friction: Callable,
+                                applies: Callable | None = None, needs: str = "") -> None:
+    """Register a position-dependent candidate of field-survey diagnosis.
+
+    The diagnosis fits it like every other candidate (same starts, ΔBIC,
+    held-out, share, effect, at-bound, spoiled-window and adequacy rules,
+    docs/measured.md); the predictor calls ``friction`` after the product
+    simulation and before the friction-level extensions (clean-friction
+    drift and covariates rescale its result by Eq. 8, then Eq. 2 gives the
+    adhesion). The clean reference of the reach metric leaves it out.
+
+    Parameters
+    ----------
+    spec : CandidateSpec
+        The candidate (its ``form`` is set to ``"position"``); a name already
+        registered is replaced.
+    friction : callable
+        See :class:`PositionCandidate`.
+    applies : callable, optional
+        ``applies(exp) -> bool``; default: every survey.
+    needs : str
+        What a survey must give for it (report note when it does not).
+    """
+    spec = dataclasses.replace(spec, form="position")
+    if not (len(spec.params) == len(spec.near) == len(spec.far) == len(spec.lower)
+            == len(spec.upper)):
+        raise ValueError(f"position candidate {spec.name!r}: params, near, far, lower and upper "
+                         "must have one value per parameter")
+    _POSITION[spec.name] = PositionCandidate(spec, friction, applies, needs)
+
+
+def unregister_position_candidate(name: str) -> None:
+    """Remove a registered position candidate (the built-in ``edge_transfer`` too)."""
+    if name not in _POSITION:
+        raise ValueError(f"position candidate {name!r} is not registered; registered: "
+                         f"{', '.join(_POSITION) or 'none'}")
+    del _POSITION[name]
+
+
+def registered_position_candidates() -> dict:
+    """Name -> :class:`PositionCandidate` of every registered position candidate."""
+    return dict(_POSITION)
+
+
+def position_candidates(exp, notes: list | None = None) -> list[CandidateSpec]:
+    """Field surveys: the registered candidates that depend on position along the track.
+
+    Built in: ``edge_transfer`` (:data:`EDGE_TRANSFER`), tried where the
+    survey names a lateral layout (``layout`` or ``[track]`` in its meta
+    file). Others are added by :func:`register_position_candidate`.
+    ``notes`` collects why a registered candidate is not tried.
+    """
+    out = []
+    for c in _POSITION.values():
+        if c.applies is None or c.applies(exp):
+            out.append(c.spec)
+        elif notes is not None:
+            notes.append(f"{c.spec.name} not tried: {c.needs or 'the survey cannot tell it'}")
+    return out
+
+
+def _has_layout(exp) -> bool:
+    m = exp.meta
+    return bool(m.get("layout")) or m.get("track") is not None or m.get("lanes") is not None
+
+
+def _edge_transfer_friction(pred, values, mu, knobs):
+    # the lane simulation of the survey's layout with the fitted edge share (mu, from the
+    # same simulation at the layout's own edge share, is replaced)
+    return pred.lane_friction(knobs, edge_share=values["edge_share"])
+
+
+#: Field surveys with a lateral layout: product squeezed to the band's edges (issue 10).
+EDGE_TRANSFER = CandidateSpec(
+    "edge_transfer", ("edge_share",), (0.03,), (0.2,), (1e-6,), (0.5,),
+    "the share edge_share of the product entering each covered lane is squeezed to the "
+    "running band's edges, rides on the wheel and is picked up where the band moves "
+    "laterally (the survey's layout: curves, sway, wander; torcreep.sim.lateral)",
+    form="position")
+
+register_position_candidate(
+    EDGE_TRANSFER, _edge_transfer_friction, _has_layout,
+    "the survey names no lateral layout (meta key 'layout' = a layout TOML file, or "
+    "[track] segments in the meta file): edge transfer shows only where the band moves")
 
 
 #: Field surveys only: the share of each pass that meets the product band.
@@ -308,4 +420,5 @@ LATERAL_WANDER = CandidateSpec(
     "only the share 'wander' of each pass meets the product band: pick-up at the applicator "
     "and transfer between wheel and rail scale by it (Table 8's 0.5 becomes 0.5 x wander)")
 
-CANDIDATES = [c.name for c in named_candidates()] + ["lateral_wander", "covariate:<column>"]
+CANDIDATES = [c.name for c in named_candidates()] + ["lateral_wander", "edge_transfer",
+                                                    "covariate:<column>"]

@@ -868,7 +868,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     specs += covariate_candidates(cons_cols, exp.data, forms=("consumption",))
     specs += getattr(pred, "extra_candidates", [])
     if exp.kind == "field":
-        specs += position_candidates(exp)
+        specs += position_candidates(exp, notes)
     if getattr(pred, "max_slip_velocity", 1.0) < SLIP_VELOCITY_IDENTIFIABLE:
         specs = [s for s in specs if s.name != "falling_friction"]
         notes.append(f"falling_friction not tried: the slip velocity never exceeds "

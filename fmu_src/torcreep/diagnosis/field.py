@@ -9,6 +9,16 @@ masses; friction-level extensions (mu_clean drift or covariate, Polach's A and
 B, measurement gain) act on Eq. 8 and Eq. 2 afterwards, because the masses do
 not depend on friction: Eq. 8 is linear in (mu_clean - mu_TOR), so
 mu' = mu_TOR + (mu_clean' - mu_TOR)(mu - mu_TOR)/(mu_clean - mu_TOR) exactly.
+
+A survey that names a lateral layout (meta ``layout`` = a TOML file as for
+``torcreep field --layout``, or ``[track]`` segments and ``[lanes]`` in the
+meta file; :func:`survey_lanes`) is simulated with lanes across the rail head
+(:func:`torcreep.sim.lateral.simulate_lanes`: the compiled engine where numba
+is installed, else numpy), its baseline at the layout's edge share (default 0,
+the report's model with lanes). Position-dependent candidates
+(:func:`torcreep.diagnosis.candidates.register_position_candidate`; built in:
+``edge_transfer``, the lane simulation at a fitted edge share) act on the
+friction per row before the friction-level extensions.
 """
 
 from __future__ import annotations
@@ -19,7 +29,13 @@ import math
 import numpy as np
 
 from torcreep.diagnosis._clean import LongitudinalCleanCurve
-from torcreep.diagnosis.candidates import LATERAL_WANDER, Knobs, covariate_term, measured_from_true
+from torcreep.diagnosis.candidates import (
+    LATERAL_WANDER,
+    Knobs,
+    covariate_term,
+    measured_from_true,
+    registered_position_candidates,
+)
 from torcreep.diagnosis.measured import Experiment
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
@@ -28,7 +44,59 @@ from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
 
-__all__ = ["FieldPredictor", "LATERAL_WANDER"]
+__all__ = ["FieldPredictor", "LATERAL_WANDER", "survey_lanes", "LANE_KEYS"]
+
+#: Keys of a survey's ``[lanes]`` table (torcreep.sim.lateral.Lanes).
+LANE_KEYS = ("head_width", "lane_width", "edge_share")
+
+
+def survey_lanes(meta: dict, where: str = "meta"):
+    """The lateral model a survey's meta names, or None (the report's one-lane model).
+
+    Parameters
+    ----------
+    meta : dict
+        The survey's meta values: ``layout`` (a TOML file, absolute or relative
+        to the working directory, with a ``[track]`` table or its keys at the
+        top, and optionally ``[lanes]``: the format of ``torcreep field
+        --layout``), or ``track`` (rail, wander [m], seed, segments) and
+        ``lanes`` (head_width [m], lane_width [m], edge_share [-]) tables.
+        A ``[lanes]`` table given beside a layout file wins over the file's.
+    where : str
+        The file named in messages.
+
+    Returns
+    -------
+    torcreep.sim.lateral.Lanes or None
+    """
+    from torcreep._validation import read_toml
+    from torcreep.sim.lateral import Lanes, TrackLayout
+
+    track, lanes = meta.get("track"), meta.get("lanes")
+    if meta.get("layout"):
+        if track is not None:
+            raise ValueError(f"{where}: give the layout as a file (layout) or as a [track] "
+                             "table, not both")
+        doc = read_toml(meta["layout"], "layout")
+        where = str(meta["layout"])
+        track = doc.get("track", {k: v for k, v in doc.items() if k != "lanes"})
+        if lanes is None:
+            lanes = doc.get("lanes")
+    if track is None and lanes is None:
+        return None
+    track, lanes = dict(track or {}), dict(lanes or {})
+    track.pop("length", None)  # the survey's track length is its own (track_length)
+    for k, v in lanes.items():
+        if k not in LANE_KEYS:
+            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(LANE_KEYS)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{where}: lanes.{k} = {v!r} is not a number")
+    try:
+        layout = TrackLayout.from_dict(track)
+        return Lanes(layout=layout, **{k: float(v) for k, v in lanes.items()})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: layout: {exc}") from None
+
 
 class FieldPredictor:
     """Predicts the measured adhesion of a field survey (see module docstring)."""
@@ -67,14 +135,18 @@ class FieldPredictor:
         counts = np.bincount(self.row_pass, minlength=P).astype(float)
         self.cov_pass = {c: np.bincount(self.row_pass, d[c], minlength=P) / counts
                          for c in exp.covariates}
+        self.row_x = d["x"]
+        self.lanes = survey_lanes(m, where=str(exp.path))
         self.max_slip_velocity = float(np.max(np.abs(self.row_v * self.row_cx)))
         self.clean_curve = LongitudinalCleanCurve(self.row_Q, self.row_v, self.row_cx, self.a,
                                                   self.b, self.geometry.E, self.geometry.nu)
         self._cache = {}
 
-    def _mu_base(self, knobs) -> np.ndarray:
+    def _mu_base(self, knobs, edge_share: float | None = None) -> np.ndarray:
+        if edge_share is None and self.lanes is not None:
+            edge_share = self.lanes.edge_share
         key = (knobs.mass_scale, knobs.wander, knobs.exp_pressure, knobs.exp_creepage,
-               knobs.cov_consumption)
+               knobs.cov_consumption, edge_share)
         if key in self._cache:
             return self._cache[key]
         mult = None
@@ -87,12 +159,30 @@ class FieldPredictor:
                          exp_pressure=knobs.exp_pressure, exp_creepage=knobs.exp_creepage)
         sc = dataclasses.replace(apply_to_scenario(self.scenario, ext),
                                  consumption_multiplier=mult)
-        res = simulate_field(sc, keep="all", summaries=False)
+        if self.lanes is None and edge_share is None:
+            res = simulate_field(sc, keep="all", summaries=False)
+        else:
+            if self.lanes is None:
+                raise ValueError("edge_share needs a lateral layout (meta 'layout' or [track])")
+            from torcreep.sim.lateral import simulate_lanes
+
+            lanes = dataclasses.replace(self.lanes, edge_share=float(edge_share))
+            res = simulate_lanes(sc, lanes, keep="all")
         mu = res.mu[self.row_pass, self.row_point]
         if len(self._cache) > 64:
             self._cache.clear()
         self._cache[key] = mu
         return mu
+
+    def lane_friction(self, knobs: Knobs | dict | None = None, *,
+                      edge_share: float | None = None) -> np.ndarray:
+        """Friction at every row from the lane simulation of the survey's layout. [-]
+
+        ``edge_share`` [-] replaces the layout's (None: the layout's own);
+        the mass extensions of ``knobs`` apply. Raises ValueError when the
+        survey names no layout.
+        """
+        return self._mu_base(Knobs.of(knobs), edge_share)
 
     def predict(self, knobs: Knobs | dict | None = None, *, clean: bool = False) -> np.ndarray:
         """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`).
@@ -102,7 +192,17 @@ class FieldPredictor:
         """
         knobs = Knobs.of(knobs)
         p, pol = self.product, self.scenario.polach
-        mu = np.full(len(self.row_pass), pol.mu0) if clean else self._mu_base(knobs)
+        if clean:
+            mu = np.full(len(self.row_pass), pol.mu0)
+        else:
+            mu = self._mu_base(knobs)
+            registry = registered_position_candidates() if knobs.position else {}
+            for name, values in knobs.position:
+                if name not in registry:
+                    raise ValueError(f"position candidate {name!r} is not registered")
+                cand = registry[name]
+                mu = np.asarray(cand.friction(self, dict(zip(cand.spec.params, values)), mu,
+                                              knobs), dtype=float)
         mu_clean = np.full(mu.size, pol.mu0)
         if knobs.drift is not None:
             mu_clean = clean_friction_drift(mu_clean, self.row_pass + 1.0, knobs.drift,

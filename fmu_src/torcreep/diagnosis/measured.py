@@ -63,6 +63,9 @@ META_DEFAULTS = {
                                          "polach_B", "rig_factor")},
     "disc_radius": 0.0235, "disc_width": 0.010,
     "pickup_efficiency": 1.0, "track_length": 0.0, "description": "",
+    # field surveys: the lateral layout (lanes, edge transfer; docs/measured.md): a TOML
+    # file as for `torcreep field --layout`, or [track] (and [lanes]) tables here
+    "layout": "", "track": None, "lanes": None,
 }
 # (lowest plausible, highest plausible, hint when outside) per column in SI units
 _PLAUSIBLE = {
@@ -207,6 +210,14 @@ def read_meta(path) -> dict:
         if isinstance(default, float) and not isinstance(meta[key], (int, float)) or \
                 isinstance(meta[key], bool):
             raise ValueError(f"{path}: {key} = {meta[key]!r} is not a number")
+    if meta["layout"] or meta["track"] is not None or meta["lanes"] is not None:
+        from torcreep.diagnosis.field import survey_lanes
+
+        if meta["layout"]:
+            if not isinstance(meta["layout"], str):
+                raise ValueError(f"{path}: layout = {meta['layout']!r} is not a file name")
+            meta["layout"] = str((path.parent / meta["layout"]).resolve())
+        survey_lanes(meta, where=str(path))  # a bad layout is refused here, naming the file
     return meta
 
 

@@ -256,13 +256,23 @@ def _report(exp, d: Diagnosis, figures) -> str:
                   f"Mean over passes at each of {len(x)} positions; reach: where friction "
                   f"returns for good to within {pr['tolerance']:g} of clean "
                   "(friction = mu_clean × adhesion / clean adhesion, Eq. 2).", "",
-                  "| series | reach | largest deficit |", "|---|---|---|"]
+                  "| series | reach (for good) | first return | detected (x from-to) | "
+                  "largest deficit |", "|---|---|---|---|---|"]
         for name, s in pr["series"].items():
+            first = s.get("first_return")
+            spans = ", ".join(f"{a:.0f}-{b:.0f} m" for a, b in s.get("detected", [])) or "-"
             lines.append(f"| {name} | {_reach_text(s['reach'], x)} | "
+                         f"{'-' if first is None else f'{first:.0f} m'} | {spans} | "
                          f"{max(s['friction_deficit']):.3f} |")
-        lines += ["", "No candidate depends on position yet: a reach far beyond the model's "
-                  "(edge transfer, issue 10) shows as systematic windows in x and an "
-                  "`unexplained` verdict."]
+        tried = sorted({c.name for c in d.candidates if c.form == "position"})
+        if tried:
+            lines += ["", f"Position-dependent candidates tried: {', '.join(tried)} (the "
+                      "survey's lateral layout: docs/measured.md)."]
+        else:
+            lines += ["", "No position-dependent candidate was tried (edge transfer needs the "
+                      "survey's lateral layout: meta `layout` or `[track]`); a reach far beyond "
+                      "the model's shows as systematic windows in x and an `unexplained` "
+                      "verdict."]
     for note in d.notes:
         lines += ["", f"Note: {note}"]
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
@@ -286,11 +296,22 @@ def write_report(exp, d: Diagnosis, out: Path) -> list:
                                                        default=_json_default) + "\n")
         from torcreep.sim.extensions import simulation_table
 
-        carried, skipped = simulation_table(d.accepted)
+        carried, skipped = simulation_table([a for a in d.accepted if a.form != "position"])
+        lanes_table = {}
+        for a in d.accepted:
+            if a.form != "position":
+                continue
+            if a.name == "edge_transfer":  # a [lanes] parameter of torcreep field --layout
+                lanes_table["edge_share"] = a.params["edge_share"][0]
+            else:
+                skipped.append(f"{a.name} (position): a registered position candidate, not "
+                               "a parameter of the simulation")
         model = {"product": exp.meta["product"], "kind": exp.kind, "cause": d.cause,
                  "causes": d.causes, "verdict": d.adequacy.get("verdict", ""),
                  # what torcreep field (--model) and the FMU (model_file) apply
                  "simulation": carried, "not_carried": skipped,
+                 # edge transfer: the [lanes] table of a layout (torcreep field --layout)
+                 **({"lanes": lanes_table} if lanes_table else {}),
                  "extensions": {a.name.replace(":", "_") + (f"_{a.form}" if a.form else ""):
                                 {**{k: v for k, (v, _) in a.params.items()
                                     if not k.startswith("spline")},
