@@ -13,9 +13,16 @@ torcreep's code paths:
   wheel-rail interaction of R11 (friction, consumption shared in proportion,
   Table 8's distribution of the difference).
 
+- field surveys with a lateral layout: the same loop over lanes across the
+  rail head (docs/model.md 8: Hertz load shares G(u) = (3/4)(u - u^3/3), each
+  covered lane interacting per unit of load share, edge transfer to the first
+  lane outside the patch on either side).
+
 From torcreep it takes only data and geometry: the product's Table 7/8
-parameters (the catalogue), Kalker's tabulated c11 and the Hertz ellipse of a
-wheel on a rail (contact shape is not what these cases test). The effects
+parameters (the catalogue), Kalker's tabulated c11, the Hertz ellipse of a
+wheel on a rail (contact shape is not what these cases test) and, for a
+layout, the band position of each pass at each point (TrackLayout: segments,
+seeded wander and sway phases). The effects
 hidden in the cases follow each candidate's stated formula (docs/measured.md);
 the effects "outside the candidates" follow none.
 
@@ -239,6 +246,77 @@ def field_truth(proto, effects, position_cov=None):
     return g * adh * mu / mu_c + o, x
 
 
+def field_lane_truth(proto, edge_share, layout_doc, lane_width=2e-3, head_width=72e-3):
+    """Friction of every (pass, point) with lanes across the rail head and edge transfer.
+
+    A plain loop written from docs/model.md 8: the patch at band centre y with
+    lateral semi-axis b loads lane [y1, y2] with s = G((y2 - y)/b) - G((y1 - y)/b),
+    G(u) = (3/4)(u - u^3/3) on u clipped to [-1, 1], normalised to sum 1; the
+    share ``edge_share`` of the product entering each covered lane (rail and
+    wheel) is taken out and put on the wheel's first lane outside the patch on
+    either side (half each); each covered lane interacts as a whole contact with
+    its masses divided by s (R11), scaled back by s; friction is sum s mu_lane.
+    An application goes into the rail lanes at x_0 by the pass's shares there.
+    """
+    from torcreep.sim.lateral import TrackLayout
+
+    p = FMA
+    lay = TrackLayout.from_dict(layout_doc)
+    P, n = proto["passes"], proto["n_points"]
+    x = np.arange(n) * proto["dx"]
+    y0, yp = lay.band_position(x), lay.offsets(P)
+    amp, ang, ph = lay.sway_amplitude(x), lay.sway_angle(x), lay.phases(P)
+    nl = max(1, int(round(head_width / lane_width)))
+    edges = (np.arange(nl + 1) - nl / 2.0) * lane_width
+    Q, cx = proto["Q"], proto["creepage"]
+    geom = WheelRailGeometry(R_WHEEL, 0.30, math.inf, E, NU)
+    a, b = geom.semi_axes(Q)
+    f_p, f_c = factors(Q / (math.pi * a * b), cx)
+
+    def shares(y, bj):
+        u = np.clip((edges - y) / bj, -1.0, 1.0)
+        g = 0.75 * (u - u ** 3 / 3.0)
+        s = np.diff(g)
+        return s / s.sum()
+
+    rail = np.zeros((n, nl))
+    mu = np.empty((P, n))
+    m0 = 0.0
+    for j in range(P):
+        if proto["applied"][j] > 0:
+            rail[0] += proto["applied"][j] * shares(y0[0] + yp[j] + amp[0] * math.sin(ang[0] + ph[j]),
+                                                    b[j])
+            m0 = proto["applied"][j]
+        w = np.zeros(nl)  # the wheel arrives clean
+        for i in range(n):
+            s = shares(y0[i] + yp[j] + amp[i] * math.sin(ang[i] + ph[j]), b[j])
+            cov = np.nonzero(s > 0.0)[0]
+            squeezed = edge_share * float(np.sum(rail[i, cov] + w[cov]))
+            rail[i, cov] *= 1.0 - edge_share
+            w[cov] *= 1.0 - edge_share
+            total = 0.0
+            for lane in cov:
+                sl = s[lane]
+                r_, w_ = rail[i, lane] / sl, w[lane] / sl
+                m = r_ + w_
+                total += sl * friction(m, MU_CLEAN)
+                dm = consumption(m, m0, f_p[j], f_c[j])
+                keep = 1.0 - dm / max(m, 1e-300)
+                r_, w_ = r_ * keep, w_ * keep
+                k = 1.0 - p.k_transfer * math.exp(-i / p.k_cycle_scale) * (
+                    1.0 - math.exp(-max(r_, w_) / p.k_mass_scale))
+                move = (1.0 - k) * (r_ - w_)
+                rail[i, lane], w[lane] = (r_ - move) * sl, (w_ + move) * sl
+            if squeezed > 0.0:
+                w[max(cov[0] - 1, 0)] += 0.5 * squeezed
+                w[min(cov[-1] + 1, nl - 1)] += 0.5 * squeezed
+            mu[j, i] = total
+    adh = np.array([polach_adhesion(np.full(n, Q[j]), np.full(n, proto["speed"][j]),
+                                    np.full(n, cx[j]), np.full(n, a[j]), np.full(n, b[j]),
+                                    MU_CLEAN) for j in range(P)])
+    return adh * mu / MU_CLEAN, x
+
+
 # --- files --------------------------------------------------------------------------------
 
 def _fmt(v, decimal_comma=False):
@@ -357,7 +435,10 @@ def make_field_case(case: Case, folder: Path):
     proto = field_protocol(fmt.get("passes", 40), fmt.get("length", 150.0), case.seed,
                            every=fmt.get("every", 2), dose=fmt.get("dose", 2e-4))
     pos_cov = fmt.get("position_cov")
-    mu, x = field_truth(proto, case.effects, pos_cov)
+    if "layout" in fmt:  # lanes across the rail head; the survey's meta names the layout
+        mu, x = field_lane_truth(proto, case.effects.get("edge_share", 0.0), fmt["layout"])
+    else:
+        mu, x = field_truth(proto, case.effects, pos_cov)
     rng = np.random.default_rng(case.seed + 11)
     every = fmt.get("spacing", 3)
     pts = np.arange(0, proto["n_points"], every)
@@ -378,4 +459,9 @@ def make_field_case(case: Case, folder: Path):
     write_csv(csv_path, {k: np.array(v, dtype=float) for k, v in cols.items()})
     toml = folder / "survey.toml"
     toml.write_text('kind = "field"\nproduct = "FM-A"\n')
+    if "layout" in fmt:
+        import tomli_w
+
+        (folder / "layout.toml").write_text(tomli_w.dumps({"track": fmt["layout"]}))
+        toml.write_text(toml.read_text() + 'layout = "layout.toml"\n')
     return csv_path, toml, None, proto

@@ -53,6 +53,13 @@ def test_generator_reproduces_the_baseline_independently(tmp_path):
     exp = load_experiment(csv, toml)
     np.testing.assert_allclose(predictor_for(exp).predict(
         {"wander": 0.4, "drift": 0.04, "drift_cycles": 15.0}), exp.data["mu"], atol=2e-10)
+    # lanes across the rail head with edge transfer on a curve (the blind generator's own
+    # lane loop against the diagnosis's lane simulator through the edge_transfer knob)
+    csv, toml, _, _ = bc.make_field_case(bc.Case("l", "field", {"edge_share": 0.04}, noise=0.0,
+                                                 covariates=(), fmt=CURVE_FMT), tmp_path)
+    exp = load_experiment(csv, toml)
+    np.testing.assert_allclose(predictor_for(exp).predict(
+        {"position": (("edge_transfer", (0.04,)),)}), exp.data["mu"], atol=2e-10)
 
 
 # --- the blind cases -----------------------------------------------------------------------
@@ -107,6 +114,29 @@ def _far_reach(d, exp):
     assert extended is not None and (measured is None or measured > extended + 150.0), (
         measured, extended)
     assert any("x" in w for w in d.adequacy["windows"])
+
+
+#: A survey's lateral layout (a small curve_reach): tangent 300 m, transition 30 m, then a
+#: curve on the high rail, band at 18 mm swaying +-10 mm over 25 m, wander 2 mm.
+CURVE_LAYOUT = {"rail": "left", "wander": 0.002, "seed": 3, "segments": [
+    {"kind": "tangent", "length": 300.0}, {"kind": "transition", "length": 30.0},
+    {"kind": "curve", "length": 1e4, "radius": 350.0, "direction": "right", "y_high": 0.018,
+     "sway": 0.010, "sway_wavelength": 25.0}]}
+CURVE_FMT = {"length": 800.0, "spacing": 2, "dose": 4.8e-4, "every": 1, "passes": 20,
+             "layout": CURVE_LAYOUT}
+
+
+def _edge_reach(d, exp):
+    # the field finding's signature, measured and fitted: friction back within 0.01 of
+    # clean on the tangent (first return before 300 m), detected again on the curve to the
+    # survey's end; the baseline (no edge transfer) carries product along the tangent only
+    s = d.profiles["series"]
+    for name in ("measured", "extended"):
+        first, spans = s[name]["first_return"], s[name]["detected"]
+        assert first is not None and first < 300.0, (name, first)
+        assert any(a >= 300.0 and b >= 750.0 for a, b in spans), (name, spans)
+    assert abs(s["extended"]["first_return"] - s["measured"]["first_return"]) <= 18.0
+    assert not any(a >= 380.0 for a, _ in s["baseline"]["detected"]), s["baseline"]["detected"]
 
 
 def _level_of(beta, z_ref_truth, col):
@@ -205,6 +235,13 @@ CASES = [
     C("field_far_reach", "field", {"tail": (1e-4, 300.0, 50.0)}, unexplained=True, covariates=(),
       fmt={"length": 400.0, "spacing": 5, "dose": 5e-5, "every": 4}, check=_far_reach,
       seed=27),
+    # a survey that names its lateral layout (lanes, issue 10): edge transfer on a curve,
+    # and the same layout without it (no false positive)
+    C("field_edge_transfer_curve", "field", {"edge_share": 0.04}, {"edge_transfer"},
+      covariates=(), fmt=CURVE_FMT, truths={("edge_transfer", "edge_share"): 0.04},
+      check=_edge_reach, seed=41),
+    C("field_layout_null", "field", {"edge_share": 0.0}, covariates=(), fmt=CURVE_FMT,
+      seed=42),
 ]
 
 
@@ -249,7 +286,8 @@ def test_blind_cases_cover_every_failure_of_the_issue():
     for must in ("null_twin_disc_decoys", "long_log_no_tiny_extras", "covariate_with_offset",
                  "field_curvature_per_position", "field_far_reach",
                  "schedule_aligned_with_blocks", "local_step", "missing_values",
-                 "time_stamps_semicolons_units", "irregular_with_applications_file"):
+                 "time_stamps_semicolons_units", "irregular_with_applications_file",
+                 "field_edge_transfer_curve", "field_layout_null"):
         assert must in names
 
 
