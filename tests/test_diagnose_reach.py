@@ -273,3 +273,19 @@ def test_registering_a_candidate_checks_its_spec():
     with pytest.raises(ValueError, match="'nothing' is not registered"):
         unregister_position_candidate("nothing")
     assert "edge_transfer" in registered_position_candidates()
+
+
+def test_first_return_and_detected_spans_by_hand():
+    from torcreep.diagnosis.adequacy import detected_spans, first_return, reach
+
+    x = np.arange(12) * 10.0
+    # deficits: 0.30 falling to 0.005 at x = 30 m, a one-point blip at 50 m (0.02, left
+    # out: fewer than 3 positions), back at 70-100 m (0.04), within tolerance at 110 m
+    d = np.array([0.3, 0.1, 0.02, 0.005, 0.0, 0.02, 0.0, 0.04, 0.05, 0.04, 0.03, 0.0])
+    assert first_return(x, d) == 30.0  # the first deficit <= 0.01
+    assert reach(x, d) == 110.0  # the first from which every later one is <= 0.01
+    assert detected_spans(x, d) == [[0.0, 20.0], [70.0, 100.0]]
+    # a gap of fewer than 3 positions within tolerance merges two stretches
+    d2 = np.array([0.3, 0.2, 0.1, 0.0, 0.0, 0.05, 0.05, 0.05, 0.0, 0.0, 0.0, 0.0])
+    assert detected_spans(x, d2) == [[0.0, 70.0]]
+    assert first_return(x, np.full(12, 0.1)) is None and reach(x, np.full(12, 0.1)) is None

@@ -389,8 +389,9 @@ def detected_spans(x, deficit, tolerance: float = REACH_TOLERANCE, min_positions
     """Stretches of track where friction is further than ``tolerance`` from clean.
 
     Runs of at least ``min_positions`` consecutive positions beyond the
-    tolerance (shorter ones, a single noisy mean, are left out); runs
-    separated by fewer than ``min_positions`` positions within it merge.
+    tolerance (shorter ones, a single noisy mean, are left out first); the
+    runs left that are separated by fewer than ``min_positions`` positions
+    within it merge.
 
     Returns
     -------
@@ -410,11 +411,13 @@ def detected_spans(x, deficit, tolerance: float = REACH_TOLERANCE, min_positions
             i += 1
     merged = []
     for a, b in runs:
+        if b - a + 1 < min_positions:
+            continue
         if merged and a - merged[-1][1] - 1 < min_positions:
             merged[-1][1] = b
         else:
             merged.append([a, b])
-    return [[float(x[a]), float(x[b])] for a, b in merged if b - a + 1 >= min_positions]
+    return [[float(x[a]), float(x[b])] for a, b in merged]
 
 
 def field_profiles(exp, y, series: dict, clean: dict, mu_clean: float) -> dict:
