@@ -246,6 +246,27 @@ def test_two_effects_at_once_stay_unexplained(tmp_path):
     assert set(d.causes) <= {"edge_transfer"}, _table(d)
 
 
+def test_a_survey_whose_passes_ran_other_band_positions(tmp_path, monkeypatch):
+    # A limit, recorded: the model's passes sway and wander by the layout's seeded draws.
+    # A survey made with other draws (seed 7; the meta's layout says seed 1) has the same
+    # layout but other band positions pass by pass. Edge transfer is still the one cause
+    # and the profiles' reach metrics match (first return within 3 positions, detected on
+    # the curve to the end), but the pass-by-pass friction is not predicted: held-out RMSE
+    # 0.021 for a noise of 0.005, verdict "unexplained", and the edge share's interval
+    # (measured [0.0415, 0.0443]) misses 0.04.
+    monkeypatch.setitem(TRACK, "seed", 7)
+    csv, toml, _, _ = make_survey(tmp_path, curve=True, edge_share=0.04)
+    layout = tmp_path / "layout.toml"
+    layout.write_text(layout.read_text().replace("seed = 7", "seed = 1"))
+    exp = load_experiment(csv, toml)
+    d = diagnose(exp, workers=1, intervals=False)
+    assert d.causes == ["edge_transfer"], _table(d)
+    assert d.adequacy["verdict"] == "unexplained" and d.extended_heldout_rmse > 3 * NOISE
+    s = d.profiles["series"]
+    assert abs(s["extended"]["first_return"] - s["measured"]["first_return"]) <= 18
+    assert any(a >= TANGENT and b >= 0.9 * LENGTH for a, b in s["extended"]["detected"])
+
+
 def test_edge_transfer_is_not_tried_without_a_layout(tmp_path):
     csv, toml, _, _ = make_survey(tmp_path, curve=False, edge_share=0.0, inline=True)
     toml.write_text('kind = "field"\nproduct = "FM-A"\n')
