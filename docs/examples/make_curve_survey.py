@@ -73,4 +73,5 @@ for j in range(P):
     f'kind = "field"\nproduct = "FM-A"\ntrack_length = {LENGTH}\nlayout = "curve_layout.toml"\n')
 assert math.isclose(g.wheel_radius, 0.46)  # the survey's wheel (meta default)
 raise SystemExit(main(["diagnose", str(HERE / "curve_survey.csv"), "--meta",
-                       str(HERE / "curve_survey.toml"), "--out", str(HERE / "diagnosis_curve")]))
+                       str(HERE / "curve_survey.toml"), "--out", str(HERE / "diagnosis_curve"),
+                       "--force"]))
