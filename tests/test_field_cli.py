@@ -19,8 +19,8 @@ def test_field_writes_profiles_ledger_figures(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(BASE + ["--keep", "1,10,20", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".torcreep-manifest.json", "ledger.json", "passes.png", "profiles.csv",
-                     "scenario.toml", "summary.csv", "track.png"]
+    assert names == [".torcreep-manifest.json", "damage.png", "ledger.json", "passes.png",
+                     "profiles.csv", "scenario.toml", "summary.csv", "track.png"]
     with open(out / "profiles.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["pass", "x_m", "mu", "adhesion", "m_rail_kg", "m_wheel_kg"]

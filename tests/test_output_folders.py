@@ -72,9 +72,9 @@ def test_our_own_folder_is_rewritten_and_stale_files_removed(tmp_path, capsys):
     assert main(SMALL + ["--out", str(out)]) == 0
     assert main(SMALL + ["--fig-format", "svg", "--out", str(out)]) == 0  # no --force needed
     names = sorted(p.name for p in out.iterdir())
-    assert names == [MANIFEST, "ledger.json", "passes.svg", "profiles.csv", "scenario.toml",
-                     "summary.csv", "track.svg"]
-    assert "removed passes.png, track.png" in capsys.readouterr().out
+    assert names == [MANIFEST, "damage.svg", "ledger.json", "passes.svg", "profiles.csv",
+                     "scenario.toml", "summary.csv", "track.svg"]
+    assert "removed damage.png, passes.png, track.png" in capsys.readouterr().out
 
 
 def test_an_empty_folder_is_fine(tmp_path):

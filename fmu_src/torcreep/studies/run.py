@@ -12,7 +12,7 @@ from torcreep._files import atomic_output
 from torcreep.sim.field import FieldResult, simulate_field
 from torcreep.studies.scenario import Study, study_to_dict
 
-__all__ = ["run_study", "write_outputs", "transfer_end"]
+__all__ = ["run_study", "write_outputs", "transfer_end", "damage_table", "plot_study_damage"]
 
 
 def run_study(study: Study, progress: bool | None = None):
@@ -84,6 +84,47 @@ def summary_table(r: FieldResult) -> dict:
     cols = {"pass": np.arange(1, len(s["mu_mean"]) + 1, dtype=np.int64)}
     cols.update({c: np.asarray(s[c], dtype=float) for c in SUMMARY_COLUMNS[1:]})
     return cols
+
+
+def damage_table(study: Study, r: FieldResult) -> dict:
+    """Per-pass T-gamma [N] and FI_surf [-] columns of the summary table (an extension).
+
+    :func:`torcreep.sim.damage.damage_summary`: ``tgamma_mean``, ``fi_surf_mean``
+    (track means, every pass), ``tgamma_max``, ``fi_surf_max`` (highest along the
+    track, kept passes; NaN for the others), ``tgamma_clean``, ``fi_surf_clean``
+    (the pass without product).
+    """
+    from torcreep.sim.damage import damage_summary
+
+    if r.summary is None:
+        return {}
+    return damage_summary(study.scenario, r)
+
+
+def plot_study_damage(study: Study, r: FieldResult, path: Path, title: str = "",
+                      caption: str = "") -> Path:
+    """T-gamma and FI_surf along the track for the kept passes, with and without product.
+
+    More kept passes than :data:`torcreep.viz.figures.MAX_LEGEND_LINES`: the
+    first, the last and the mean of the kept passes.
+    """
+    from torcreep.sim.damage import clean_damage, field_damage
+    from torcreep.viz.figures import MAX_LEGEND_LINES
+    from torcreep.viz.lanes import plot_damage
+
+    sc = study.scenario
+    tg, fi = field_damage(sc, r)
+    kept = list(r.kept_passes)
+    if len(kept) > MAX_LEGEND_LINES:
+        curves = [(f"pass {kept[0]}", tg[0], fi[0]), (f"pass {kept[-1]}", tg[-1], fi[-1]),
+                  (f"mean of the {len(kept)} kept passes", tg.mean(axis=0), fi.mean(axis=0))]
+    else:
+        curves = [(f"pass {p}", tg[row], fi[row]) for row, p in enumerate(kept)]
+    rows = np.array(r.kept_passes, dtype=np.int64) - 1
+    tg0, fi0, _ = clean_damage(sc)
+    clean = (float(np.nanmean(tg0[rows])), float(np.nanmean(fi0[rows])))
+    return plot_damage(r.x, curves, clean, path, title or "T-gamma and FI_surf along the track",
+                       caption=caption)
 
 
 def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
@@ -159,7 +200,8 @@ def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Pat
     with atomic_output(out, force=force) as tmp:
         fmt = {"x_m": "%.6g"}
         write_table(tmp / f"profiles.{table_format}", profile_table(result), fmt)
-        write_table(tmp / f"summary.{table_format}", summary_table(result))
+        write_table(tmp / f"summary.{table_format}",
+                    summary_table(result) | damage_table(study, result))
         (tmp / "ledger.json").write_text(json.dumps(dict(result.ledger), indent=2) + "\n")
         with open(tmp / "scenario.toml", "wb") as fh:
             tomli_w.dump(study_to_dict(study), fh)
@@ -168,6 +210,9 @@ def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Pat
                    title=title("track", f"{sc.product.name}, {pattern}"))
         plot_passes(result, tmp / f"passes.{ext}", mu_clean=mu_clean, caption=caption,
                     title=title("passes", "friction along the track for selected passes"))
+        plot_study_damage(study, result, tmp / f"damage.{ext}", caption=caption,
+                          title=title("damage", "T-gamma and FI_surf along the track, with "
+                                                "and without product"))
         titles = {"products": "products compared", "creepages": "creepages compared",
                   "patterns": "application patterns compared"}
         for kind, runs in comparisons.items():

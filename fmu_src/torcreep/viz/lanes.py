@@ -60,8 +60,12 @@ def plot_lane_map(result, path, title, product, mu_clean, lane_width, b):
     return path
 
 
-def plot_damage(x, curves, clean, path, title):
-    """T-gamma [N] and FI_surf [-] along the track: (label, tgamma, fi) curves and the clean values."""
+def plot_damage(x, curves, clean, path, title, caption: str = ""):
+    """T-gamma [N] and FI_surf [-] along the track: (label, tgamma, fi) curves and the clean values.
+
+    ``caption``: a line under the plot (as the report-style figures,
+    :mod:`torcreep.viz.figures`, 200 dpi); without it 110 dpi.
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
     for label, tg, fi in curves:
         ax1.plot(x, tg, label=label)
@@ -77,6 +81,10 @@ def plot_damage(x, curves, clean, path, title):
     ax1.legend(fontsize="small")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
+    if caption:
+        from torcreep.viz.figures import _finish
+
+        return _finish(fig, path, caption)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
