@@ -27,9 +27,11 @@ from torcreep.physics.tor import TINY, _interaction
 from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
 
 __all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
-           "simulate_lanes_reference", "KINDS"]
+           "simulate_lanes_reference", "KINDS", "WANDER_KINDS"]
 
 KINDS = ("tangent", "transition", "curve")
+#: distributions of the per-pass wander (:attr:`TrackLayout.wander_kind`)
+WANDER_KINDS = ("normal", "uniform")
 #: Default band position on the high (outer) rail of a curve: 12 mm towards the
 #: gauge corner. An illustrative assumption, not a measured value. [m]
 Y_HIGH = 12e-3
@@ -103,18 +105,24 @@ class TrackLayout:
         The rail simulated.
     wander : float
         Standard deviation of the per-pass lateral offset of the band
-        (normal, seeded, clipped at 3 sigma). [m]
+        (seeded; see ``wander_kind``). [m]
     seed : int
         Seed of the wander. [-]
+    wander_kind : {"normal", "uniform"}
+        Distribution of the per-pass offset: normal clipped at 3 sigma (the
+        default), or uniform on [-sqrt(3) sigma, sqrt(3) sigma] (the same
+        standard deviation ``wander``). [-]
     """
 
     segments: tuple = (Segment("tangent", 1e9),)
     rail: str = "left"
     wander: float = 0.0
     seed: int = 0
+    wander_kind: str = "normal"
 
     def __post_init__(self):
         check_choice("rail", self.rail, ("left", "right"))
+        check_choice("wander_kind", self.wander_kind, WANDER_KINDS)
         check_range("wander", self.wander, 0.0, unit="m")
         if not self.segments:
             raise ValueError("segments is empty; accepted: one or more segments")
@@ -157,9 +165,12 @@ class TrackLayout:
         return np.random.default_rng(self.seed + 1).uniform(0.0, 2.0 * np.pi, n_passes)
 
     def offsets(self, n_passes: int) -> np.ndarray:
-        """Per-pass wander offsets [m] (seeded normal, clipped at 3 sigma)."""
+        """Per-pass wander offsets [m] (seeded: normal clipped at 3 sigma, or uniform)."""
         if self.wander == 0.0:
             return np.zeros(n_passes)
+        if self.wander_kind == "uniform":
+            u = np.random.default_rng(self.seed).uniform(-1.0, 1.0, n_passes)
+            return self.wander * math.sqrt(3.0) * u
         z = np.random.default_rng(self.seed).standard_normal(n_passes)
         return self.wander * np.clip(z, -3.0, 3.0)
 
@@ -168,7 +179,7 @@ class TrackLayout:
         """From a ``[track]``-style table: ``rail``, ``wander`` [m], ``seed``, ``segments``
         (a list of tables with ``kind``, ``length`` [m], ``radius`` [m], ``direction``,
         ``y_high``, ``y_low``, ``y`` [m])."""
-        known = {"rail", "wander", "seed", "segments"}
+        known = {"rail", "wander", "seed", "segments", "wander_kind"}
         for k in doc:
             if k not in known:
                 raise ValueError(f"layout key {k!r} is unknown; accepted: {sorted(known)}")
@@ -184,7 +195,8 @@ class TrackLayout:
         segs = tuple(Segment(**s) for s in doc.get("segments", [{"kind": "tangent",
                                                                   "length": 1e9}]))
         return cls(segments=segs, rail=doc.get("rail", "left"),
-                   wander=float(doc.get("wander", 0.0)), seed=int(doc.get("seed", 0)))
+                   wander=float(doc.get("wander", 0.0)), seed=int(doc.get("seed", 0)),
+                   wander_kind=str(doc.get("wander_kind", "normal")))
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """``torcreep explore``: a local web app to explore the model (the report's GUI, Figure 46).
 
-Dash (Plotly) serves five pages: Track (Figures 47, 49, 50), Compare (51, 52),
-Twin-disc (37, 41), Creep curves (33) and Measured data (the diagnosis). The
+Dash (Plotly) serves six pages: Track (Figures 47, 49, 50), Compare (51, 52),
+Twin-disc (37, 41), Creep curves (33), Curves (lanes on a track layout:
+:mod:`torcreep.viz.explore_curves`) and Measured data (the diagnosis). The
 callbacks only call the library. Every plot exports as PNG (Plotly's camera
 button) and CSV; a Track scenario saves and loads as the command line's TOML.
 The server binds 127.0.0.1 only.
@@ -392,6 +393,7 @@ def create_app():
     from dash import Dash, Input, Output, State, dcc, html, no_update
 
     from torcreep.products.catalogue import load_catalogue
+    from torcreep.viz.explore_curves import curve_tab, register_curve_callbacks
 
     products = list(load_catalogue())
     app = Dash(__name__, title="torcreep explorer")
@@ -469,6 +471,7 @@ def create_app():
             dcc.Tab(label="Compare", value="compare", children=compare),
             dcc.Tab(label="Twin-disc", value="twindisc", children=twin),
             dcc.Tab(label="Creep curves", value="creep", children=creep),
+            dcc.Tab(label="Curves", value="curves", children=curve_tab(products)),
             dcc.Tab(label="Measured data", value="measured", children=measured)])],
         style={"font-family": "sans-serif", "margin": "10px"})
 
@@ -594,6 +597,8 @@ def create_app():
                 for b64 in pngs]
         return (f"Cause: {cause}", report, imgs, "", _warn_list(warns), files,
                 {"display": "block", "margin": "6px 0"})
+
+    register_curve_callbacks(app)  # the Curves page (lanes, layout, wander, edge share)
 
     for i, name in enumerate(DIAGNOSIS_FILES):
         @app.callback(Output(f"m-dl-{i}-data", "data"), Input(f"m-dl-{i}", "n_clicks"),
