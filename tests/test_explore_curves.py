@@ -143,8 +143,8 @@ def test_edge_share_wander_and_layout_change_the_plot_as_the_library_says(server
     ("cv-wander", "-1", "Cannot simulate: wander = -1 mm is outside the accepted range [0, 36] mm"),
     ("cv-passes", "100000", "Cannot simulate: passes x track points = 100000 x 692 = 69,200,000 "
                             "is above this page's limit of 1,000,000 per rail; fewer passes or a "
-                            "shorter track, or run it with torcreep field --scenario (the page's "
-                            "values as a [track] layout)"),
+                            "shorter track, or save the scenario and run torcreep field "
+                            "--scenario FILE"),
     ("cv-segments", "curve -5", "Cannot simulate: segment line 1 ('curve -5'): length = -5 m is "
                                 "outside the accepted range > 0 m"),
 ])
@@ -205,3 +205,43 @@ def test_heatmap_csv_has_a_column_per_lane():
     assert head[0] == "distance from applicator [m]" and len(head) == 1 + 36
     assert head[1] == "y = -35.0 mm: friction from the rail's product [-]"
     assert len(lines) == 1 + 692
+
+
+def test_every_curves_input_shows_its_whole_value(server, browser):  # noqa: F811
+    # as the other pages (test_explore.py): a value fits when scrollWidth <= clientWidth
+    from selenium.webdriver.common.by import By
+
+    _open_curves(browser, server)
+    inputs = [e for e in browser.find_elements(By.CSS_SELECTOR, "input[type=text]")
+              if e.is_displayed()]
+    assert len(inputs) >= 11
+    sizes = [(e.get_attribute("id"), browser.execute_script(
+        "return [arguments[0].scrollWidth, arguments[0].clientWidth]", e)) for e in inputs]
+    assert not [s for s in sizes if s[1][0] > s[1][1]], sizes
+
+
+def test_saved_curves_scenario_is_the_command_line_toml(tmp_path):
+    # the page's Save button writes study_to_dict of the page's study: `torcreep field
+    # --scenario` on it gives the page's left-rail friction (profiles.csv, %.12g)
+    import csv
+    import warnings
+
+    import tomli_w
+
+    import torcreep
+    from torcreep.cli import main
+    from torcreep.studies.scenario import study_to_dict
+    from torcreep.viz.explore_curves import curve_defaults, curve_figures, curve_study
+
+    values = dict(curve_defaults(), passes=8, keep="8", wander_kind="uniform", wander="3")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
+        _, f2, *_ = curve_figures(values, 8, "8")
+        path = tmp_path / "curves.toml"
+        path.write_text(tomli_w.dumps(study_to_dict(curve_study(values))))
+        assert main(["field", "--scenario", str(path), "--out", str(tmp_path / "o")]) == 0
+    with open(tmp_path / "o" / "profiles.csv") as fh:
+        mu = [float(r["mu"]) for r in csv.DictReader(fh) if r["pass"] == "8"]
+    page = [t for t in f2.to_dict()["data"] if t["name"].startswith("left rail")][0]["y"]
+    np.testing.assert_allclose(mu, page, rtol=1e-11)
+    assert 'wander_kind = "uniform"' in path.read_text()

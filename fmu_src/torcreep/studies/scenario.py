@@ -13,7 +13,8 @@ Layout (every section and key optional; defaults in brackets, R21)::
                     creepage [0.05], lateral_creepage [0], spin [0 1/m]
                     (each a number or a list with one value per pass)
     [track]         length [300 m]; lateral layout (torcreep.sim.lateral, an extension):
-                    rail ["left"], wander [0 m], seed [0], segments [[]] (a list of
+                    rail ["left"], wander [0 m], seed [0], wander_kind ["normal" or
+                    "uniform"], segments [[]] (a list of
                     {kind, length, radius, direction, y_high, y_low, y, sway,
                     sway_wavelength}); ``torcreep field --layout FILE`` reads the same
                     keys from FILE's [track] table (or its top level)
@@ -64,7 +65,8 @@ DEFAULTS: dict = {
                     "pickup_efficiency": 1.0},
     "traffic": {"passes": 100, "load": 80e3, "speed": 10.0, "creepage": 0.05,
                 "lateral_creepage": 0.0, "spin": 0.0},
-    "track": {"length": 300.0, "rail": "left", "wander": 0.0, "seed": 0, "segments": []},
+    "track": {"length": 300.0, "rail": "left", "wander": 0.0, "seed": 0, "wander_kind": "normal",
+              "segments": []},
     "lanes": {},
     "geometry": {"wheel_radius": DEFAULTS.wheel_radius,
                  "rail_profile_radius": DEFAULTS.rail_profile_radius,
@@ -435,7 +437,7 @@ def _lanes(d: dict, where: str):
     for k in ln:
         if k not in known:
             raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(sorted(known))}")
-    layout = TrackLayout.from_dict({k: tr[k] for k in ("rail", "wander", "seed")}
+    layout = TrackLayout.from_dict({k: tr[k] for k in ("rail", "wander", "seed", "wander_kind")}
                                    | ({"segments": tr["segments"]} if tr["segments"] else {}))
     for k, v in ln.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)):

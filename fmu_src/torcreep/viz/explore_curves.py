@@ -14,6 +14,7 @@ No physics here: the figures only plot the library's results.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 
 import numpy as np
@@ -37,6 +38,11 @@ __all__ = ["CURVE_DEFAULTS", "MAX_CONTACTS", "parse_segments", "segments_text", 
 MAX_CONTACTS = 1_000_000
 #: above this many passes x points per rail the page says the run takes a while
 SLOW_CONTACTS = 200_000
+#: runs with at most this many passes x points x lanes keep every pass (the pass slider
+#: then re-plots without simulating again); larger runs keep the passes shown
+KEEP_ALL_CELLS = 2_000_000
+_CACHE: dict = {}
+_CACHE_LOCK = threading.Lock()
 
 #: lateral positions and sway: a bare number is mm; along the track: m
 _LATERAL = {"y": "y", "y_high": "y_high", "y_low": "y_low", "sway": "sway"}
@@ -202,12 +208,14 @@ def curve_study(values: dict):
            "traffic": {"passes": values["passes"], "load": values["load"],
                        "speed": values["speed"], "creepage": values["creepage"]},
            "track": {"length": values["length"], "rail": "left", "wander": wander, "seed": seed,
-                     "segments": segments},
+                     "wander_kind": kind, "segments": segments},
            "lanes": {"edge_share": edge}}
     study = study_from_dict(doc, where="", names=_NAMES)
-    lanes = study.lanes
-    lanes = dataclasses.replace(lanes, layout=dataclasses.replace(lanes.layout, wander_kind=kind))
-    return dataclasses.replace(study, lanes=lanes)
+    # the passes shown become the saved scenario's kept passes (those within the passes)
+    keep = [k for k in _passes_list(values.get("keep")) if 1 <= k <= study.scenario.traffic.n_passes]
+    if keep:
+        study = study_from_dict(doc | {"output": {"keep": keep}}, where="", names=_NAMES)
+    return study
 
 
 def rail_label(layout, rail: str) -> str:
@@ -230,15 +238,25 @@ def curve_runs(values: dict, show_pass, keep_text):
     if P * n > MAX_CONTACTS:
         raise InputError(f"passes x track points = {P} x {n} = {P * n:,} is above this page's "
                          f"limit of {MAX_CONTACTS:,} per rail; fewer passes or a shorter track, or "
-                         "run it with torcreep field --scenario (the page's values as a [track] "
-                         "layout)")
+                         "save the scenario and run torcreep field --scenario FILE")
     keep = [k for k in _passes_list(keep_text) if 1 <= k <= P] or [P]
     show = min(max(int(show_pass or keep[-1]), 1), P)
     keep = sorted(set(keep) | {show})
-    runs = {}
-    for rail in ("left", "right"):
-        lay = dataclasses.replace(lanes.layout, rail=rail)
-        runs[rail] = simulate_lanes(sc, dataclasses.replace(lanes, layout=lay), keep=keep)
+    # every pass kept where that is small: moving the pass slider is then a cache hit
+    wanted = "all" if P * n * (lanes.edges.size - 1) <= KEEP_ALL_CELLS else keep
+    key = tuple((k, str(values.get(k))) for k in CURVE_FIELDS if k != "keep") + (str(wanted),)
+    with _CACHE_LOCK:
+        hit = _CACHE.get(key)
+    if hit is None:
+        runs = {}
+        for rail in ("left", "right"):
+            lay = dataclasses.replace(lanes.layout, rail=rail)
+            runs[rail] = simulate_lanes(sc, dataclasses.replace(lanes, layout=lay), keep=wanted)
+        with _CACHE_LOCK:
+            _CACHE.clear()  # one entry: the page's last runs
+            _CACHE[key] = runs
+    else:
+        runs = hit
     return study, runs, keep, show
 
 
@@ -353,7 +371,10 @@ def curve_tab(products):
                         dcc.Textarea(id="cv-segments", value=d["segments"], rows=5,
                                      style={"width": "70ch", "font-family": "monospace"})],
                        style=inline),
-            html.Button("Apply layout", id="cv-apply", style={"vertical-align": "bottom"}),
+            html.Div([html.Button("Apply layout", id="cv-apply"), html.Br(),
+                      html.Button("Save scenario (TOML)", id="cv-save"),
+                      dcc.Download(id="cv-save-dl")],
+                     style={"display": "inline-block", "vertical-align": "bottom"}),
         ]),
         html.Div(id="cv-starts", style={"font-size": "small", "margin": "4px 0"}),
         dcc.Store(id="cv-layout-rev", data=0),
@@ -450,6 +471,22 @@ def register_curve_callbacks(app):
             return (*[no_update] * len(CURVE_FIELDS), no_update)
         v = values_from_study(studies[name])
         return (*[v[k] for k in CURVE_FIELDS], (rev or 0) + 1)
+
+    @app.callback(Output("cv-save-dl", "data"), Output("cv-error", "children", allow_duplicate=True),
+                  Input("cv-save", "n_clicks"), State("cv-segments", "value"),
+                  *[State(f"cv-{k}", "value") for k in CURVE_FIELDS if k != "segments"],
+                  prevent_initial_call=True)
+    def _save(n, segments, *args):
+        import tomli_w
+
+        from torcreep.studies.scenario import study_to_dict
+
+        values = dict(zip([k for k in CURVE_FIELDS if k != "segments"], args), segments=segments)
+        try:
+            study, _ = collect_warnings(curve_study, values)
+        except Exception as exc:
+            return no_update, friendly(exc, "Cannot save the scenario")
+        return dict(content=tomli_w.dumps(study_to_dict(study)), filename="curves.toml"), ""
 
     for gid in ("cv-map-graph", "cv-track-graph", "cv-damage-graph"):
         @app.callback(Output(f"{gid}-dl", "data"), Input(f"{gid}-csv", "n_clicks"),
