@@ -132,7 +132,7 @@ def input_signals(time, n_wheels: int = 4, **signals) -> np.ndarray:
     unknown = sorted(set(signals) - names)
     if unknown:
         raise ValueError(f"input {unknown[0]!r} is not an input of a {n_wheels}-wheel TorCreep "
-                         f"FMU (inputs: wheel[k].Q, .v, .cx, .cy, .spin, .x, .a, .b, k = 1..{n_wheels})")
+                         f"FMU (inputs: wheel[k].Q, .v, .cx, .cy, .spin, .x, .a, .b, .y, k = 1..{n_wheels})")
     full = {"time": t}
     for spec in specs:
         full[spec.name] = np.broadcast_to(np.asarray(signals.get(spec.name, spec.start),

@@ -89,6 +89,13 @@ _PARAM_META = {
                    "when given"),
     "shear_yield": ("Pa", "shear yield strength k of the surface in FI_surf (default 300 MPa, "
                     "an assumption)"),
+    "lane_count": ("", "lanes across the rail head: 0 = none (the report's one-lane model, "
+                   "wheel[k].y does not act); n >= 1 = n lanes of lane_width centred on the "
+                   "head (n x lane_width <= head_width; the field simulator's default is 36)"),
+    "head_width": ("m", "rail head width the lanes must fit on (default 72 mm, 60E1)"),
+    "lane_width": ("m", "width of one lane (default 2 mm)"),
+    "edge_share": ("1", "share of the product entering each covered lane squeezed to the "
+                   "band's edges onto the wheel (0 = the report's model)"),
 }
 # the host's semi-axes: 0 keeps the FMU's Hertz ellipse, else 1e-6 to 1 m (sim.rail.SEMI_AXIS_RANGE)
 _INPUT_BOUNDS = INPUT_RANGES
@@ -96,7 +103,8 @@ _INPUT_BOUNDS = INPUT_RANGES
 _OUTPUT_BOUNDS = {"Fx": (None, None), "Fy": (None, None), "mu": (0.0, 2.0),
                   "adhesion": (0.0, ADHESION_MAX), "m_rail": (0.0, None), "m_wheel": (0.0, None),
                   "Tgamma": (0.0, None), "FI_surf": (None, ADHESION_MAX)}
-_INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0}
+_INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0,
+                "y": 0.0}
 
 #: Global outputs: name, unit, description
 GLOBAL_OUTPUTS = (
@@ -213,7 +221,7 @@ def _fmt(value) -> str:
 # Inputs through which a wheel's interactions act on the track within one step: a wheel
 # meets what another left at the same point earlier in the step, and the applicator
 # counts axles by position. Speed and spin act on the forces of their own wheel only.
-_TRACK_INPUTS = ("Q", "cx", "cy", "x", "a", "b")
+_TRACK_INPUTS = ("Q", "cx", "cy", "x", "a", "b", "y")  # y: the lanes a contact covers
 _FORCE_INPUTS = ("Q", "v", "cx", "cy", "spin", "a", "b")
 _OWN_FORCE_OUTPUTS = {"Fx", "Fy", "adhesion", "dFx_dcx", "dFx_dcy", "dFy_dcx", "dFy_dcy",
                       "dFx_dspin", "dFy_dspin", "Tgamma", "FI_surf"}

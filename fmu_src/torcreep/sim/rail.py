@@ -28,6 +28,7 @@ from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.damage import SHEAR_YIELD
+from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
 from torcreep.physics.polach import (
     PolachParameters,
     polach_contact_terms,
@@ -43,6 +44,7 @@ from torcreep.physics.tor import (
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
+from torcreep.sim.lateral import Lanes, _shares, simulate_lanes
 
 __all__ = ["RailParameters", "RailCoSimulation", "INPUTS", "OUTPUTS", "INPUT_RANGES",
            "PARAMETER_RANGES", "SEMI_AXIS_RANGE", "ADHESION_MAX", "check_parameters"]
@@ -59,6 +61,8 @@ INPUTS = (
      "0 = the FMU's own Hertz ellipse, else 1e-6 to 1 m together with b"),
     ("b", "m", "contact semi-axis across the rolling direction from the host's contact model: "
      "0 = the FMU's own Hertz ellipse, else 1e-6 to 1 m together with a"),
+    ("y", "m", "lateral position of the contact centre on the rail head from its centre line, "
+     "positive towards the gauge corner; acts only with lanes (lane_count >= 1)"),
 )
 #: Per-wheel outputs, in order: name, unit, description
 OUTPUTS = (
@@ -90,6 +94,7 @@ _ROW = {name: r for r, (name, _, _) in enumerate(INPUTS)}
 INPUT_RANGES = {
     "Q": (0.0, 1e7), "v": (0.0, 1e3), "cx": (-1.0, 1.0), "cy": (-1.0, 1.0),
     "spin": (-1e3, 1e3), "x": (None, None), "a": (0.0, 1.0), "b": (0.0, 1.0),
+    "y": (-1.0, 1.0),
 }
 #: A host's semi-axis is 0 (the FMU's own Hertz ellipse) or in this range [m]
 SEMI_AXIS_RANGE = (1e-6, 1.0)
@@ -132,10 +137,15 @@ PARAMETER_RANGES = {
     "ext_drift": (-1.0, 1.0),
     "ext_drift_axles": (1e-6, None),
     "shear_yield": (1e6, 1e10),
+    "lane_count": (0, 1000),
+    "head_width": (1e-3, 1.0),
+    "lane_width": (1e-5, 1.0),
+    "edge_share": (0.0, 1.0),
 }
 _PARAM_UNITS = {"dose": "kg", "track_length": "m", "wheel_radius": "m",
                 "rail_profile_radius": "m", "E": "Pa", "polach_B": "s/m", "preceding_Q": "N",
-                "preceding_v": "m/s", "shear_yield": "Pa"}
+                "preceding_v": "m/s", "shear_yield": "Pa",
+                "head_width": "m", "lane_width": "m"}
 
 
 @dataclass
@@ -182,6 +192,21 @@ class RailParameters:
     shear_yield : float
         Shear yield strength k of FI_surf (default 300 MPa, an assumption:
         torcreep.physics.damage.SHEAR_YIELD). [Pa]
+    lane_count : int
+        Lanes across the rail head (docs/model.md section 8, docs/fmu.md "Lanes"):
+        0 (default) = none, the report's one-lane model, ``wheel[k].y`` does not
+        act; n >= 1 = n lanes of ``lane_width`` centred on the head's centre line,
+        n x lane_width <= head_width (the field simulator's default
+        ``Lanes()`` is n = round(head_width / lane_width) = 36). [-]
+    head_width : float
+        Rail head width the lanes must fit on (default 72 mm, 60E1:
+        torcreep.physics.lanes.HEAD_WIDTH). [m]
+    lane_width : float
+        Width of one lane (default 2 mm: torcreep.physics.lanes.LANE_WIDTH). [m]
+    edge_share : float
+        Share of the product entering each covered lane squeezed to the band's
+        edges onto the wheel (default 0: the report's model;
+        torcreep.physics.lanes.lane_interaction). [-]
     """
 
     product: str = "FM-A"
@@ -213,6 +238,10 @@ class RailParameters:
     ext_drift_axles: float = 1000.0
     model_file: str = ""
     shear_yield: float = SHEAR_YIELD
+    lane_count: int = 0
+    head_width: float = HEAD_WIDTH
+    lane_width: float = LANE_WIDTH
+    edge_share: float = 0.0
 
     def extensions(self):
         """The model extensions: from ``model_file`` if given, else the ext_* parameters."""
@@ -243,9 +272,10 @@ def check_parameters(p: RailParameters) -> None:
     for name, (lo, hi) in PARAMETER_RANGES.items():
         value = getattr(p, name)
         if isinstance(lo, int):
-            if not isinstance(value, int) or isinstance(value, bool) or value < lo:
+            if not isinstance(value, int) or isinstance(value, bool) or value < lo or (
+                    hi is not None and value > hi):
                 raise ValueError(f"{name} = {value!r} is outside the accepted range: whole "
-                                 f"number >= {lo}")
+                                 f"number >= {lo}" + ("" if hi is None else f" and <= {hi}"))
         else:
             check_range(name, value, lo, hi, unit=_PARAM_UNITS.get(name, ""))
 
@@ -268,6 +298,7 @@ class _Wheel:
     mu: float = 0.0
     m_rail: float = 0.0
     axle: int = 0  # its axle number at the applicator (0: none)
+    lanes: object = None  # with lanes: product per lane on the wheel surface point [kg]
 
 
 def _exact_add(partials: list, x: float) -> None:
@@ -307,6 +338,43 @@ def _exact_partials(values: list) -> list:
             return parts[::-1]  # increasing magnitude
         parts.append(s)
     raise AssertionError("an exact sum of doubles did not end")  # pragma: no cover
+
+
+class _LaneState:
+    """The lanes of a rail (``lane_count >= 1``): product per (track point, lane), per-lane ledger.
+
+    The rail model keeps its one-lane totals beside it (``rail[i]``, each wheel's
+    ``m``: the outputs); the lane arrays are the state. The per-wheel arrays and
+    the ledger arrays are replaced, never changed in place; the rows of
+    ``rail`` a step may change are saved first (:meth:`save`).
+    """
+
+    def __init__(self, p: RailParameters, n_points: int):
+        self.edges = lane_edges(p.lane_count * p.lane_width, p.lane_width)
+        self.n = self.edges.size - 1
+        assert self.n == p.lane_count
+        self.lanes = Lanes(head_width=p.lane_count * p.lane_width, lane_width=p.lane_width,
+                           edge_share=p.edge_share)  # the field simulator's (same edges)
+        self.edge_share = float(p.edge_share)
+        self.zeros = np.zeros(self.n)
+        self.reset(n_points)
+
+    def reset(self, n_points: int) -> None:
+        self.rail = np.zeros((n_points, self.n))  # [kg]
+        # per-lane ledger since initialisation [kg]; start: on the track after it
+        self.applied = self.consumed = self.carried_off = self.start = self.zeros
+
+    def save(self, touched, wheels) -> tuple:
+        return ([(i, self.rail[i].copy()) for i in touched], [w.lanes for w in wheels],
+                (self.applied, self.consumed, self.carried_off))
+
+    def restore(self, saved, wheels) -> None:
+        rows, lanes, ledger = saved
+        for i, row in rows:
+            self.rail[i] = row
+        for w, a in zip(wheels, lanes):
+            w.lanes = a
+        self.applied, self.consumed, self.carried_off = ledger
 
 
 class RailCoSimulation:
@@ -357,6 +425,7 @@ class RailCoSimulation:
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
+        self._lanes = self._lane_state()  # None without lanes
         self.out = self._zero_outputs()  # rows as OUTPUTS, one value per wheel (tuples)
         self.out_wheels = list(zip(*self.out))  # the same values, one tuple per wheel
         if state is None:
@@ -372,7 +441,7 @@ class RailCoSimulation:
         self.applied = self.consumed = self.carried_off = 0.0
         self.axles = 0
         self.m0 = 0.0
-        if p.preceding_axles > 0:
+        if p.preceding_axles > 0 and self._lanes is None:
             sc = FieldScenario(self.product, self.applicator,
                                Traffic(p.preceding_axles, p.preceding_Q, p.preceding_v,
                                        p.preceding_cx), p.track_length, self.geometry, self.polach,
@@ -388,6 +457,8 @@ class RailCoSimulation:
         self.out = self._zero_outputs()
         self.out_wheels = list(zip(*self.out))
         self._mass_parts = _exact_partials(self.rail)
+        if self._lanes is not None:
+            self._reset_lanes()
 
     def get_state(self) -> dict:
         """The whole state as JSON-serialisable values (copies, never views)."""
@@ -395,7 +466,8 @@ class RailCoSimulation:
                 "consumed": self.consumed, "carried_off": self.carried_off, "axles": self.axles,
                 "m0": self.m0,
                 "wheels": [[w.point, w.x, w.m, w.mu, w.m_rail, w.axle] for w in self.wheels],
-                "out": [list(row) for row in self.out], "warned": sorted(self._warned)}
+                "out": [list(row) for row in self.out], "warned": sorted(self._warned),
+                **self._lane_state_dict()}
 
     def set_state(self, s: dict) -> None:
         """Restore a state from :meth:`get_state` (of a model with the same parameters).
@@ -404,6 +476,7 @@ class RailCoSimulation:
         own history survives (pending messages are dropped).
         """
         shape = (len(OUTPUTS), self.n_wheels)
+        self._check_lane_state(s)
         if (s.get("format") != STATE_FORMAT or len(s["rail"]) != self.n_points
                 or len(s["wheels"]) != self.n_wheels or np.shape(s["out"]) != shape):
             raise ValueError(
@@ -420,6 +493,7 @@ class RailCoSimulation:
         self._warned = set(s["warned"])
         self.messages.clear()
         self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
+        self._set_lane_state(s)
 
     def _zero_outputs(self) -> tuple:
         return tuple((0.0,) * self.n_wheels for _ in OUTPUTS)
@@ -451,13 +525,15 @@ class RailCoSimulation:
         ``cols`` is ``u.tolist()`` when the caller has it already.
         """
         rows = _rows(u) if cols is None else cols
-        Q, v, cx, cy, spin, x, a, b = rows
+        Q, v, cx, cy, spin, x, a, b, y = rows
         q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
+        y_hi = INPUT_RANGES["y"][1]
         # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
         # which the exact checks below then clear) makes the sum non-finite
-        if (math.isfinite(sum(Q + v + cx + cy + spin + x + a + b))
+        if (math.isfinite(sum(Q + v + cx + cy + spin + x + a + b + y))
                 and min(Q) >= 0.0 and max(Q) <= q_hi and min(v) >= 0.0 and max(v) <= v_hi
                 and max(map(abs, cx + cy)) <= 1.0 and max(map(abs, spin)) <= s_hi
+                and max(map(abs, y)) <= y_hi
                 and not any(a) and not any(b)
                 and all(w.point == _UNPLACED or xk >= w.x for w, xk in zip(self.wheels, x))):
             return []  # the common case, without building messages
@@ -470,7 +546,7 @@ class RailCoSimulation:
                 if not math.isfinite(val):
                     problems.append(f"wheel[{k + 1}].{name} = {val!r} is not a finite number")
                     bad.add(name)
-            Q, v, cx, cy, spin, x, a, b = (float(rows[r][k]) for r in range(len(INPUTS)))
+            Q, v, cx, cy, spin, x, a, b, y = (float(rows[r][k]) for r in range(len(INPUTS)))
             if "Q" not in bad and Q < 0:
                 problems.append(f"wheel[{k + 1}].Q = {Q!r} N is negative (accepted: >= 0)")
             if "v" not in bad and v < 0:
@@ -478,9 +554,9 @@ class RailCoSimulation:
             for name, c in (("cx", cx), ("cy", cy)):
                 if name not in bad and abs(c) > 1:
                     problems.append(f"wheel[{k + 1}].{name} = {c!r} is outside the accepted range [-1, 1]")
-            for name, val in (("Q", Q), ("v", v), ("spin", spin)):
+            for name, val in (("Q", Q), ("v", v), ("spin", spin), ("y", y)):
                 lo, hi = INPUT_RANGES[name]
-                if name not in bad and (val > hi or (name == "spin" and val < lo)):
+                if name not in bad and (val > hi or (name in ("spin", "y") and val < lo)):
                     problems.append(f"wheel[{k + 1}].{name} = {val!r} {units[name]} is outside "
                                     f"the accepted range [{lo:g}, {hi:g}] {units[name]}")
             if not ({"a", "b"} & bad) and (a or b):
@@ -618,13 +694,18 @@ class RailCoSimulation:
         touched = {i for _, _, _, i in events if i < self.n_points}
         touched.add(0)  # the applicator's point
         rail = self.rail
-        return ([(w.point, w.m, w.mu, w.m_rail, w.axle) for w in self.wheels],
-                [(i, rail[i]) for i in touched],
-                (self.applied, self.consumed, self.carried_off, self.axles, self.m0),
-                list(self._mass_parts), set(self._warned), len(self.messages))
+        saved = ([(w.point, w.m, w.mu, w.m_rail, w.axle) for w in self.wheels],
+                 [(i, rail[i]) for i in touched],
+                 (self.applied, self.consumed, self.carried_off, self.axles, self.m0),
+                 list(self._mass_parts), set(self._warned), len(self.messages))
+        if self._lanes is not None:
+            saved += (self._lanes.save(touched, self.wheels),)
+        return saved
 
     def _restore(self, saved: tuple) -> None:
-        wheels, rail, ledger, parts, warned, n_messages = saved
+        wheels, rail, ledger, parts, warned, n_messages = saved[:6]
+        if len(saved) > 6:
+            self._lanes.restore(saved[6], self.wheels)
         for w, (point, m, mu, m_rail, axle) in zip(self.wheels, wheels):
             w.point, w.m, w.mu, w.m_rail, w.axle = point, m, mu, m_rail, axle
         for i, value in rail:
@@ -634,6 +715,8 @@ class RailCoSimulation:
         del self.messages[n_messages:]
 
     def _enter(self, k: int, i: int, cols: list, contacts: list) -> None:
+        if self._lanes is not None:
+            return self._enter_lanes(k, i, cols, contacts)
         w = self.wheels[k]
         rail = self.rail
         if i >= self.n_points:  # leaves the track, carrying its product off
@@ -771,3 +854,162 @@ class RailCoSimulation:
                            for r, (name, unit, _) in enumerate(INPUTS) if name != "x")
         return (f"{' and '.join(bad)} would leave the declared bounds or be no finite number "
                 f"(the model's numerical range ends before these inputs: {inputs})")
+
+    # --- lanes (lane_count >= 1; docs/fmu.md "Lanes") -------------------------------------
+    def _lane_state(self):
+        """The lane state of these parameters, None without lanes; checks the lane rules."""
+        p = self.p
+        if p.lane_count == 0:
+            return None
+        width = p.lane_count * p.lane_width
+        if width > p.head_width * (1.0 + 1e-9):
+            raise ValueError(f"lane_count x lane_width = {p.lane_count} x {p.lane_width!r} m = "
+                             f"{width:g} m is wider than head_width = {p.head_width!r} m "
+                             "(accepted: lanes that fit on the rail head)")
+        if self.n_points * p.lane_count > 10**8:
+            raise ValueError(f"lane_count = {p.lane_count} on {self.n_points} track points "
+                             f"holds {self.n_points * p.lane_count:.3g} lane masses (accepted: "
+                             "track points x lane_count <= 1e8)")
+        return _LaneState(p, self.n_points)
+
+    def _reset_lanes(self) -> None:
+        """reset_track with lanes: pre-conditioning by the field simulator's lane engine at y = 0."""
+        p, L = self.p, self._lanes
+        L.reset(self.n_points)
+        if p.preceding_axles > 0:
+            sc = FieldScenario(self.product, self.applicator,
+                               Traffic(p.preceding_axles, p.preceding_Q, p.preceding_v,
+                                       p.preceding_cx), p.track_length, self.geometry, self.polach,
+                               consumption_exponents=self._exps)
+            res = simulate_lanes(sc, L.lanes, keep=[], engine="numpy")  # tangent, band at y = 0
+            L.rail = np.array(res.rail_final, dtype=float)
+            self.applied = float(res.ledger["applied_kg"])
+            self.consumed = float(res.ledger["consumed_kg"])
+            self.carried_off = float(res.ledger["carried_off_kg"])
+            self.axles = p.preceding_axles
+            self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
+        self.rail = [math.fsum(row) for row in L.rail.tolist()]
+        for w in self.wheels:
+            w.lanes = L.zeros
+        L.start = self._lane_on_track()
+        self._mass_parts = _exact_partials(L.rail.ravel().tolist())
+
+    def _lane_on_track(self) -> np.ndarray:
+        """Product per lane on the rail and on the wheels on the track. [kg]"""
+        t = self.lane_ledger()
+        return t["on_rail"] + t["on_wheels"]
+
+    def lane_ledger(self) -> dict:
+        """Per-lane totals (lanes on), each an ndarray of shape (lane_count,). [kg]
+
+        ``on_rail``, ``on_wheels`` (wheels on the track) now; ``applied``,
+        ``consumed``, ``carried_off`` since initialisation; ``start``: on the
+        track after initialisation. Without edge transfer every lane closes:
+        on_rail + on_wheels - start = applied - consumed - carried_off (to
+        round-off); edge transfer moves product between lanes, and only their
+        sum closes (the rail's ledger).
+        """
+        if self._lanes is None:
+            raise ValueError("lane_ledger: this rail has no lanes (lane_count = 0)")
+        L, n = self._lanes, self.n_points
+        wheels = [w.lanes for w in self.wheels if 0 <= w.point < n]
+        return dict(on_rail=np.array([math.fsum(c) for c in L.rail.T.tolist()]),
+                    on_wheels=np.sum(wheels, axis=0) if wheels else L.zeros.copy(),
+                    applied=L.applied.copy(), consumed=L.consumed.copy(),
+                    carried_off=L.carried_off.copy(), start=L.start.copy())
+
+    def _book_lanes(self, new: np.ndarray, old: np.ndarray) -> None:
+        """Book the change of lane masses ``old`` -> ``new`` in the exact running sum."""
+        changed = new != old
+        if changed.any():
+            self._mass_parts = _exact_partials(self._mass_parts + new[changed].tolist()
+                                               + (-old[changed]).tolist())
+
+    def _enter_lanes(self, k: int, i: int, cols: list, contacts: list) -> None:
+        """:meth:`_enter` with lanes: the field simulator's reference lane step, one wheel.
+
+        The same calls in the same order as
+        :func:`torcreep.sim.lateral.simulate_lanes_reference`: the load shares
+        of the patch at ``wheel[k].y`` (its b; a lifted wheel's application is
+        spread as by a 1 m patch, the field simulator's placeholder), the
+        application into the rail lanes at x_0 by those shares, then
+        :func:`torcreep.physics.lanes.lane_interaction`.
+        """
+        L, w = self._lanes, self.wheels[k]
+        if i >= self.n_points:  # leaves the track, carrying its product off
+            self._book_lanes(L.zeros, w.lanes)
+            self.carried_off += w.m
+            L.carried_off = L.carried_off + w.lanes
+            w.point, w.m, w.mu, w.m_rail, w.lanes = self.n_points, 0.0, self.p.mu_clean, 0.0, L.zeros
+            return
+        c = contacts[k]
+        s = _shares(cols[_ROW["y"]][k], c[1] if c is not None else 1.0, L.edges)
+        if i == 0 and w.point == -1:  # passes the applicator: one axle
+            self.axles += 1
+            a = w.axle = self.axles
+            ap = self.applicator
+            if ap.fires_before(a):
+                old = L.rail[0].copy()
+                new = old + ap.band_mass * s
+                self._book_lanes(new, old)
+                L.rail[0] = new
+                self.rail[0] = math.fsum(new.tolist())
+                L.applied = L.applied + ap.band_mass * s
+                self.applied += ap.band_mass
+                self.m0 = ap.band_mass
+        w.point = i
+        Q = cols[0][k]
+        if Q <= 0.0:  # wheel lift: no interaction
+            w.mu, w.m_rail = self._mu_clean(w), self.rail[i]
+            return
+        cx, cy = cols[2][k], cols[3][k]
+        p_mean = Q / (math.pi * c[0] * c[1])  # R9
+        self._calibration(p_mean, math.hypot(cx, cy))
+        f_p, f_c = map(float, self._law.factors(p_mean, cx, cy))  # Eq. 5, 6 or the power law
+        old = L.rail[i]
+        r, m_w, dm, mu, _ = lane_interaction(old, w.lanes, s, i + 1.0, self.m0, self.product,
+                                             self._mu_clean(w), f_p, f_c, L.edge_share)
+        self._book_lanes(r, old)
+        self._book_lanes(m_w, w.lanes)
+        L.rail[i] = r
+        total = math.fsum(r.tolist())
+        self.rail[i] = total
+        self.consumed += math.fsum(dm.tolist())
+        L.consumed = L.consumed + dm
+        w.lanes, w.m, w.mu, w.m_rail = m_w, math.fsum(m_w.tolist()), float(mu), total
+
+    def _lane_state_dict(self) -> dict:
+        """The lane part of :meth:`get_state` (empty without lanes)."""
+        L = self._lanes
+        if L is None:
+            return {}
+        return {"lanes": {"rail": L.rail.tolist(), "wheels": [w.lanes.tolist() for w in self.wheels],
+                          "applied": L.applied.tolist(), "consumed": L.consumed.tolist(),
+                          "carried_off": L.carried_off.tolist(), "start": L.start.tolist()}}
+
+    def _check_lane_state(self, s: dict) -> None:
+        L, lanes = self._lanes, s.get("lanes")
+        expected = 0 if L is None else L.n
+        got = 0 if lanes is None else len(lanes["applied"])
+        if got != expected or (lanes is not None and (
+                np.shape(lanes["rail"]) != (self.n_points, expected)
+                or np.shape(lanes["wheels"]) != (self.n_wheels, expected))):
+            raise ValueError(f"state does not fit this model: its lanes {got} (rail "
+                             f"{np.shape(lanes['rail']) if lanes else ()}), this model's "
+                             f"lane_count {expected}")
+
+    def _set_lane_state(self, s: dict) -> None:
+        L = self._lanes
+        if L is None:
+            return
+        lanes = s["lanes"]
+        L.rail = np.array(lanes["rail"], dtype=float).reshape(self.n_points, L.n)
+        for w, a in zip(self.wheels, lanes["wheels"]):
+            w.lanes = np.array(a, dtype=float)
+        L.applied, L.consumed, L.carried_off, L.start = (
+            np.array(lanes[key], dtype=float) for key in ("applied", "consumed", "carried_off",
+                                                          "start"))
+        n = self.n_points
+        self._mass_parts = _exact_partials(
+            L.rail.ravel().tolist() + [v for w in self.wheels if 0 <= w.point < n
+                                       for v in w.lanes.tolist()])
