@@ -34,7 +34,7 @@ def _inputs(names, t):
         values[name] = {"Q": 80e3 + 1e3 * k + 5e3 * np.sin(t + k), "v": 20.0,
                         "cx": 0.01 * k * np.cos(3 * t), "cy": 1e-3 * np.sin(2 * t + k),
                         "spin": 0.05 * k, "x": 20.0 * t + (-1.0, -3.5, -18.5, -21.0)[k - 1],
-                        "a": 0.0, "b": 0.0}[q]
+                        "a": 0.0, "b": 0.0, "y": 0.0}[q]
     return values
 
 

@@ -15,7 +15,7 @@ ROW = {n: r for r, (n, _, _) in enumerate(OUTPUTS)}
 def drive(params, xs, Q=80e3, cx=0.01, cy=0.002, spin=0.1):
     m = RailCoSimulation(params, 1)
     u = np.zeros((len(INPUTS), 1))
-    u[:, 0] = [Q, 10.0, cx, cy, spin, xs[0], 0.0, 0.0]
+    u[:, 0] = [Q, 10.0, cx, cy, spin, xs[0], 0.0, 0.0, 0.0]
     m.place(u)
     rows = []
     for x in xs[1:]:

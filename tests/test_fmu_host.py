@@ -39,7 +39,7 @@ OUT_NAMES = [f"wheel[{k}].{n}" for k in range(1, 5) for n in WHEEL_OUT] + \
 STIFF = ("dFx_dcx", "dFx_dcy", "dFy_dcx", "dFy_dcy", "dFx_dspin", "dFy_dspin")
 
 
-def _inputs(t, x0=-1.0 - SPACING, v=12.0, a=None, b=None):
+def _inputs(t, x0=-1.0 - SPACING, v=12.0, a=None, b=None, y=None):
     """A reference drive: a 4-wheel vehicle at speed v, loads and creepages varying in time."""
     rows = []
     for k in range(4):
@@ -48,7 +48,8 @@ def _inputs(t, x0=-1.0 - SPACING, v=12.0, a=None, b=None):
         cy = 0.002 * (1 + k % 2)
         spin = 0.3 if k % 2 == 0 else -0.1
         rows.append([Q, v, cx, cy, spin, x0[k] + v * t,
-                     0.0 if a is None else a[k], 0.0 if b is None else b[k]])
+                     0.0 if a is None else a[k], 0.0 if b is None else b[k],
+                     0.0 if y is None else y(t, k)])
     return [value for row in rows for value in row]
 
 
@@ -246,7 +247,7 @@ def test_output_outside_its_bounds_is_a_discard_naming_the_inputs():
         "would leave the declared bounds or be no finite number (the model's numerical range "
         "ends before these inputs: wheel[1].Q = 1e-300 N, wheel[1].v = 10.0 m/s, "
         "wheel[1].cx = 0.02, wheel[1].cy = 0.001, wheel[1].spin = 1000.0 1/m, "
-        "wheel[1].a = 1.0 m, wheel[1].b = 1.0 m)")
+        "wheel[1].a = 1.0 m, wheel[1].b = 1.0 m, wheel[1].y = 0.0 m)")
     assert m.get_state() == before
 
 
@@ -260,11 +261,14 @@ _EXTREME = {
     "cy": [0.0, -0.0, 5e-324, 1e-154, 1.0, -1.0],
     "spin": [0.0, -0.0, 5e-324, -1e-300, 1e-154, 1e3, -1e3],
     "ab": [1e-6, 1e-3, 1.0],
+    "y": [0.0, -0.0, 5e-324, -1.0, 1.0, 0.036, -0.041],
 }
-_EPISODE_PARAMS = [{}, {"product": "TOR-oil", "track_length": 30.0},
+_EPISODE_PARAMS = [{}, {"product": "TOR-oil", "track_length": 30.0, "lane_count": 36,
+                        "edge_share": 0.3},
                    {"product": "TOR-hybrid", "polach_A": 0.4, "polach_B": 0.6, "dose": 1.0},
                    {"product": "FM-B", "wheel_radius": 0.01, "track_length": 2.0,
-                    "ext_drift": 0.3}]
+                    "ext_drift": 0.3, "lane_count": 7, "lane_width": 0.01, "head_width": 0.07,
+                    "edge_share": 1.0}]
 
 
 def _fuzz_value(rng, pool, typical):
@@ -315,6 +319,7 @@ def test_fuzz_never_returns_a_bad_output_with_ok(fmu_path):
             else:
                 for c in (6, 7):
                     u[k, c] = _fuzz_value(rng, _EXTREME["ab"], lambda: 10 ** rng.uniform(-6, 0))
+            u[k, 8] = _fuzz_value(rng, _EXTREME["y"], lambda: rng.uniform(-0.04, 0.04))
         d.set_reals(IN_NAMES, u.ravel())
         s = d.step(0.01)
         status[s] += 1
@@ -531,7 +536,8 @@ def test_declared_parameter_bounds_are_exactly_what_is_accepted(fmu_path, tmp_pa
     md = read_model_description(str(fmu_path))
     companions = {"track_length": {"wheel_radius": 0.01},
                   "mu_clean": {"product": "LOW", "catalogue_file": _low_tor_catalogue(tmp_path)},
-                  "ext_drift": {"mu_clean": 0.58}}
+                  "ext_drift": {"mu_clean": 0.58},
+                  "lane_count": {"lane_width": 1e-5}}  # 1000 lanes of 10 um fit on the head
     checked = 0
     for v in md.modelVariables:
         if v.causality != "parameter" or v.type == "String":
