@@ -1,14 +1,21 @@
 """Cost of one communication step of the 4-wheel TorCreep FMU beside empty PythonFMU
-slaves with the same variables, under fmpy and in a C host (issue 9's speed goals).
+slaves with the same variables, under fmpy and in a C host (issue 9's speed goals),
+and with lanes (issue 10's goal: a cycle with lanes <= 1.3x without).
 
     python bench/bench_fmu.py [--steps 1400] [--runs 7] [--no-c]
 
-One step as a host does it: fmi2SetReal of all 32 inputs, fmi2DoStep, fmi2GetReal
+One step as a host does it: fmi2SetReal of all 36 inputs, fmi2DoStep, fmi2GetReal
 of all 52 Real outputs (forces, friction, masses, the creep stiffness, the ledger).
 The vehicle runs at 20 m/s over the default 300 m track, communication step 10 ms;
 the default 1400 steps keep all four wheels on the track throughout (the front
 wheel from -1 m to 279 m), so every step computes product-film friction and the
 steps where a wheel enters a track point run its interaction.
+
+``TorCreep/lanes`` is the same FMU with 36 lanes of 2 mm (``lane_count = 36``, the
+field simulator's default lanes) and edge transfer (``edge_share = 0.04``, the
+curve_reach study's), each wheel's ``y`` swaying +-10 mm over 30 m of track so that
+the patch moves across the lanes; ``TorCreep`` gets the same ``y`` (it does not act
+without lanes). The ratio lanes / no lanes is of CPU times.
 
 Baselines, both with doStep doing nothing:
 
@@ -63,7 +70,11 @@ def build_empty(dest: Path, script: str = "torcreep_empty_slave.py") -> Path:
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True))
 
 
-def measure(fmu_path: Path, steps: int, dt: float) -> dict:
+#: the lane run's parameters (Integer and Real)
+LANE_PARAMS = {"lane_count": 36, "edge_share": 0.04}
+
+
+def measure(fmu_path: Path, steps: int, dt: float, params: dict | None = None) -> dict:
     md = read_model_description(str(fmu_path))
     d = extract(str(fmu_path))
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -71,6 +82,13 @@ def measure(fmu_path: Path, steps: int, dt: float) -> dict:
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
+    by_name = {v.name: v for v in md.modelVariables}
+    for name, value in (params or {}).items():
+        v = by_name[name]
+        if v.type == "Integer":
+            fmu.setInteger([v.valueReference], [int(value)])
+        else:
+            fmu.setReal([v.valueReference], [float(value)])
     fmu.exitInitializationMode()
     inputs = [v for v in md.modelVariables if v.causality == "input"]
     in_vr = [v.valueReference for v in inputs]
@@ -79,11 +97,13 @@ def measure(fmu_path: Path, steps: int, dt: float) -> dict:
     base = np.array([float(v.start) for v in inputs])
     x_idx = [i for i, v in enumerate(inputs) if v.name.endswith(".x")]
     cx_idx = [i for i, v in enumerate(inputs) if v.name.endswith(".cx")]
+    y_idx = [i for i, v in enumerate(inputs) if v.name.endswith(".y")]
     values = base.copy()
     values[cx_idx] = 0.03
     rows = []
     for k in range(steps):  # the inputs prepared outside the timed loop
         values[x_idx] = base[x_idx] + 20.0 * k * dt
+        values[y_idx] = 0.01 * np.sin(2 * np.pi * values[x_idx] / 30.0)  # +-10 mm sway
         rows.append(values.tolist())
     set_real, do_step, get_real = fmu.setReal, fmu.doStep, fmu.getReal
     t = 0.0
@@ -191,24 +211,34 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=7, help="alternating runs; the minimum is shown")
     ap.add_argument("--no-c", action="store_true", help="skip the C host section")
     args = ap.parse_args()
+    print("load average (1, 5, 15 min) at the start: " +
+          ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     with tempfile.TemporaryDirectory() as tmp:
         fmus = {"TorCreep": build_fmu.build(4, Path(tmp) / "TorCreep.fmu"),
                 "empty": build_empty(Path(tmp) / "empty"),
                 "empty/direct": build_empty(Path(tmp) / "direct",
                                             "torcreep_empty_direct_slave.py")}
-        best = min_of_runs(lambda name: measure(fmus[name], args.steps, DT), list(fmus),
-                           args.runs)
+        runs = {name: (path, None) for name, path in fmus.items()}
+        runs["TorCreep/lanes"] = (fmus["TorCreep"], LANE_PARAMS)
+        best = min_of_runs(lambda name: measure(runs[name][0], args.steps, DT, runs[name][1]),
+                           list(runs), args.runs)
         print(f"fmpy, 4 wheels, {args.steps} steps of {DT * 1e3:g} ms, min of {args.runs} "
               f"alternating runs, per cycle [us]")
-        print(f"{'slave':<14}{'doStep (CPU)':>13}{'cycle (wall)':>14}{'cycle (CPU)':>13}"
+        print(f"{'slave':<16}{'doStep (CPU)':>13}{'cycle (wall)':>14}{'cycle (CPU)':>13}"
               f"{'TorCreep / this':>17}")
         full = best["TorCreep"]
-        for name in fmus:
+        for name in runs:
             m = best[name]
-            print(f"{name:<14}{m['dostep_cpu']:>13.1f}{m['cycle_wall']:>14.1f}"
+            print(f"{name:<16}{m['dostep_cpu']:>13.1f}{m['cycle_wall']:>14.1f}"
                   f"{m['cycle_cpu']:>13.1f}{full['cycle_cpu'] / m['cycle_cpu']:>17.2f}")
         print(f"issue 9 goal: TorCreep cycle <= 1.3x empty under fmpy: "
               f"{full['cycle_cpu'] / best['empty']['cycle_cpu']:.2f}x")
+        lanes = best["TorCreep/lanes"]
+        print(f"issue 10 goal: cycle with lanes ({LANE_PARAMS}) <= 1.3x without under fmpy: "
+              f"{lanes['cycle_cpu'] / full['cycle_cpu']:.2f}x (doStep "
+              f"{lanes['dostep_cpu'] / full['dostep_cpu']:.2f}x)")
+        print("load average (1, 5, 15 min) at the end: " +
+              ", ".join(f"{x:.2f}" for x in os.getloadavg()))
         if not args.no_c:
             c_section(Path(tmp), fmus, args.steps, args.runs)
 

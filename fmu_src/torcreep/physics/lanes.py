@@ -83,7 +83,8 @@ def hertz_lateral_line_load(y, b):
 
 def _G(u):
     # primitive of (3/4)(1 - u^2) on [-1, 1], clipped: G(-1) = -1/2, G(1) = 1/2
-    u = np.clip(u, -1.0, 1.0)
+    # (minimum/maximum: np.clip's values, without its Python-level dispatch)
+    u = np.minimum(np.maximum(u, -1.0), 1.0)
     return 0.75 * (u - u * u * u / 3.0)
 
 
@@ -166,7 +167,8 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
     m_rail = np.asarray(m_rail, dtype=float)
     m_wheel = np.asarray(m_wheel, dtype=float)
     s = np.asarray(shares, dtype=float)
-    check_range("edge_share", edge_share, 0.0, 1.0)
+    if not (type(edge_share) is float and 0.0 <= edge_share <= 1.0):  # the common case, fast
+        check_range("edge_share", edge_share, 0.0, 1.0)
     cov = np.flatnonzero(s > 0.0)
     r_out, w_out = m_rail.copy(), m_wheel.copy()
     dm = np.zeros_like(m_rail)

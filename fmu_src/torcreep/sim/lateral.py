@@ -281,7 +281,8 @@ def _band_y(y0, yp, sway, i, j):
 def _shares(y, b, edges):
     """Load shares per lane for patch centres y [m] (any shape) and half-widths b [m]."""
     u = (edges - np.asarray(y)[..., None]) / np.asarray(b)[..., None]
-    s = np.diff(_G(u), axis=-1)
+    g = _G(u)
+    s = g[..., 1:] - g[..., :-1]  # np.diff's values, without its Python-level overhead
     return s / np.maximum(s.sum(axis=-1, keepdims=True), TINY)
 
 

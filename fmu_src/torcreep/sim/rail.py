@@ -918,12 +918,20 @@ class RailCoSimulation:
                     applied=L.applied.copy(), consumed=L.consumed.copy(),
                     carried_off=L.carried_off.copy(), start=L.start.copy())
 
-    def _book_lanes(self, new: np.ndarray, old: np.ndarray) -> None:
-        """Book the change of lane masses ``old`` -> ``new`` in the exact running sum."""
-        changed = new != old
-        if changed.any():
-            self._mass_parts = _exact_partials(self._mass_parts + new[changed].tolist()
-                                               + (-old[changed]).tolist())
+    def _book_lanes(self, *changes) -> None:
+        """Book changes of lane masses, pairs of arrays (new, old), in the exact running sum.
+
+        One exact re-summation (:func:`_exact_partials`) of the running sum's
+        partials and the changed values, whatever the number of pairs.
+        """
+        values = []
+        for new, old in changes:
+            changed = new != old
+            if changed.any():
+                values += new[changed].tolist()
+                values += (-old[changed]).tolist()
+        if values:
+            self._mass_parts = _exact_partials(self._mass_parts + values)
 
     def _enter_lanes(self, k: int, i: int, cols: list, contacts: list) -> None:
         """:meth:`_enter` with lanes: the field simulator's reference lane step, one wheel.
@@ -937,7 +945,7 @@ class RailCoSimulation:
         """
         L, w = self._lanes, self.wheels[k]
         if i >= self.n_points:  # leaves the track, carrying its product off
-            self._book_lanes(L.zeros, w.lanes)
+            self._book_lanes((L.zeros, w.lanes))
             self.carried_off += w.m
             L.carried_off = L.carried_off + w.lanes
             w.point, w.m, w.mu, w.m_rail, w.lanes = self.n_points, 0.0, self.p.mu_clean, 0.0, L.zeros
@@ -951,7 +959,7 @@ class RailCoSimulation:
             if ap.fires_before(a):
                 old = L.rail[0].copy()
                 new = old + ap.band_mass * s
-                self._book_lanes(new, old)
+                self._book_lanes((new, old))
                 L.rail[0] = new
                 self.rail[0] = math.fsum(new.tolist())
                 L.applied = L.applied + ap.band_mass * s
@@ -969,8 +977,7 @@ class RailCoSimulation:
         old = L.rail[i]
         r, m_w, dm, mu, _ = lane_interaction(old, w.lanes, s, i + 1.0, self.m0, self.product,
                                              self._mu_clean(w), f_p, f_c, L.edge_share)
-        self._book_lanes(r, old)
-        self._book_lanes(m_w, w.lanes)
+        self._book_lanes((r, old), (m_w, w.lanes))
         L.rail[i] = r
         total = math.fsum(r.tolist())
         self.rail[i] = total
