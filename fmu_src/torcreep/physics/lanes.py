@@ -169,9 +169,9 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
     s = np.asarray(shares, dtype=float)
     if not (type(edge_share) is float and 0.0 <= edge_share <= 1.0):  # the common case, fast
         check_range("edge_share", edge_share, 0.0, 1.0)
-    cov = np.flatnonzero(s > 0.0)
+    cov = (s > 0.0).nonzero()[0]  # (np.flatnonzero's values, without its dispatch)
     r_out, w_out = m_rail.copy(), m_wheel.copy()
-    dm = np.zeros_like(m_rail)
+    dm = np.zeros(m_rail.shape)
     mu_l = np.full(m_rail.shape, float(mu_clean))
     if cov.size == 0:
         return r_out, w_out, dm, float(mu_clean), mu_l
@@ -180,10 +180,10 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
     squeezed = 0.0
     if edge_share > 0.0:
         keep = 1.0 - edge_share
-        squeezed = float(np.sum(r_in + w_in)) * edge_share
+        squeezed = float((r_in + w_in).sum()) * edge_share
         r_in, w_in = r_in * keep, w_in * keep
-    fp = f_p if np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
-    fc = f_c if np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
+    fp = f_p if type(f_p) is float or np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
+    fc = f_c if type(f_c) is float or np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
     r, w, d, mu = _interaction(r_in / sc, w_in / sc, N, m0, product, mu_clean, fp, fc)
     r_out[cov], w_out[cov], dm[cov] = r * sc, w * sc, d * sc
     mu_l[cov] = mu
