@@ -343,6 +343,21 @@ def test_lane_state_restores_into_an_instance_with_other_parameters(fmu_path):
     np.testing.assert_array_equal(cont_a, cont_b)
 
 
+def test_an_application_before_a_patch_off_the_lanes_stays_on_the_outer_lane():
+    # y = -50 mm with b = 5 mm misses all 36 lanes (-36 .. 36 mm): the wheel does not
+    # interact (mu_clean), and the application goes into lane 0 (the field simulator's
+    # step would drop it and its ledger would not close; docs/fmu.md, "Lanes")
+    m = RailCoSimulation(RailParameters(product="FM-A", dose=2e-4, lane_count=36), 1)
+    u = np.zeros((len(INPUTS), 1))
+    u[0], u[1], u[2], u[5], u[Y] = 80e3, 10.0, 0.02, -1.0, -0.05
+    m.place(u)
+    u[5] = 0.5
+    assert m.step(u) == []
+    assert m._lanes.rail[0, 0] == 2e-4 and np.count_nonzero(m._lanes.rail) == 1
+    assert m.out[2][0] == 0.58 and m.out[5][0] == 0.0
+    assert m.applied == m.mass_on_track == 2e-4 and m.lane_ledger()["applied"][0] == 2e-4
+
+
 def test_a_state_without_lanes_does_not_fit_a_lane_model():
     m, _ = _lane_model()
     plain = RailCoSimulation(RailParameters(product="FM-A"), 4).get_state()
@@ -451,3 +466,45 @@ def test_the_fmu_path_imports_no_numba_with_lanes():
                        timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+# --- 7. properties ----------------------------------------------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(edge=st.sampled_from([0.0, 0.05, 1.0]), seed=st.integers(0, 10_000),
+       lanes=st.sampled_from([(36, 2e-3), (7, 1e-2), (1, 2e-3)]),
+       lifts=st.booleans())
+def test_lane_steps_keep_the_exact_ledger(edge, seed, lanes, lifts):
+    # Any band path (y anywhere on or off the lanes, jumps of several points per step,
+    # lifted wheels): every lane mass stays >= 0, mass_on_track is the exact sum of the
+    # lane masses on the track, the ledger closes to 1e-12 and, without edge transfer,
+    # so does every lane.
+    n, w = lanes
+    m = RailCoSimulation(RailParameters(product="TOR-hybrid", apply_every=2, track_length=30.0,
+                                        lane_count=n, lane_width=w, edge_share=edge), 2)
+    rng = np.random.default_rng(seed)
+    u = np.zeros((len(INPUTS), 2))
+    u[0], u[1], u[2], u[3] = 80e3, 10.0, 0.02, 0.002
+    u[5] = [-1.0, -3.5]
+    m.place(u)
+    for _ in range(60):
+        u[5] += rng.uniform(0.0, 4.0, 2)
+        u[Y] = rng.uniform(-0.05, 0.05, 2)
+        if lifts:
+            u[0] = np.where(rng.random(2) < 0.2, 0.0, 80e3)
+        assert m.step(u) == []
+        on = [v for wh in m.wheels if 0 <= wh.point < m.n_points for v in wh.lanes]
+        assert m.mass_on_track == math.fsum(m._lanes.rail.ravel().tolist() + on)
+        assert m._lanes.rail.min() >= 0.0 and min(on, default=0.0) >= 0.0
+    assert m.applied > 0
+    total = m.mass_on_track + m.consumed + m.carried_off
+    assert total == pytest.approx(m.applied, rel=1e-12)
+    t = m.lane_ledger()
+    if edge == 0.0:
+        lhs = t["on_rail"] + t["on_wheels"] - t["start"]
+        assert np.max(np.abs(lhs - (t["applied"] - t["consumed"] - t["carried_off"]))) \
+            <= 1e-12 * m.applied

@@ -941,7 +941,10 @@ class RailCoSimulation:
         of the patch at ``wheel[k].y`` (its b; a lifted wheel's application is
         spread as by a 1 m patch, the field simulator's placeholder), the
         application into the rail lanes at x_0 by those shares, then
-        :func:`torcreep.physics.lanes.lane_interaction`.
+        :func:`torcreep.physics.lanes.lane_interaction`. One departure: an
+        application before a patch that covers no lane at all goes into the
+        outer lane on the patch's side (the field simulator's step would drop it,
+        its ledger then not closing), so the FMU's ledger always closes.
         """
         L, w = self._lanes, self.wheels[k]
         if i >= self.n_points:  # leaves the track, carrying its product off
@@ -951,18 +954,23 @@ class RailCoSimulation:
             w.point, w.m, w.mu, w.m_rail, w.lanes = self.n_points, 0.0, self.p.mu_clean, 0.0, L.zeros
             return
         c = contacts[k]
-        s = _shares(cols[_ROW["y"]][k], c[1] if c is not None else 1.0, L.edges)
+        y = cols[_ROW["y"]][k]
+        s = _shares(y, c[1] if c is not None else 1.0, L.edges)
         if i == 0 and w.point == -1:  # passes the applicator: one axle
             self.axles += 1
             a = w.axle = self.axles
             ap = self.applicator
             if ap.fires_before(a):
                 old = L.rail[0].copy()
-                new = old + ap.band_mass * s
+                if s.any():
+                    new = old + ap.band_mass * s
+                else:  # a patch off every lane: the outer lane on its side keeps the product
+                    new = old.copy()
+                    new[0 if y < 0.0 else L.n - 1] += ap.band_mass
                 self._book_lanes((new, old))
                 L.rail[0] = new
                 self.rail[0] = math.fsum(new.tolist())
-                L.applied = L.applied + ap.band_mass * s
+                L.applied = L.applied + (new - old)
                 self.applied += ap.band_mass
                 self.m0 = ap.band_mass
         w.point = i
