@@ -916,6 +916,13 @@ class CalibrationResult:
     notes : list of str
     specs : dict
         name -> ParameterSpec.
+    covariance : ndarray
+        The covariance in the fitted scale, widened as the flags say.
+    valley : dict or None
+        The valley profile in km (:func:`_valley_profile`): ``points`` (km, rise of
+        chi-square in units of s^2, the refitted values), ``basins`` (its interior minima
+        within chi-square + 9), ``open`` (sides that never rose by 9), ``widened``
+        (parameter -> factor on its error to span the profile) and ``extent``.
     """
 
     product: Product
@@ -939,6 +946,7 @@ class CalibrationResult:
     notes: list
     specs: dict
     covariance: np.ndarray | None = None
+    valley: dict | None = None
 
     @property
     def unidentifiable(self) -> list:
@@ -961,6 +969,7 @@ class CalibrationResult:
             "n": self.n, "k": self.k, "chi2": self.chi2, "redchi": self.redchi,
             "aic": self.aic, "bic": self.bic, "f_i": self.f_i, "starts": self.starts,
             "notes": self.notes, "logs": [lg.as_dict() for lg in self.logs],
+            "valley": self.valley,
         }
 
 
@@ -1106,6 +1115,9 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
     windows.fast = True
     refined = sorted((_local_fit(windows, v, shape, None, max_nfev=40)[:2]
                       for v in pool[:8 if with_f_i else 5]), key=lambda t: t[1])
+    # the valley of km and km2 (the masses the friction and the saturation are measured
+    # against): profiled on a grid around the best point, the rest refitted at each node
+    refined = sorted(_valley_grid(windows, refined[0][0], shape) + refined, key=lambda t: t[1])
     picked = []
     for v, _ in refined:  # distinct optima: some parameter differs by more than 5 %
         if all(max(abs(model.specs[k].to_x(v[k]) - model.specs[k].to_x(u[k])) for k in shape)
@@ -1128,6 +1140,55 @@ def _search(model: _Model, base: dict, free: list, ref: list, ref_mass: float, r
             v["kx"] = min(v["kx"], 0.95 * m_max)
         out.append(v)
     return out
+
+
+#: The valley grid of :func:`_valley_grid`: factor between nodes and nodes each side. [-]
+VALLEY_GRID = (2.0, 3)
+
+
+def _valley_move(values: dict, f_km: float, f_km2: float) -> dict:
+    """Move along the valley: km with ki2 (their ratio, where the recovery bends, Eq. 7),
+    km2 with km1 (their ratio, the rate of the recovery, Eq. 3)."""
+    return dict(values, km=values["km"] * f_km, ki2=values["ki2"] * f_km,
+                km2=values["km2"] * f_km2, km1=values["km1"] * f_km2)
+
+
+def _valley_grid(windows: _Model, center: dict, shape: list, grid=VALLEY_GRID) -> list:
+    """A profile of the windows' cost over ln km and ln km2: the global stage of the search.
+
+    The applied mass is the only absolute mass in a log. The friction sees the mass
+    relative to km (Eq. 8), the consumption relative to m0 km2 (Eq. 3): with the others
+    free, (km, km2) spans a long, curved valley whose separate basins a local fit does
+    not leave (TOR-hybrid: km2 x 3 and km / 4 of the truth fit within 1 % in chi-square,
+    behind a barrier of thousands). Each node of a (2 K + 1)^2 grid (factor F between
+    nodes) is fitted in the other shape parameters, started from its fitted neighbour
+    moved along (:func:`_valley_move`): first the line in km2 through ``center``, then
+    each column in km. Returns the grid's local minima (no lower neighbour) as
+    (values, cost), lowest first.
+    """
+    f, K = grid
+    rest = [k for k in shape if k not in ("km", "km2")]
+    if "km" not in shape or "km2" not in shape:
+        return []
+    nodes = {}
+    v, c, _ = _local_fit(windows, center, rest, None, max_nfev=30)
+    nodes[(0, 0)] = (v, c)
+    steps = list(range(1, K + 1)) + list(range(-1, -K - 1, -1))
+    for j in steps:
+        back = j - (1 if j > 0 else -1)
+        start = _valley_move(nodes[(0, back)][0], 1.0, f ** (1 if j > 0 else -1))
+        nodes[(0, j)] = _local_fit(windows, _clip_values(windows, start, ["km", "km2"]), rest,
+                                   None, max_nfev=30)[:2]
+    for j in range(-K, K + 1):
+        for i in steps:
+            back = i - (1 if i > 0 else -1)
+            start = _valley_move(nodes[(back, j)][0], f ** (1 if i > 0 else -1), 1.0)
+            nodes[(i, j)] = _local_fit(windows, _clip_values(windows, start, ["km", "km2"]),
+                                       rest, None, max_nfev=30)[:2]
+    minima = [(v, c) for (i, j), (v, c) in nodes.items()
+              if all(c <= nodes[(i + a, j + b)][1] for a in (-1, 0, 1) for b in (-1, 0, 1)
+                     if (i + a, j + b) in nodes)]
+    return sorted(minima, key=lambda t: t[1])
 
 
 #: Factors of the hops of :func:`_hop`.
@@ -1174,7 +1235,8 @@ def _fix(fixed_info: dict, values: dict, free: list, k: str, info: FixedParamete
 
 def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
               fit_rig_factor: bool = False, fixed: dict | None = None, starts=None,
-              search: bool = True, profiles: bool = True, distribution: dict | None = None,
+              search: bool = True, profiles: bool = True, valley: bool = True,
+              distribution: dict | None = None,
               description: str = "", type: str = "", progress=None) -> CalibrationResult:
     """Fit a product's Table 7 parameters jointly to rig logs (see the module docstring).
 
@@ -1201,6 +1263,11 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     profiles : bool
         Profile-likelihood errors for parameters correlated beyond
         :data:`PROFILE_CORRELATION` (step 6; a few seconds more).
+    valley : bool
+        Profile chi-square along the valley of km (ki2 along, the rest refitted,
+        :func:`_valley_profile`): a lower minimum on it is adopted, the minima within
+        chi-square + 9 are reported as basins and every parameter's error is widened
+        to span them (step 6).
     distribution : dict, optional
         Table 8's k(m, N) constants for the entry; default FM-A's (R3).
     description, type : str
@@ -1357,6 +1424,17 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
     model.weights = 1.0 / _log_noise(model, values, len(free))
     values, cost, _ = _local_fit(model, values, free, None, max_nfev=50)
 
+    profile = None
+    if valley and "km" in free and values.get("ki1", 0.0) > 0.0:
+        say("valley profile in km")
+        for _ in range(2):  # a lower point on the profile is adopted once, and profiled again
+            profile = _valley_profile(model, values, free,
+                                      allow=2.0 * _roughness(model, values, free))
+            if profile["better"] is None:
+                break
+            values, cost, _ = _local_fit(model, profile["better"], free, None, max_nfev=50)
+            say(f"valley profile: a lower minimum at km = {values['km']:.4g} kg, adopted")
+
     # starts: each one's optimum against the final one (same weights)
     chi2, aic, bic = _stats(model, values, free)
     starts_report = []
@@ -1368,7 +1446,7 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
                               "values": {k: float(f["values"][k])
                                          for k in mfree_of[f["model"]]}})
     return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic),
-                   profiles)
+                   profiles, profile)
 
 
 #: Eq. 7 is tried only where the fit without it leaves more residual variance over the noise
@@ -1459,7 +1537,8 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
 
 
 def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: dict, f_i: dict,
-            starts_report: list, stats: tuple, profiles: bool = True) -> CalibrationResult:
+            starts_report: list, stats: tuple, profiles: bool = True,
+            profile: dict | None = None) -> CalibrationResult:
     chi2, aic, bic = stats
     cov, J = _covariance(model, values, free)
     rough, inflation = 0.0, 1.0
@@ -1478,6 +1557,18 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
     if rough > 0:
         inflation = max(1.0, ROUGHNESS_INFLATION * rough)
         cov = cov * inflation
+    valley, spanned = None, {}
+    if profile is not None:
+        ext = _valley_extent(model, profile, free, others=starts_report)
+        for i, k in enumerate(free):
+            sd = math.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) else math.inf
+            if 0 < sd < math.inf and ext["extent"][i] > 0.01 * sd:
+                # the interval spans every point within the threshold, each +- 3 errors
+                f = (sd + ext["extent"][i] / 3.0) / sd
+                cov[i, :] *= f
+                cov[:, i] *= f
+                spanned[k] = f
+        valley = _valley_summary(model, profile, ext, free, spanned)
     se_scaled, se_si, flags = {}, {}, {}
     for i, k in enumerate(free):
         s = specs[k]
@@ -1502,6 +1593,10 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
                       "where chi-square rises by 9")
         if inflation > 1.0:
             fl.append(f"rough objective: standard error x {math.sqrt(inflation):.2g}")
+        if k in spanned:
+            fl.append(f"valley: error x {spanned[k]:.2g}, so that +- 3 errors span every point "
+                      f"of the valley within chi-square + {valley['threshold']:.3g} (9 + two "
+                      "roughnesses), each +- 3 errors")
         flags[k] = fl
     with np.errstate(invalid="ignore", divide="ignore"):
         d = np.sqrt(np.diag(cov))
@@ -1542,7 +1637,149 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
         correlation=corr, flags=flags,
         bounds={k: (specs[k].lower, specs[k].upper) for k in FIT_PARAMETERS}, logs=log_fits,
         n=n, k=len(free), chi2=chi2, redchi=chi2 / max(n - len(free), 1), aic=aic, bic=bic,
-        f_i=f_i, starts=starts_report, notes=notes, specs=specs, covariance=cov)
+        f_i=f_i, starts=starts_report, notes=notes, specs=specs, covariance=cov, valley=valley)
+
+
+def _valley_summary(model: _Model, profile: dict, ext: dict, free: list, spanned: dict) -> dict:
+    """The valley profile for the report and calibration.json (SI values)."""
+    pts = []
+    for (t, v, _), r in zip(profile["points"], ext["rise"]):
+        pts.append({"km": float(v["km"]), "delta_chi2": float(r * 1.0),
+                    "values": {k: float(v[k]) for k in free}})
+    basins = [pts[i] for i in ext["basins"]]
+    basins += [{"km": float(model.specs["km"].from_x(x[free.index("km")])), "delta_chi2": float(r),
+                "values": {k: float(model.specs[k].from_x(xi)) for k, xi in zip(free, x)},
+                "start": label} for label, r, x in ext["elsewhere"]]
+    return {"points": pts, "basins": basins,
+            "threshold": float(ext["limit"]), "allowance": float(profile["allow"]),
+            "open": ["below" if s < 0 else "above" for s in ext["open"]],
+            "widened": {k: float(f) for k, f in spanned.items()},
+            "extent": {k: float(e) for k, e in zip(free, ext["extent"])}}
+
+
+#: The valley profile of :func:`_valley_profile`: step in ln km, and steps each side at most.
+VALLEY_PROFILE = (math.log(1.5), 4)
+
+
+def _roughness(model: _Model, values: dict, free: list) -> float:
+    """The staircase's roughness at ``values`` (chi-square units, :func:`_envelope_covariance`);
+    0 where Eq. 7 does not act."""
+    if values.get("ki1", 0.0) <= 0.0:
+        return 0.0
+    cov, J = _covariance(model, values, free)
+    if not np.all(np.isfinite(cov)):
+        return 0.0
+    return _envelope_covariance(model, values, free, J, cov)[1]
+
+
+def _valley_profile(model: _Model, values: dict, free: list, reach: float = 3.0,
+                    allow: float = 0.0) -> dict:
+    """Chi-square along the valley of the friction mass scale km, the rest refitted.
+
+    The applied mass is the only absolute mass in a log, and where Eq. 7 acts the
+    objective is a staircase whose treads (tens in chi-square) hide a long valley from the
+    local curvature: km with ki2 along (their ratio is where the recovery bends), km1,
+    km2, kx following. From the optimum, km steps by :data:`VALLEY_PROFILE` each way
+    (ki2 moved along, mu_TOR solved anew in closed form), every other free parameter
+    refitted from the neighbouring point, until chi-square has risen by ``reach**2 +
+    allow`` (in units of s^2 = chi2 / (n - k)) or a bound is met. ``allow`` is what the
+    treads of the staircase hide: a refit ends on a tread up to one roughness above the
+    envelope, the optimum up to one below it, so the rise is the envelope's plus up to
+    two roughnesses (:func:`_roughness`).
+
+    Returns
+    -------
+    dict
+        ``points``: (step in ln km, values, cost) in order of the step, the optimum at 0;
+        ``c0``, ``s2``; ``better``: the values of a point lower than the optimum by more
+        than s^2 (or None).
+    """
+    n = sum(lg.y.size for lg in model.logs)
+    c0 = model.cost(values)
+    s2 = c0 / max(n - len(free), 1)
+    h, steps = VALLEY_PROFILE
+    rest = [k for k in free if k != "km"]
+    s = model.specs
+    lo, hi = s["km"].to_x(s["km"].lower), s["km"].to_x(s["km"].upper)
+    x0 = math.log(values["km"])
+    points, better = [(0.0, dict(values), c0)], None
+    for sign in (-1.0, 1.0):
+        v = dict(values)
+        for i in range(1, steps + 1):
+            t = sign * i * h
+            if not lo < x0 + t < hi:
+                break
+            f = math.exp(x0 + t) / v["km"]
+            v = dict(v, km=v["km"] * f)
+            if "ki2" in free and v["ki2"] > 0:
+                v["ki2"] = min(max(v["ki2"] * f, s["ki2"].lower), s["ki2"].upper)
+            if "mu_TOR" in free:
+                v["mu_TOR"] = _affine_mu_tor(model, v, None, s["mu_TOR"].lower,
+                                             s["mu_TOR"].upper)[0]
+            model.fast = True
+            try:
+                v, c, _ = _local_fit(model, v, rest, None, max_nfev=20)
+            finally:
+                model.fast = False
+            points.append((t, v, c))
+            if c < c0 - s2 and (better is None or c < model.cost(better)):
+                better = v
+            if (c - c0) / s2 >= reach * reach + allow:
+                break
+    points.sort(key=lambda p: p[0])
+    return {"points": points, "c0": c0, "s2": s2, "better": better, "allow": allow}
+
+
+def _valley_extent(model: _Model, profile: dict, free: list, reach: float = 3.0,
+                   others=()) -> dict:
+    """What the valley profile spans within chi-square + ``reach**2``.
+
+    On each side the profile is followed from the optimum to where its rise crosses
+    ``reach**2`` plus the staircase's allowance (``profile["allow"]``; interpolated in the
+    square root of the rise, linear for a quadratic); every free parameter's largest
+    distance from the optimum on the way (fitted scale) is its extent. Interior minima of
+    the profile within that rise are basins; so is each of ``others`` (the starts'
+    optima: ``values`` and ``chi2`` at the final weights) within it, and the extent
+    reaches it too.
+
+    Returns
+    -------
+    dict
+        ``extent`` (per parameter, fitted scale), ``open`` (sides that never reached
+        ``reach**2``: -1 below, +1 above), ``basins`` (indices into the points), ``rise``.
+    """
+    pts, c0, s2 = profile["points"], profile["c0"], profile["s2"]
+    limit = math.sqrt(reach * reach + profile["allow"])
+    rise = [(c - c0) / s2 for _, _, c in pts]
+    xs = [model.to_x(v, free) for _, v, _ in pts]
+    i0 = next(i for i, p in enumerate(pts) if p[0] == 0.0)
+    extent = np.zeros(len(free))
+    open_sides = []
+    for side in (-1, 1):
+        seq = list(range(i0, -1, -1)) if side < 0 else list(range(i0, len(pts)))
+        crossed = False
+        for a, b in zip(seq[:-1], seq[1:]):
+            if rise[b] >= limit * limit:
+                sa, sb = math.sqrt(max(rise[a], 0.0)), math.sqrt(rise[b])
+                w = min(max((limit - sa) / (sb - sa), 0.0), 1.0) if sb > sa else 1.0
+                extent = np.maximum(extent, np.abs(xs[a] + w * (xs[b] - xs[a]) - xs[i0]))
+                crossed = True
+                break
+            extent = np.maximum(extent, np.abs(xs[b] - xs[i0]))
+        if not crossed:
+            open_sides.append(side)
+    basins = [i for i in range(1, len(pts) - 1) if i != i0 and rise[i] < limit * limit
+              and rise[i] <= rise[i - 1] and rise[i] <= rise[i + 1]]
+    elsewhere = []
+    for o in others:
+        r = (o["chi2"] - c0) / s2
+        if r < limit * limit and set(free) <= set(o["values"]):
+            x = model.to_x(o["values"], free)
+            if np.max(np.abs(x - xs[i0])) > 0.05:  # a distinct optimum, not this one
+                extent = np.maximum(extent, np.abs(x - xs[i0]))
+                elsewhere.append((o["label"], r, x))
+    return {"extent": extent, "open": open_sides, "basins": basins, "rise": rise,
+            "limit": limit * limit, "elsewhere": elsewhere}
 
 
 #: Variance factor per unit of roughness (chi-square) where Eq. 7 acts. [-]
