@@ -5,8 +5,9 @@
 The four Table 6 conditions of the product, one log each of rows / 4 revolutions (every
 revolution logged: 1000 clean, then applications 3000 revolutions apart), seeded noise,
 a start a factor of 3 from the truth in every mass parameter. Prints the time of each
-step, the recovered parameters against the truth (in standard errors) and each
-condition's RMSE against the noise.
+step (wall clock, and the calibration's CPU time: the machine is shared), the recovered
+parameters against the truth (in standard errors), each condition's RMSE against the
+noise, and the valley profile where Eq. 7 acts.
 """
 
 from __future__ import annotations
@@ -42,9 +43,9 @@ def main() -> None:
     start = {k: getattr(truth, k) * 3.0 ** rng.choice([-1, 1]) for k in MASS
              if 0 < getattr(truth, k) < 1}
     start.update(kp=truth.kp - 0.5, kc=truth.kc + 0.3)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     r = calibrate(logs, "X", starts=[start])
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     t3 = t2
     if args.out:
         from torcreep.products.calibration_report import write_calibration
@@ -56,6 +57,7 @@ def main() -> None:
     print(f"{'step':<34}{'seconds':>10}")
     print(f"{'make the synthetic logs':<34}{t1 - t0:>10.2f}")
     print(f"{'calibrate':<34}{t2 - t1:>10.2f}")
+    print(f"{'calibrate, CPU time of this process':<34}{c2 - c1:>10.2f}")
     if args.out:
         print(f"{'report, figures, benchmark':<34}{t3 - t2:>10.2f}")
     print(f"{'parameter':<10}{'fitted':>12}{'truth':>12}{'z':>8}")
@@ -68,7 +70,12 @@ def main() -> None:
         print(f"{k:<10}{f.value:>12.4g}  fixed: {f.reason[:70]}")
     for lg in r.logs:
         print(f"{lg.label}: RMSE {lg.rmse:.5f} = {lg.rmse / NOISE:.3f} x noise")
-    print(f"calibration {t2 - t1:.1f} s (goal: within 60 s)")
+    if r.valley is not None:
+        vl = r.valley
+        print(f"valley profile in km: {len(vl['points'])} points, threshold "
+              f"{vl['threshold']:.3g}, {len(vl['basins'])} basin(s), errors widened: "
+              + ", ".join(f"{k} x {f:.2g}" for k, f in vl["widened"].items()))
+    print(f"calibration {t2 - t1:.1f} s wall, {c2 - c1:.1f} s CPU (goal: within 60 s)")
 
 
 if __name__ == "__main__":

@@ -78,7 +78,9 @@ def fitted():
             logs = _logs(truth)
             start = _far_start(truth)
             # profiles=False: the local (narrower) errors, so the 3-sigma check is the
-            # stricter one; the command line (round trip below) runs the profiles
+            # stricter one; the command line (round trip below) runs the profiles. The
+            # valley profile where Eq. 7 acts stays on: there the local curvature sees a
+            # tread of the staircase, not the envelope (docs/calibration.md, step 6)
             r = calibrate([(lb, e) for lb, e, _ in logs], "X", starts=[start], profiles=False)
             cache[name] = (truth, logs, start, r)
         return cache[name]
@@ -106,16 +108,7 @@ def test_far_start_is_a_factor_three_away():
                 assert max(ratio, 1 / ratio) == pytest.approx(3.0), (name, k)
 
 
-#: TOR-hybrid: Eq. 7 with a cap far below the dose leaves a second family of minima (km
-#: and ki2 a factor 4-8 lower, km1, km2 and kx higher) within about 1 % in chi-square;
-#: from this start and noise the search ends there (docs/calibration.md, Limits).
-HYBRID_BASINS = pytest.mark.xfail(
-    reason="TOR-hybrid: a second basin within ~1 % in chi-square (Eq. 7 with a cap far "
-           "below the dose); the fit lands there for this seed", strict=False)
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=HYBRID_BASINS) if n == "TOR-hybrid"
-                                  else n for n in PRODUCTS])
+@pytest.mark.parametrize("name", PRODUCTS)
 def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     truth, logs, start, r = fitted(name)
     # every fitted parameter within 3 standard errors of the truth, in the fitted scale
@@ -128,6 +121,37 @@ def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     # and close to the noise-free truth: a fit, not an overfit of the noise
     for lg, (_, _, clean) in zip(r.logs, logs):
         assert np.sqrt(np.mean((lg.model - clean) ** 2)) <= 0.3 * NOISE, (name, lg.label)
+    # the global stage found the truth's basin: the optimum fits the logs at least about as
+    # well as the truth itself (chi-square in units of the generator's noise; a fit in
+    # another basin, as TOR-hybrid's was before the valley grid, is 59 above it). 9: a
+    # 3-sigma allowance for a local optimum of the staircase (Eq. 7) next to the truth
+    fit_chi2 = sum(float(np.sum((lg.model - lg.measured) ** 2)) for lg in r.logs) / NOISE ** 2
+    truth_chi2 = sum(float(np.sum((clean - lg.measured) ** 2))
+                     for lg, (_, _, clean) in zip(r.logs, logs)) / NOISE ** 2
+    assert fit_chi2 <= truth_chi2 + 9.0, (name, fit_chi2 - truth_chi2)
+
+
+def test_tor_hybrid_valley_is_profiled_and_reported(fitted):
+    # Eq. 7 acts: the valley in km is profiled on every log, its threshold is 9 plus the
+    # staircase's allowance, and the report and product.toml say what it spans
+    from torcreep.products.calibration import catalogue_entry
+    from torcreep.products.calibration_report import _valley_rows
+
+    truth, logs, start, r = fitted("TOR-hybrid")
+    vl = r.valley
+    assert vl is not None and vl["threshold"] >= 9.0
+    kms = [p["km"] for p in vl["points"]]
+    assert kms == sorted(kms) and min(kms) < r.values["km"] < max(kms)
+    # the optimum is on the profile with a rise of 0, every other point refitted
+    assert sum(p["delta_chi2"] == 0.0 for p in vl["points"]) == 1
+    assert all(p["delta_chi2"] > -1.0 for p in vl["points"])  # else it would be adopted
+    assert "km" in vl["widened"] and any("valley" in f for f in r.flags["km"])
+    text = "\n".join(_valley_rows(r))
+    assert "## Valley profile and basins" in text and f"{vl['threshold']:.3g}" in text
+    cal = catalogue_entry(r)["products"]["X"]["calibration"]["valley"]
+    assert cal["threshold_delta_chi2"] == vl["threshold"]
+    # the friction products' objective is smooth: no valley profile there
+    assert fitted("FM-A")[3].valley is None
 
 
 @pytest.mark.parametrize("name", PRODUCTS)

@@ -29,6 +29,11 @@ Method (docs/calibration.md):
    mu_TOR solved in closed form (the prediction is affine in it); the best are
    refined there; each other log's consumption factor (a one-dimensional search)
    gives kp and kc (Eq. 5, 6); the cap kx0 is scanned between the applied masses.
+   The global stage (:func:`_valley_grid`): around the best of them, a 7 x 7 grid
+   in ln km and ln km2 (a factor 2 apart) with the rest refitted at each node on
+   the reference logs' first windows, whose local minima join the starts: the
+   applied mass is the only absolute mass in a log, so (km, km2) spans a long
+   valley with separate basins that no local fit leaves.
    User starts are fitted beside these; the lowest chi-square wins and every
    start says whether it reached that optimum.
 4. **Joint fit** of every free parameter on every log. The low-mass reduction of
@@ -50,16 +55,19 @@ Method (docs/calibration.md):
    others refitted, lmfit's conf_interval idea) and every parameter is widened to
    where chi-square alone rises by 9 on a flat side (a one-sided bound); with
    Eq. 7 the covariance is that of the staircase's envelope, inflated by its
-   roughness. Standard errors (for log-scaled parameters value x the log-scale
-   error), the correlation matrix, chi-square, reduced chi-square, AIC and BIC as
-   lmfit reports them, flags (at a bound, poorly determined, correlated,
-   asymmetric), and per-log residuals.
+   roughness; and the valley in km is profiled on every log (:func:`_valley_profile`,
+   ki2 along, the rest refitted): a lower point is adopted, the points within
+   chi-square + 9 + two roughnesses (what the treads hide) are reported, distinct
+   minima among them as basins, and every error is widened so that its +- 3
+   errors span them, each +- 3 errors. Standard errors (for log-scaled parameters
+   value x the log-scale error), the correlation matrix, chi-square, reduced
+   chi-square, AIC and BIC as lmfit reports them, flags (at a bound, poorly
+   determined, correlated, asymmetric, valley), and per-log residuals.
 
-Limits: the search is not a global optimiser. Where Eq. 7 acts with a cap far below
-the applied mass (TOR-hybrid), a second family of minima (km and ki2 several times
-lower, km1, km2 and kx higher) fits within about 1 % in chi-square, and the fit may
-end there (the friction is still fitted at the noise); give a start near a similar
-product's values (TESTS.toml [start]) and compare.
+Limits: the grid covers a factor 8 each way in km and km2 around the best start;
+a basin beyond it, or one separated along another direction, is found only from a
+start there (TESTS.toml [start]; the report's starts table gives each one's
+chi-square).
 """
 
 from __future__ import annotations
@@ -1642,14 +1650,21 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
 
 def _valley_summary(model: _Model, profile: dict, ext: dict, free: list, spanned: dict) -> dict:
     """The valley profile for the report and calibration.json (SI values)."""
+    i0 = next(i for i, p in enumerate(profile["points"]) if p[0] == 0.0)
+    c0 = [model.cost(profile["points"][i0][1], [i]) for i in range(len(model.logs))]
     pts = []
     for (t, v, _), r in zip(profile["points"], ext["rise"]):
-        pts.append({"km": float(v["km"]), "delta_chi2": float(r * 1.0),
-                    "values": {k: float(v[k]) for k in free}})
+        per_log = [(model.cost(v, [i]) - c) / profile["s2"] for i, c in enumerate(c0)]
+        pts.append({"km": float(v["km"]), "delta_chi2": float(r),
+                    "values": {k: float(v[k]) for k in free},
+                    "per_log": {lg.label: float(d) for lg, d in zip(model.logs, per_log)}})
     basins = [pts[i] for i in ext["basins"]]
-    basins += [{"km": float(model.specs["km"].from_x(x[free.index("km")])), "delta_chi2": float(r),
-                "values": {k: float(model.specs[k].from_x(xi)) for k, xi in zip(free, x)},
-                "start": label} for label, r, x in ext["elsewhere"]]
+    for label, r, x in ext["elsewhere"]:
+        v = model.to_values(x, free, profile["points"][i0][1])
+        basins.append({"km": float(v["km"]), "delta_chi2": float(r),
+                       "values": {k: float(v[k]) for k in free}, "start": label,
+                       "per_log": {lg.label: float((model.cost(v, [i]) - c0[i]) / profile["s2"])
+                                   for i, lg in enumerate(model.logs)}})
     return {"points": pts, "basins": basins,
             "threshold": float(ext["limit"]), "allowance": float(profile["allow"]),
             "open": ["below" if s < 0 else "above" for s in ext["open"]],
@@ -2019,6 +2034,13 @@ def catalogue_entry(result: CalibrationResult, source: str = "") -> dict:
         "rig_factor_stderr": float(result.stderr.get("rig_factor", 0.0)),
         "logs": [lg.label for lg in result.logs], "rows": result.n, "chi2": result.chi2,
         "reduced_chi2": result.redchi, "aic": result.aic, "bic": result.bic}
+    if result.valley is not None:
+        vl = result.valley
+        table["calibration"]["valley"] = {
+            "profiled": "km (ki2 along, the rest refitted)",
+            "threshold_delta_chi2": vl["threshold"], "roughness_allowance": vl["allowance"],
+            "open_sides": list(vl["open"]), "error_factors": dict(vl["widened"]),
+            "basins": [{"delta_chi2": b["delta_chi2"], **b["values"]} for b in vl["basins"]]}
     units = {k: (si if si != "1" else "1") for k, (si, *_r) in PRODUCT_KEYS.items()}
     return {"format": 1, "units": units, "products": {p.name: table}}
 

@@ -198,6 +198,46 @@ def _param_rows(result: CalibrationResult) -> list:
     return lines
 
 
+def _valley_rows(result: CalibrationResult) -> list:
+    """The valley profile in km and the basins within its threshold (Eq. 7 acting)."""
+    vl = result.valley
+    if vl is None:
+        return []
+    keys = [k for k in ("km1", "km2", "kx", "ki2", "mu_TOR") if k in result.free]
+    lines = ["", "## Valley profile and basins", "",
+             "Where Eq. 7 acts the objective is a staircase (the mass crosses ki2 at a whole "
+             "cycle), whose treads hide how far its envelope stays flat. km was stepped by a "
+             "factor 1.5 each way (ki2 along, mu_TOR solved anew, every other parameter "
+             "refitted) until chi-square rose by more than "
+             f"{vl['threshold']:.3g} (9, plus two roughnesses of the staircase, "
+             f"{vl['allowance']:.3g}: a refit ends up to one tread above the envelope, the "
+             "optimum up to one below). Every point within that is as good as the optimum; "
+             "each parameter's error is widened so that its ± 3 errors span them all, each "
+             "± 3 errors (flag 'valley').", "",
+             "| km [kg] | Δ chi-square | " + " | ".join(keys) + " |",
+             "|---" * (len(keys) + 2) + "|"]
+    for pt in vl["points"]:
+        lines.append(f"| {pt['km']:.4g} | {pt['delta_chi2']:+.1f} | "
+                     + " | ".join(f"{pt['values'][k]:.4g}" for k in keys) + " |")
+    if vl["open"]:
+        lines += ["", f"The profile did not rise that far {' or '.join(vl['open'])} the optimum "
+                  "within its steps: the interval is open on that side."]
+    lines.append("")
+    if vl["basins"]:
+        lines.append("Basins within the threshold (distinct minima, each as good as the optimum "
+                     "within the staircase's resolution):")
+        for b in vl["basins"]:
+            sep = max(b["per_log"], key=lambda k: abs(b["per_log"][k]))
+            lines.append(f"- km = {b['km']:.4g} kg" + (f" ({b['start']})" if b.get("start") else "")
+                         + f": Δ chi-square {b['delta_chi2']:+.1f}; "
+                         + ", ".join(f"{k} {b['values'][k]:.4g}" for k in keys)
+                         + f"; the log that separates it most: {sep} "
+                         f"({b['per_log'][sep]:+.1f}).")
+    else:
+        lines.append("No other basin within the threshold: the valley has one minimum there.")
+    return lines
+
+
 def _report(result: CalibrationResult, figures: list, bench_rows, condition, source) -> str:
     p = result.product
     kinds = sorted({lg.kind for lg in result.logs})
@@ -259,6 +299,7 @@ def _report(result: CalibrationResult, figures: list, bench_rows, condition, sou
     for st in result.starts:
         lines.append(f"| {st['label']} | {st['model']} | {st['chi2']:.1f} | "
                      f"{'yes' if st['reached'] else 'no'} |")
+    lines += _valley_rows(result)
     lines += ["", "## Correlation matrix (fitted scale)", ""]
     if result.free:
         lines.append("| | " + " | ".join(result.free) + " |")
