@@ -928,9 +928,10 @@ class CalibrationResult:
         The covariance in the fitted scale, widened as the flags say.
     valley : dict or None
         The valley profile in km (:func:`_valley_profile`): ``points`` (km, rise of
-        chi-square in units of s^2, the refitted values), ``basins`` (its interior minima
-        within chi-square + 9), ``open`` (sides that never rose by 9), ``widened``
-        (parameter -> factor on its error to span the profile) and ``extent``.
+        chi-square in units of s^2, the refitted values, per log), ``threshold`` (9 plus
+        two roughnesses of the staircase, ``allowance``), ``basins`` (its interior minima
+        and the starts' optima within the threshold), ``open`` (sides that never rose that
+        far), ``widened`` (parameter -> factor on its error to span them) and ``extent``.
     """
 
     product: Product
@@ -1272,10 +1273,11 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         Profile-likelihood errors for parameters correlated beyond
         :data:`PROFILE_CORRELATION` (step 6; a few seconds more).
     valley : bool
-        Profile chi-square along the valley of km (ki2 along, the rest refitted,
-        :func:`_valley_profile`): a lower minimum on it is adopted, the minima within
-        chi-square + 9 are reported as basins and every parameter's error is widened
-        to span them (step 6).
+        Where Eq. 7 acts, profile chi-square along the valley of km (ki2 along, the
+        rest refitted, :func:`_valley_profile`): a lower minimum on it is adopted, the
+        minima within chi-square + 9 + two roughnesses of the staircase are reported as
+        basins and every parameter's error is widened to span the points within that
+        (step 6).
     distribution : dict, optional
         Table 8's k(m, N) constants for the entry; default FM-A's (R3).
     description, type : str
