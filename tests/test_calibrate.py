@@ -154,6 +154,36 @@ def test_tor_hybrid_valley_is_profiled_and_reported(fitted):
     assert fitted("FM-A")[3].valley is None
 
 
+def test_tor_hybrid_small_applied_mass_pins_the_valley(fitted):
+    # With the four Table 6 conditions, chi-square along TOR-hybrid's valley in km stays
+    # within the threshold (9 + two roughnesses) a factor 1.5 from the optimum, and the
+    # report names the log that would pin km: an applied mass below the cap kx and within
+    # a few km, so that friction never reaches mu_TOR and its lowest value gives m0 / km
+    # directly (Eq. 4, 8). Adding that log (2 km effective, 0.0024 g weighed x rig factor
+    # 5) closes the valley: chi-square rises beyond the threshold a step away on both
+    # sides, and every parameter is still within 3 standard errors of the truth.
+    truth, logs, start, r = fitted("TOR-hybrid")
+    vl = r.valley
+    i0 = [p["delta_chi2"] for p in vl["points"]].index(0.0)
+    near = [vl["points"][j]["delta_chi2"] for j in (i0 - 1, i0 + 1)]
+    assert min(near) < vl["threshold"], near
+    assert "below the cap kx" in vl["needs"]
+    extra = Condition("condition 5", 1500e6, 0.01, 2.0 * truth.km / 5.0, "small applied mass")
+    logs5 = _logs(truth, conditions=table6_conditions("TOR-hybrid") + [extra])
+    r5 = calibrate([(lb, e) for lb, e, _ in logs5], "X", starts=[start], profiles=False)
+    v5 = r5.valley
+    j0 = [p["delta_chi2"] for p in v5["points"]].index(0.0)
+    near5 = [v5["points"][j]["delta_chi2"] for j in (j0 - 1, j0 + 1)]
+    assert min(near5) > v5["threshold"], near5
+    assert not v5["needs"]
+    for k in r5.free:
+        s = r5.specs[k]
+        z = (s.to_x(r5.values[k]) - s.to_x(getattr(truth, k))) / r5.stderr_scaled[k]
+        assert abs(z) <= 3.0, (k, r5.values[k], getattr(truth, k), z)
+    for lg in r5.logs:
+        assert lg.rmse <= 1.2 * NOISE, (lg.label, lg.rmse)
+
+
 @pytest.mark.parametrize("name", PRODUCTS)
 def test_table7_product_fits_every_condition_within_the_noise(fitted, name):
     truth, logs, start, r = fitted(name)

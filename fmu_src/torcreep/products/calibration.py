@@ -931,7 +931,9 @@ class CalibrationResult:
         chi-square in units of s^2, the refitted values, per log), ``threshold`` (9 plus
         two roughnesses of the staircase, ``allowance``), ``basins`` (its interior minima
         and the starts' optima within the threshold), ``open`` (sides that never rose that
-        far), ``widened`` (parameter -> factor on its error to span them) and ``extent``.
+        far), ``widened`` (parameter -> factor on its error to span them), ``extent`` and
+        ``needs`` (the log that would pin km, where the valley is flat within the
+        threshold a step away).
     """
 
     product: Product
@@ -1667,7 +1669,17 @@ def _valley_summary(model: _Model, profile: dict, ext: dict, free: list, spanned
                        "values": {k: float(v[k]) for k in free}, "start": label,
                        "per_log": {lg.label: float((model.cost(v, [i]) - c0[i]) / profile["s2"])
                                    for i, lg in enumerate(model.logs)}})
-    return {"points": pts, "basins": basins,
+    v0 = profile["points"][i0][1]
+    flat = any(r < ext["limit"] for j, r in enumerate(ext["rise"]) if j != i0)
+    needs = ""
+    if flat:  # a dose that keeps the friction above mu_TOR: its lowest value gives m0 / km
+        m0 = min(2.0 * v0["km"], 0.5 * v0["kx"])
+        needs = (f"a log whose effective applied mass stays below the cap kx and within a "
+                 f"few km (about {m0:.3g} kg, {m0 / v0['rig_factor'] * 1e3:.3g} g weighed on "
+                 f"the twin-disc with rig factor {v0['rig_factor']:g}): the friction then "
+                 f"never reaches mu_TOR, and its lowest value, mu_TOR + (mu_clean - mu_TOR) "
+                 f"exp(-m0 / km) (Eq. 4, 8), gives km directly")
+    return {"points": pts, "basins": basins, "needs": needs,
             "threshold": float(ext["limit"]), "allowance": float(profile["allow"]),
             "open": ["below" if s < 0 else "above" for s in ext["open"]],
             "widened": {k: float(f) for k, f in spanned.items()},
@@ -2042,6 +2054,7 @@ def catalogue_entry(result: CalibrationResult, source: str = "") -> dict:
             "profiled": "km (ki2 along, the rest refitted)",
             "threshold_delta_chi2": vl["threshold"], "roughness_allowance": vl["allowance"],
             "open_sides": list(vl["open"]), "error_factors": dict(vl["widened"]),
+            "would_pin_km": vl["needs"],
             "basins": [{"delta_chi2": b["delta_chi2"], **b["values"]} for b in vl["basins"]]}
     units = {k: (si if si != "1" else "1") for k, (si, *_r) in PRODUCT_KEYS.items()}
     return {"format": 1, "units": units, "products": {p.name: table}}

@@ -235,6 +235,9 @@ def _valley_rows(result: CalibrationResult) -> list:
                          f"({b['per_log'][sep]:+.1f}).")
     else:
         lines.append("No other basin within the threshold: the valley has one minimum there.")
+    if vl.get("needs"):
+        lines += ["", f"The valley is flat within the threshold a factor 1.5 from the optimum. "
+                  f"What would pin km: {vl['needs']}."]
     return lines
 
 
