@@ -124,11 +124,14 @@ def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     # the global stage found the truth's basin: the optimum fits the logs at least about as
     # well as the truth itself (chi-square in units of the generator's noise; a fit in
     # another basin, as TOR-hybrid's was before the valley grid, is 59 above it). 9: a
-    # 3-sigma allowance for a local optimum of the staircase (Eq. 7) next to the truth
+    # 3-sigma allowance; where Eq. 7 acts plus two roughnesses of its staircase, whose
+    # treads a local optimum next to the truth may sit on (31 for TOR-hybrid here; other
+    # noise seeds put the optimum 15 above the truth, 2 below it here)
     fit_chi2 = sum(float(np.sum((lg.model - lg.measured) ** 2)) for lg in r.logs) / NOISE ** 2
     truth_chi2 = sum(float(np.sum((clean - lg.measured) ** 2))
                      for lg, (_, _, clean) in zip(r.logs, logs)) / NOISE ** 2
-    assert fit_chi2 <= truth_chi2 + 9.0, (name, fit_chi2 - truth_chi2)
+    allowance = r.valley["allowance"] if r.valley else 0.0
+    assert fit_chi2 <= truth_chi2 + 9.0 + allowance, (name, fit_chi2 - truth_chi2)
 
 
 def test_tor_hybrid_valley_is_profiled_and_reported(fitted):
