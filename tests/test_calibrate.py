@@ -78,7 +78,9 @@ def fitted():
             logs = _logs(truth)
             start = _far_start(truth)
             # profiles=False: the local (narrower) errors, so the 3-sigma check is the
-            # stricter one; the command line (round trip below) runs the profiles
+            # stricter one; the command line (round trip below) runs the profiles. The
+            # valley profile where Eq. 7 acts stays on: there the local curvature sees a
+            # tread of the staircase, not the envelope (docs/calibration.md, step 6)
             r = calibrate([(lb, e) for lb, e, _ in logs], "X", starts=[start], profiles=False)
             cache[name] = (truth, logs, start, r)
         return cache[name]
@@ -106,16 +108,7 @@ def test_far_start_is_a_factor_three_away():
                 assert max(ratio, 1 / ratio) == pytest.approx(3.0), (name, k)
 
 
-#: TOR-hybrid: Eq. 7 with a cap far below the dose leaves a second family of minima (km
-#: and ki2 a factor 4-8 lower, km1, km2 and kx higher) within about 1 % in chi-square;
-#: from this start and noise the search ends there (docs/calibration.md, Limits).
-HYBRID_BASINS = pytest.mark.xfail(
-    reason="TOR-hybrid: a second basin within ~1 % in chi-square (Eq. 7 with a cap far "
-           "below the dose); the fit lands there for this seed", strict=False)
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=HYBRID_BASINS) if n == "TOR-hybrid"
-                                  else n for n in PRODUCTS])
+@pytest.mark.parametrize("name", PRODUCTS)
 def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     truth, logs, start, r = fitted(name)
     # every fitted parameter within 3 standard errors of the truth, in the fitted scale
@@ -128,6 +121,70 @@ def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     # and close to the noise-free truth: a fit, not an overfit of the noise
     for lg, (_, _, clean) in zip(r.logs, logs):
         assert np.sqrt(np.mean((lg.model - clean) ** 2)) <= 0.3 * NOISE, (name, lg.label)
+    # the global stage found the truth's basin: the optimum fits the logs at least about as
+    # well as the truth itself (chi-square in units of the generator's noise; a fit in
+    # another basin, as TOR-hybrid's was before the valley grid, is 59 above it). 9: a
+    # 3-sigma allowance; where Eq. 7 acts plus two roughnesses of its staircase, whose
+    # treads a local optimum next to the truth may sit on (31 for TOR-hybrid here; other
+    # noise seeds put the optimum 15 above the truth, 2 below it here)
+    fit_chi2 = sum(float(np.sum((lg.model - lg.measured) ** 2)) for lg in r.logs) / NOISE ** 2
+    truth_chi2 = sum(float(np.sum((clean - lg.measured) ** 2))
+                     for lg, (_, _, clean) in zip(r.logs, logs)) / NOISE ** 2
+    allowance = r.valley["allowance"] if r.valley else 0.0
+    assert fit_chi2 <= truth_chi2 + 9.0 + allowance, (name, fit_chi2 - truth_chi2)
+
+
+def test_tor_hybrid_valley_is_profiled_and_reported(fitted):
+    # Eq. 7 acts: the valley in km is profiled on every log, its threshold is 9 plus the
+    # staircase's allowance, and the report and product.toml say what it spans
+    from torcreep.products.calibration import catalogue_entry
+    from torcreep.products.calibration_report import _valley_rows
+
+    truth, logs, start, r = fitted("TOR-hybrid")
+    vl = r.valley
+    assert vl is not None and vl["threshold"] >= 9.0
+    kms = [p["km"] for p in vl["points"]]
+    assert kms == sorted(kms) and min(kms) < r.values["km"] < max(kms)
+    # the optimum is on the profile with a rise of 0, every other point refitted
+    assert sum(p["delta_chi2"] == 0.0 for p in vl["points"]) == 1
+    assert all(p["delta_chi2"] > -1.0 for p in vl["points"])  # else it would be adopted
+    assert "km" in vl["widened"] and any("valley" in f for f in r.flags["km"])
+    text = "\n".join(_valley_rows(r))
+    assert "## Valley profile and basins" in text and f"{vl['threshold']:.3g}" in text
+    cal = catalogue_entry(r)["products"]["X"]["calibration"]["valley"]
+    assert cal["threshold_delta_chi2"] == vl["threshold"]
+    # the friction products' objective is smooth: no valley profile there
+    assert fitted("FM-A")[3].valley is None
+
+
+def test_tor_hybrid_small_applied_mass_pins_the_valley(fitted):
+    # With the four Table 6 conditions, chi-square along TOR-hybrid's valley in km stays
+    # within the threshold (9 + two roughnesses) a factor 1.5 from the optimum, and the
+    # report names the log that would pin km: an applied mass below the cap kx and within
+    # a few km, so that friction never reaches mu_TOR and its lowest value gives m0 / km
+    # directly (Eq. 4, 8). Adding that log (2 km effective, 0.0024 g weighed x rig factor
+    # 5) closes the valley: chi-square rises beyond the threshold a step away on both
+    # sides, and every parameter is still within 3 standard errors of the truth.
+    truth, logs, start, r = fitted("TOR-hybrid")
+    vl = r.valley
+    i0 = [p["delta_chi2"] for p in vl["points"]].index(0.0)
+    near = [vl["points"][j]["delta_chi2"] for j in (i0 - 1, i0 + 1)]
+    assert min(near) < vl["threshold"], near
+    assert "below the cap kx" in vl["needs"]
+    extra = Condition("condition 5", 1500e6, 0.01, 2.0 * truth.km / 5.0, "small applied mass")
+    logs5 = _logs(truth, conditions=table6_conditions("TOR-hybrid") + [extra])
+    r5 = calibrate([(lb, e) for lb, e, _ in logs5], "X", starts=[start], profiles=False)
+    v5 = r5.valley
+    j0 = [p["delta_chi2"] for p in v5["points"]].index(0.0)
+    near5 = [v5["points"][j]["delta_chi2"] for j in (j0 - 1, j0 + 1)]
+    assert min(near5) > v5["threshold"], near5
+    assert not v5["needs"]
+    for k in r5.free:
+        s = r5.specs[k]
+        z = (s.to_x(r5.values[k]) - s.to_x(getattr(truth, k))) / r5.stderr_scaled[k]
+        assert abs(z) <= 3.0, (k, r5.values[k], getattr(truth, k), z)
+    for lg in r5.logs:
+        assert lg.rmse <= 1.2 * NOISE, (lg.label, lg.rmse)
 
 
 @pytest.mark.parametrize("name", PRODUCTS)
