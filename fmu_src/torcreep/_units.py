@@ -9,12 +9,16 @@ pint parses the text against a small registry of the units this field uses
 (metre, second, gram with the SI prefixes micro to giga; newton, pascal, bar,
 litre, tonne, minute, hour, percent). pint is imported on the first text with
 a unit, never for a bare number, so ``torcreep --help`` and the FMU (which does
-not use this module) do not pay for it.
+not use this module) do not pay for it. The common units that are a power of
+ten times the SI unit (``0.2g``, ``80kN``, ``5%``, ``1500MPa``, ``1.5km``; table
+:data:`_DECIMAL_UNITS`) are read without pint (importing it costs some 0.2-0.3 s),
+with the same result: see :func:`_decimal_quantity`.
 """
 
 from __future__ import annotations
 
 import re
+from decimal import Decimal
 
 __all__ = ["QUANTITIES", "to_si", "parse_quantity", "unit_registry", "is_volume"]
 
@@ -51,6 +55,49 @@ percent = 0.01 = %
 
 _NUMBER = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*$")
 _REGISTRY = None
+
+#: Units read without pint: text -> (kind, factor to the SI unit as an exact decimal).
+#: Only exact powers of ten (no km/h, no volumes: those go through pint).
+_DECIMAL_UNITS: dict[str, tuple[str, str]] = {
+    "kg": ("mass", "1"), "g": ("mass", "1e-3"), "mg": ("mass", "1e-6"), "t": ("mass", "1e3"),
+    "N": ("force", "1"), "kN": ("force", "1e3"), "MN": ("force", "1e6"),
+    "m/s": ("speed", "1"),
+    "m": ("length", "1"), "mm": ("length", "1e-3"), "cm": ("length", "1e-2"),
+    "km": ("length", "1e3"),
+    "Pa": ("pressure", "1"), "kPa": ("pressure", "1e3"), "MPa": ("pressure", "1e6"),
+    "GPa": ("pressure", "1e9"), "bar": ("pressure", "1e5"),
+    "%": ("ratio", "1e-2"),
+    "1/m": ("inverse_length", "1"), "/m": ("inverse_length", "1"),
+}
+_WITH_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S+?)\s*$")
+
+
+def _decimal_quantity(text: str):
+    """``(kind, value in SI)`` of ``"<number><unit>"`` with a unit of :data:`_DECIMAL_UNITS`, else None.
+
+    The number times the unit's power of ten is computed exactly (decimal) and
+    rounded once, then :func:`_tidy` rounds it to 15 significant digits, as
+    after pint's conversion. Both give the same float: the exact product of a
+    number of at most 15 significant digits and a power of ten has at most 15
+    significant digits, and pint's result lies within a few units in the last
+    place of it, closer than half a unit of the 15th digit. Numbers with more
+    digits are left to pint.
+    """
+    m = _WITH_UNIT.match(text)
+    if m is None:
+        return None
+    unit = _DECIMAL_UNITS.get(m.group(2))
+    if unit is None:
+        return None
+    number = m.group(1)
+    whole = number.lstrip("+-").partition(".")[0].partition("e")[0].partition("E")[0]
+    if len(whole) > 1 and whole.startswith("0"):  # "01": pint (Python's tokenizer) reads 0 1
+        return None
+    mantissa = number.lstrip("+-").partition("e")[0].partition("E")[0].replace(".", "")
+    if len(mantissa.lstrip("0")) > 15:
+        return None
+    kind, factor = unit
+    return kind, _tidy(float(Decimal(number) * Decimal(factor)))
 
 
 def unit_registry():
@@ -92,6 +139,9 @@ def parse_quantity(value, kind: str, name: str, *, density: float | None = None)
     text = str(value).strip()
     if _NUMBER.match(text):
         return float(text), False
+    fast = _decimal_quantity(text)
+    if fast is not None and fast[0] == kind:
+        return fast[1], False
     try:
         q = unit_registry().Quantity(text.replace("%", " percent"))
     except Exception:  # pint's parser raises many types (undefined unit, syntax, tokenizer)
@@ -152,6 +202,8 @@ def to_si(value, kind: str, name: str, *, density: float | None = None) -> float
 def is_volume(value) -> bool:
     """True when ``value`` is text with a unit of volume ("3ml")."""
     if not isinstance(value, str) or _NUMBER.match(value):
+        return False
+    if _decimal_quantity(value.strip()) is not None:  # a mass, force, ...: not a volume
         return False
     try:
         q = unit_registry().Quantity(value.strip().replace("%", " percent"))

@@ -333,10 +333,42 @@ def load_catalogue(path: str | os.PathLike | None = None,
     """
     cat: dict[str, Product] = {}
     if include_builtin:
-        cat.update(_parse_text(_BUILTIN_TEXT, builtin_catalogue_path()))
+        cat.update(_builtin_products())
     if path is not None and str(path) != "":
-        cat.update(_parse_file(Path(path)))
+        cat.update(_file_products(Path(path)))
     return cat
+
+
+#: Parsed catalogues, so that a sweep's many get_product calls parse each file once:
+#: the built-in text -> its products; (path, file content) -> that file's products.
+#: Products are frozen; callers get a new dict each time.
+_PARSED: dict = {}
+_PARSED_FILES_MAX = 16
+
+
+def _builtin_products() -> dict[str, Product]:
+    key = ("builtin", _BUILTIN_TEXT)
+    if key not in _PARSED:
+        _PARSED[key] = _parse_text(_BUILTIN_TEXT, builtin_catalogue_path())
+    return _PARSED[key]
+
+
+def _file_products(path: Path) -> dict[str, Product]:
+    """A user's catalogue, parsed again only when its content changed (key: path and bytes)."""
+    try:
+        content = path.read_bytes()
+    except OSError:  # missing, a folder, unreadable: the parser's own message
+        return _parse_file(path)
+    key = (str(path.resolve()), content)
+    if key not in _PARSED:
+        products = _parse_file(path)  # errors are not cached
+        stale = [k for k in _PARSED if k[0] == key[0]]  # an earlier content of the file
+        for k in stale:
+            del _PARSED[k]
+        if len(_PARSED) > _PARSED_FILES_MAX:
+            del _PARSED[next(k for k in _PARSED if k[0] != "builtin")]
+        _PARSED[key] = products
+    return _PARSED[key]
 
 
 def get_product(name: str, catalogue_file: str | os.PathLike | None = None) -> Product:
