@@ -111,6 +111,12 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
                    for c in names)
     block = np.column_stack([np.asarray(columns[c], dtype=float) for c in names]) if names else \
         np.empty((0, 0))
+    fast = _compiled_csv(block, fmt)
+    if fast is not None:
+        with open(path, "wb") as fh:
+            fh.write((",".join(names) + "\n").encode())
+            fh.write(fast)
+        return path
     with open(path, "w", newline="") as fh:
         fh.write(",".join(names) + "\n")
         # one %-format per block of rows: some 5x faster than csv.writer row by row
@@ -119,6 +125,31 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
             part = block[i:i + step]
             fh.write((line * len(part)) % tuple(part.ravel().tolist()))
     return path
+
+
+def _compiled_csv(block: np.ndarray, fmt: str) -> bytes | None:
+    """The CSV rows of ``block`` from :mod:`torcreep.studies._csvfast` (numba), or None.
+
+    The same bytes as the %-format of ``write_table``; None (use that) without
+    numba, for formats other than ``%d`` and ``%.<P>g`` (P <= 13), for values that
+    are not finite and for small tables (compiled code pays only from some
+    thousand rows).
+    """
+    import re
+
+    if block.shape[0] < 2_000 or not np.all(np.isfinite(block)):
+        return None
+    from torcreep.studies import _csvfast
+
+    precisions = []
+    for f in fmt.split(","):
+        m = re.fullmatch(r"%(?:d|\.(\d+)g)", f)
+        if m is None or (m.group(1) and not 1 <= int(m.group(1)) <= _csvfast.MAX_PRECISION):
+            return None
+        precisions.append(int(m.group(1) or 0))
+    if not _csvfast.available():
+        return None
+    return _csvfast.format_rows(block, precisions)
 
 
 def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Path, *,
