@@ -1,4 +1,4 @@
-"""Figures in the report's style (section 4.4, Figures 47-52). matplotlib, Agg backend.
+"""Figures in the report's style (section 4.4, Figures 47-52). matplotlib without pyplot.
 
 Every figure can carry a caption line (load, speed, creepage, product, dose and
 pattern: :func:`torcreep.studies.run.study_caption`); the clean-rail friction
@@ -9,11 +9,8 @@ of a legend entry each. PNG at 200 dpi; SVG or PDF by the file's suffix.
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 __all__ = ["plot_track", "plot_passes", "plot_curves", "plot_fmu_run", "DPI", "MAX_LEGEND_LINES",
            "coinciding"]
@@ -27,13 +24,23 @@ COINCIDE_ATOL = 5e-4
 _STYLES = ("-", "--", ":", "-.")
 
 
+def _figure(nrows: int = 1, ncols: int = 1, **kw):
+    """A figure and its axes without pyplot: no backend machinery, nothing to close.
+
+    ``savefig`` picks the Agg, SVG or PDF canvas by the file's suffix.
+    """
+    fig = Figure(figsize=kw.pop("figsize"))
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
 def _finish(fig, path, caption: str = ""):
     if caption:
         fig.text(0.5, 0.008, caption, ha="center", va="bottom", fontsize="small", color="0.25",
                  wrap=True)
-    fig.tight_layout(rect=(0, 0.045 if caption else 0, 1, 1))
+    # the tight layout as an engine: savefig lays out once, at the file's resolution
+    # (fig.tight_layout() before savefig laid out twice, drawing every artist once more)
+    fig.set_layout_engine("tight", rect=(0, 0.045 if caption else 0, 1, 1))
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
     return path
 
 
@@ -88,7 +95,7 @@ def plot_track(result, path, row: int = -1, mu_clean: float | None = None, title
                caption: str = ""):
     """Figure 47: a) product mass on wheel and rail, b) friction along the track, one pass."""
     p = result.kept_passes[row]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True)
+    fig, (ax1, ax2) = _figure(2, 1, figsize=(7.5, 6.4), sharex=True)
     ax1.plot(result.x, result.m_wheel[row] * 1e3, label="wheel", color="tab:red")
     ax1.plot(result.x, result.m_rail[row] * 1e3, label="rail", color="tab:blue")
     ax1.set_ylabel("TOR product mass [g]")
@@ -113,7 +120,7 @@ def plot_passes(result, path, title: str = "", mu_clean: float | None = None, ca
     Up to :data:`MAX_LEGEND_LINES` passes get a legend entry each; more are
     drawn as one line collection coloured by pass number, with a colour bar.
     """
-    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    fig, ax = _figure(figsize=(7.5, 4.6))
     passes = list(result.kept_passes)
     mu = np.asarray(result.mu)
     x = np.asarray(result.x)
@@ -135,7 +142,9 @@ def plot_passes(result, path, title: str = "", mu_clean: float | None = None, ca
         if mu_clean is not None:
             ax.legend(fontsize="small", loc="lower right")
     else:
-        colors = plt.cm.viridis(np.linspace(0, 0.9, len(passes)))
+        from matplotlib import colormaps
+
+        colors = colormaps["viridis"](np.linspace(0, 0.9, len(passes)))
         _plot_lines(ax, [(f"pass {p}", x, mu[row]) for row, p in enumerate(passes)], colors)
         _clean_line(ax, mu_clean)
         ax.legend(ncol=2, fontsize="small")
@@ -148,7 +157,7 @@ def plot_passes(result, path, title: str = "", mu_clean: float | None = None, ca
 
 def plot_curves(curves, path, title: str, mu_clean: float | None = None, caption: str = ""):
     """Figures 48, 51, 52: friction along the track, one line per (label, x, mu)."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    fig, ax = _figure(figsize=(7.5, 4.6))
     _plot_lines(ax, list(curves))
     _clean_line(ax, mu_clean)
     ax.set_xlabel("distance from applicator [m]")
@@ -162,7 +171,7 @@ def plot_curves(curves, path, title: str, mu_clean: float | None = None, caption
 def plot_fmu_run(res, path, title: str = "", caption: str = ""):
     """Friction, creep force and product masses of wheel 1 against time (an FMU run)."""
     t = res["time"]
-    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+    fig, (ax1, ax2, ax3) = _figure(3, 1, figsize=(7.5, 7.0), sharex=True)
     ax1.plot(t, res["wheel[1].mu"], color="k")
     ax1.set_ylabel("mu [-]")
     ax2.plot(t, res["wheel[1].Fx"] / 1e3, color="tab:purple")
