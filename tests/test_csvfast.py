@@ -81,3 +81,4 @@ def test_write_table_writes_the_same_file_either_way(tmp_path, monkeypatch):
     slow = run.write_table(tmp_path / "slow.csv", cols, {"x_m": "%.6g"})
     assert fast.read_bytes() == slow.read_bytes()
     assert fast.read_bytes().startswith(b"pass,x_m,mu,m_kg\n0,")
+

@@ -198,7 +198,10 @@ def _cmd_field(args) -> int:
         from torcreep._extras import require
 
         require("pyarrow")  # before the computation: a missing extra is one line, at once
+    from torcreep.sim._fastloop import import_numba_without_scipy
     from torcreep.sim.field import _load_engine
+
+    import_numba_without_scipy()  # a short run: scipy's import would be a tenth of it
 
     out = Path(args.out)
     with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation

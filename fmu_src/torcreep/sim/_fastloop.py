@@ -19,7 +19,7 @@ import types
 
 from torcreep.physics import tor
 
-__all__ = ["available", "field_loop", "mass_history"]
+__all__ = ["available", "field_loop", "mass_history", "import_numba_without_scipy"]
 
 
 def available() -> bool:
@@ -29,6 +29,33 @@ def available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def import_numba_without_scipy() -> None:
+    """Import numba's numpy support without importing scipy (some 0.2 s of a short command).
+
+    ``numba.np.arraymath`` imports ``scipy.linalg.cython_blas`` when it is first
+    imported, only to learn whether a BLAS is there: with scipy 1.17 that pulls
+    in scipy.linalg, its array-API layer and numpy.f2py. Without it numba
+    compiles the inner product of ``np.cov``, ``np.correlate`` and the like as a
+    plain loop; ``np.dot`` and ``np.linalg`` import scipy themselves when they
+    are compiled, so they still work. The field simulator uses none of them.
+
+    For a command-line process only (``torcreep field``): a program that
+    compiles its own numba code keeps numba's default by not calling this. Does
+    nothing when numba's numpy support or scipy.linalg is already imported,
+    or without numba.
+    """
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules or not available():
+        return
+    name = "scipy.linalg.cython_blas"
+    sys.modules[name] = None  # importing it raises ImportError: numba takes "no BLAS"
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        del sys.modules[name]  # a later `import scipy.linalg` works as usual
 
 
 def _jit_rebound(func, **compiled):
