@@ -7,15 +7,15 @@ from compiled code in a few tens of milliseconds.
 How the text stays the same. ``%.Pg`` writes the value rounded to P
 significant digits, M x 10^(X-P+1) with 10^(P-1) <= M < 10^P, in fixed or
 exponent notation depending on X (C99 7.19.6.1, which Python follows); the
-layout is simple, the rounding is the hard part. The compiled pass estimates
-M from ``|v| x 10^(P-1-X)`` in floating point, whose error is a few units in
-the last place (below 1e-3 for P = 12). Where the scaled value is within 16
-units in the last place of a rounding boundary (a half; 3.6e-3 for P = 12; the scaling takes
-at most 14 roundings of half a unit, by exact powers of ten), or M
-falls outside its range, or the value is subnormal, huge or not finite, the
-compiled pass leaves the value to Python's own formatting (``%.<P-1>e`` gives
-exactly M and X), so every digit is Python's. Some 0.7 % of values (P = 12)
-take that path.
+layout is simple, the rounding is the hard part. The compiled pass computes
+the scaled value s = |v| x 10^(P-1-X) < 10^P by exact powers of ten (10^0 to
+10^22), one rounding of at most half a unit in the last place per step (one
+step for |X| up to about 10, at most 14 over the whole range of doubles).
+Where s is within (steps + 1) units in the last place of 10^P of a rounding
+boundary (a half: 4.4e-4 for P = 12 and one step), or M falls outside its
+range, or the value is subnormal, huge or not finite, the compiled pass
+leaves the value to Python's own formatting (``%.<P-1>e`` gives exactly M and
+X), so every digit is Python's. Some 0.1 % of values (P = 12) take that path.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ import numpy as np
 __all__ = ["available", "format_rows", "MAX_PRECISION"]
 
 #: Most significant digits written here: at 10^13 a float's last place is 2e-3, the
-#: margin 16 of them (0.036), still well inside the distance 0.5 between boundaries. [-]
+#: margin at most 15 of them (0.03), still well inside the distance 0.5 between
+#: boundaries. [-]
 MAX_PRECISION = 13
 
 
@@ -47,9 +48,10 @@ def _digits_source(block, prec, M, X, ok, pow10):
         P = prec[c]
         lo = 10.0 ** (P - 1)
         hi = 10.0 ** P
-        # the scaled value is within a few units in its last place (< 2.2e-16 x hi) of
-        # |v| x 10^(P-1-X); 16 of those is the margin to a rounding boundary
-        margin = 16.0 * 2.220446049250313e-16 * hi
+        # the scaled value s < hi is within steps x eps/2 x hi of |v| x 10^(P-1-X) (one
+        # rounding per step); (steps + 1) x eps x hi, twice that and more, is the
+        # margin to a rounding boundary
+        ulp_hi = 2.220446049250313e-16 * hi
         for r in range(rows):
             v = block[r, c]
             if P == 0:  # %d: the integral part
@@ -70,18 +72,22 @@ def _digits_source(block, prec, M, X, ok, pow10):
                 continue
             x = np.int64(np.floor(np.log10(a)))
             k = P - 1 - x
-            # scaled by exact powers of ten (10^0..10^22): at most 14 roundings of 1/2 ulp
+            # scaled by exact powers of ten (10^0..10^22): each step one rounding, at
+            # most half a unit in the last place of s (< eps/2 x hi)
             s = a
+            steps = 1
             while k > 22:
                 s *= 1e22
                 k -= 22
+                steps += 1
             while k < -22:
                 s /= 1e22
                 k += 22
+                steps += 1
             s = s * pow10[k] if k >= 0 else s / pow10[-k]
             f = np.floor(s)
-            frac = s - f
-            if abs(frac - 0.5) < margin or not (lo <= f and f + 1.0 < hi):
+            frac = s - f  # exact
+            if abs(frac - 0.5) < (steps + 1) * ulp_hi or not (lo <= f and f + 1.0 < hi):
                 ok[r, c] = False
                 continue
             M[r, c] = np.int64(f) + (1 if frac > 0.5 else 0)
@@ -94,6 +100,7 @@ def _write_source(block, prec, M, X, buf):
     rows, cols = block.shape
     pos = 0
     tmp = np.empty(24, dtype=np.uint8)
+    ten = np.uint64(10)  # unsigned: division by a constant without sign corrections
     for r in range(rows):
         for c in range(cols):
             if c > 0:
@@ -107,12 +114,13 @@ def _write_source(block, prec, M, X, buf):
                     buf[pos] = 45  # "-"
                     pos += 1
                     m = -m
+                u = np.uint64(m)
                 n = 0
                 while True:
-                    tmp[n] = 48 + m % 10
-                    m //= 10
+                    tmp[n] = 48 + u % ten
+                    u //= ten
                     n += 1
-                    if m == 0:
+                    if u == 0:
                         break
                 for q in range(n - 1, -1, -1):
                     buf[pos] = tmp[q]
@@ -125,9 +133,10 @@ def _write_source(block, prec, M, X, buf):
                 buf[pos] = 48
                 pos += 1
                 continue
+            u = np.uint64(m)
             for q in range(P - 1, -1, -1):  # the P digits, most significant first in tmp[0..]
-                tmp[q] = 48 + m % 10
-                m //= 10
+                tmp[q] = 48 + u % ten
+                u //= ten
             nd = P  # significant digits after removing trailing zeros
             while nd > 1 and tmp[nd - 1] == 48:
                 nd -= 1
@@ -210,8 +219,8 @@ def format_rows(block: np.ndarray, precisions) -> bytes:
 
     Returns
     -------
-    bytes
-        The same text as ``("%.<P>g,..." + "\\n") % row`` for each row.
+    memoryview
+        Bytes: the same text as ``("%.<P>g,..." + "\\n") % row`` for each row.
     """
     digits, write = _kernels()
     block = np.ascontiguousarray(block, dtype=np.float64)
@@ -219,9 +228,9 @@ def format_rows(block: np.ndarray, precisions) -> bytes:
     if prec.size != block.shape[1] or np.any((prec < 0) | (prec > MAX_PRECISION)):
         raise ValueError(f"precisions = {list(precisions)!r}: one per column, each 0 to "
                          f"{MAX_PRECISION}")
-    M = np.zeros(block.shape, dtype=np.int64)
+    M = np.empty(block.shape, dtype=np.int64)  # every entry set below (X: where P > 0)
     X = np.zeros(block.shape, dtype=np.int64)
-    ok = np.zeros(block.shape, dtype=np.bool_)
+    ok = np.empty(block.shape, dtype=np.bool_)
     digits(block, prec, M, X, ok, _POW10)
     rows, cols = np.nonzero(~ok)
     if rows.size:
@@ -236,4 +245,4 @@ def format_rows(block: np.ndarray, precisions) -> bytes:
     width = int(np.sum(np.where(prec == 0, 21, prec + 8))) + block.shape[1] + 1
     buf = np.empty(block.shape[0] * width, dtype=np.uint8)
     n = write(block, prec, M, X, buf)
-    return buf[:n].tobytes()
+    return memoryview(buf)[:n]

@@ -127,7 +127,7 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
     return path
 
 
-def _compiled_csv(block: np.ndarray, fmt: str) -> bytes | None:
+def _compiled_csv(block: np.ndarray, fmt: str) -> memoryview | None:
     """The CSV rows of ``block`` from :mod:`torcreep.studies._csvfast` (numba), or None.
 
     The same bytes as the %-format of ``write_table``; None (use that) without
