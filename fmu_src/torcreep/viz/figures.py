@@ -37,11 +37,27 @@ def _finish(fig, path, caption: str = ""):
     if caption:
         fig.text(0.5, 0.008, caption, ha="center", va="bottom", fontsize="small", color="0.25",
                  wrap=True)
-    # the tight layout as an engine: savefig lays out once, at the file's resolution
-    # (fig.tight_layout() before savefig laid out twice, drawing every artist once more)
-    fig.set_layout_engine("tight", rect=(0, 0.045 if caption else 0, 1, 1))
+    _tight_layout(fig, rect=(0, 0.045 if caption else 0, 1, 1))
     fig.savefig(path, dpi=DPI)
     return path
+
+
+def _tight_layout(fig, rect) -> None:
+    """``fig.tight_layout(rect=rect)`` with the text measured at :data:`DPI`, leaving no engine.
+
+    ``Figure.tight_layout`` leaves a placeholder layout engine behind, and with
+    any engine ``savefig`` draws the whole figure once more (without output)
+    before drawing it into the file; with the 1000 lines of a colour-scale
+    figure that is a fifth of the figure's time.
+    """
+    from matplotlib.layout_engine import TightLayoutEngine
+
+    dpi = fig.dpi
+    fig.dpi = DPI  # the text extents as savefig draws them
+    try:
+        TightLayoutEngine(rect=rect).execute(fig)
+    finally:
+        fig.dpi = dpi
 
 
 def _clean_line(ax, mu_clean):
