@@ -23,3 +23,31 @@ def test_numba_still_compiles_an_inner_product_after_the_scipy_free_import():
             "f = numba.njit(lambda a, b: np.dot(a, b)); x = np.arange(3.0); print(f(x, x))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "5.0"  # 0 + 1 + 4
+
+
+def test_one_subcommand_builds_only_its_parser():
+    # "torcreep field ..." loads neither the other subcommands nor the FMU's scenario table
+    import subprocess
+    import sys
+
+    code = ("import sys; from torcreep.cli import main; main(['field', '--help'])")
+    out = subprocess.run([sys.executable, "-c", code + "\n"], capture_output=True, text=True)
+    assert out.returncode == 0 and "--compare-patterns" in out.stdout
+    code = ("import sys; from torcreep.cli import build_parser; build_parser(only='field'); "
+            "print('torcreep.fmu.reference' in sys.modules, 'torcreep.cli.fmu_run' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False False"
+
+
+def test_every_subcommand_is_listed():
+    import argparse
+
+    from torcreep.cli import COMMANDS, build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(sub.choices) == list(COMMANDS)
+    for name in COMMANDS:  # each alone gives the same subparser
+        alone = next(a for a in build_parser(only=name)._actions
+                     if isinstance(a, argparse._SubParsersAction))
+        assert list(alone.choices) == [name]
+        assert alone.choices[name].format_help() == sub.choices[name].format_help()

@@ -15,21 +15,33 @@ from pathlib import Path
 
 from torcreep import __version__
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "COMMANDS"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from torcreep.cli.benchmark import add_benchmark_parser
-    from torcreep.cli.build_fmu import add_build_fmu_parser
-    from torcreep.cli.calibrate import add_calibrate_parser
-    from torcreep.cli.demo import add_demo_parser
-    from torcreep.cli.diagnose import add_diagnose_parser
-    from torcreep.cli.explore import add_explore_parser
-    from torcreep.cli.field import add_field_parser
-    from torcreep.cli.fmu_run import add_fmu_parser
-    from torcreep.cli.plan import add_plan_parser
-    from torcreep.cli.sensitivity import add_sensitivity_parser
-    from torcreep.cli.sweep import add_sweep_parser
+#: subcommand -> (module, function adding its parser), in the order of ``torcreep --help``
+COMMANDS = {
+    "demo": ("torcreep.cli.demo", "add_demo_parser"),
+    "field": ("torcreep.cli.field", "add_field_parser"),
+    "build-fmu": ("torcreep.cli.build_fmu", "add_build_fmu_parser"),
+    "fmu-run": ("torcreep.cli.fmu_run", "add_fmu_parser"),
+    "diagnose": ("torcreep.cli.diagnose", "add_diagnose_parser"),
+    "explore": ("torcreep.cli.explore", "add_explore_parser"),
+    "sweep": ("torcreep.cli.sweep", "add_sweep_parser"),
+    "plan": ("torcreep.cli.plan", "add_plan_parser"),
+    "sensitivity": ("torcreep.cli.sensitivity", "add_sensitivity_parser"),
+    "calibrate": ("torcreep.cli.calibrate", "add_calibrate_parser"),
+    "benchmark": ("torcreep.cli.benchmark", "add_benchmark_parser"),
+}
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``torcreep`` parser with every subcommand, or with ``only`` that one.
+
+    A run of one subcommand builds only its parser: the others' modules (and
+    what they import for their help texts, such as the FMU's scenario table)
+    are not loaded.
+    """
+    import importlib
 
     parser = argparse.ArgumentParser(
         prog="torcreep",
@@ -37,17 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "(friction modifiers, TOR oil, grease, hybrids).")
     parser.add_argument("--version", action="version", version=f"torcreep {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    add_demo_parser(sub)
-    add_field_parser(sub)
-    add_build_fmu_parser(sub)
-    add_fmu_parser(sub)
-    add_diagnose_parser(sub)
-    add_explore_parser(sub)
-    add_sweep_parser(sub)
-    add_plan_parser(sub)
-    add_sensitivity_parser(sub)
-    add_calibrate_parser(sub)
-    add_benchmark_parser(sub)
+    for name, (module, func) in COMMANDS.items():
+        if only is None or name == only:
+            getattr(importlib.import_module(module), func)(sub)
     return parser
 
 
@@ -108,8 +112,10 @@ def main(argv: list[str] | None = None) -> int:
 
     prog = "torcreep"
     try:
-        parser = build_parser()
-        argv = attach_negative_values(parser, sys.argv[1:] if argv is None else list(argv))
+        argv = sys.argv[1:] if argv is None else list(argv)
+        # "torcreep field ...": only that subcommand's parser (not "--help", not a typo)
+        parser = build_parser(only=argv[0] if argv and argv[0] in COMMANDS else None)
+        argv = attach_negative_values(parser, argv)
         args = parser.parse_args(argv)
         prog = f"torcreep {args.command}"
         with warnings.catch_warnings():
