@@ -77,8 +77,20 @@ def test_write_table_writes_the_same_file_either_way(tmp_path, monkeypatch):
     cols = {"pass": np.arange(n, dtype=np.int64), "x_m": rng.uniform(0, 2000, n),
             "mu": rng.uniform(0.1, 0.6, n), "m_kg": 10.0 ** rng.uniform(-30, -3, n)}
     fast = run.write_table(tmp_path / "fast.csv", cols, {"x_m": "%.6g"})
-    monkeypatch.setattr(run, "_compiled_csv", lambda block, fmt: None)
+    monkeypatch.setattr(run, "_compiled_csv_precisions", lambda columns, fmt: None)
     slow = run.write_table(tmp_path / "slow.csv", cols, {"x_m": "%.6g"})
     assert fast.read_bytes() == slow.read_bytes()
     assert fast.read_bytes().startswith(b"pass,x_m,mu,m_kg\n0,")
 
+
+
+def test_chunks_join_to_the_same_text(tmp_path):
+    import io
+
+    from torcreep.studies._csvfast import write_rows
+
+    rng = np.random.default_rng(11)  # seeded
+    cols = [np.arange(1001.0), rng.uniform(0, 1, 1001), 10.0 ** rng.uniform(-20, 5, 1001)]
+    fh = io.BytesIO()
+    write_rows(fh, cols, [0, 6, 12], chunk=97)  # chunks of 97 rows and a last short one
+    assert fh.getvalue() == _python(np.column_stack(cols), [0, 6, 12])

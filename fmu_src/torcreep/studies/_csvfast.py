@@ -206,7 +206,48 @@ def _python_digits(v: float, P: int):
     return int(mant.replace(".", "").lstrip("-")), int(exp)
 
 
-def format_rows(block: np.ndarray, precisions) -> bytes:
+def _check(precisions, cols: int) -> np.ndarray:
+    prec = np.asarray(precisions, dtype=np.int64)
+    if prec.shape != (cols,) or np.any((prec < 0) | (prec > MAX_PRECISION)):
+        raise ValueError(f"precisions = {list(precisions)!r}: one per column, each 0 to "
+                         f"{MAX_PRECISION}")
+    return prec
+
+
+class _Scratch:
+    """Arrays for one chunk of rows, allocated once per table (no page faults per chunk)."""
+
+    def __init__(self, rows: int, prec: np.ndarray):
+        shape = (rows, prec.size)
+        self.block = np.empty(shape)
+        self.M = np.empty(shape, dtype=np.int64)  # every entry set (X: where P > 0)
+        self.X = np.zeros(shape, dtype=np.int64)
+        self.ok = np.empty(shape, dtype=np.bool_)
+        width = int(np.sum(np.where(prec == 0, 21, prec + 8))) + prec.size + 1
+        self.buf = np.empty(rows * width, dtype=np.uint8)
+
+
+def _format(block: np.ndarray, prec: np.ndarray, sc: _Scratch) -> memoryview:
+    """The CSV text of ``block`` (C-contiguous float64) using ``sc``'s arrays."""
+    digits, write = _kernels()
+    n = block.shape[0]
+    M, X, ok = sc.M[:n], sc.X[:n], sc.ok[:n]
+    digits(block, prec, M, X, ok, _POW10)
+    rows, cols = np.nonzero(~ok)
+    if rows.size:
+        values = block[rows, cols]
+        if not np.all(np.isfinite(values)):
+            bad = int(np.argmin(np.isfinite(values)))
+            raise ValueError(f"block[{rows[bad]}, {cols[bad]}] = {values[bad]!r}: only finite "
+                             "values are written here")
+        pairs = [_python_digits(v, p) for v, p in zip(values.tolist(), prec[cols].tolist())]
+        M[rows, cols] = [m for m, _ in pairs]
+        X[rows, cols] = [x for _, x in pairs]
+    used = write(block, prec, M, X, sc.buf)
+    return memoryview(sc.buf)[:used]
+
+
+def format_rows(block: np.ndarray, precisions) -> memoryview:
     """The rows of ``block`` as CSV lines, each value as ``%.<P>g`` (P > 0) or ``%d`` (P = 0).
 
     Parameters
@@ -222,27 +263,36 @@ def format_rows(block: np.ndarray, precisions) -> bytes:
     memoryview
         Bytes: the same text as ``("%.<P>g,..." + "\\n") % row`` for each row.
     """
-    digits, write = _kernels()
     block = np.ascontiguousarray(block, dtype=np.float64)
-    prec = np.asarray(precisions, dtype=np.int64)
-    if prec.size != block.shape[1] or np.any((prec < 0) | (prec > MAX_PRECISION)):
-        raise ValueError(f"precisions = {list(precisions)!r}: one per column, each 0 to "
-                         f"{MAX_PRECISION}")
-    M = np.empty(block.shape, dtype=np.int64)  # every entry set below (X: where P > 0)
-    X = np.zeros(block.shape, dtype=np.int64)
-    ok = np.empty(block.shape, dtype=np.bool_)
-    digits(block, prec, M, X, ok, _POW10)
-    rows, cols = np.nonzero(~ok)
-    if rows.size:
-        values = block[rows, cols]
-        if not np.all(np.isfinite(values)):
-            bad = int(np.argmin(np.isfinite(values)))
-            raise ValueError(f"block[{rows[bad]}, {cols[bad]}] = {values[bad]!r}: only finite "
-                             "values are written here")
-        pairs = [_python_digits(v, p) for v, p in zip(values.tolist(), prec[cols].tolist())]
-        M[rows, cols] = [m for m, _ in pairs]
-        X[rows, cols] = [x for _, x in pairs]
-    width = int(np.sum(np.where(prec == 0, 21, prec + 8))) + block.shape[1] + 1
-    buf = np.empty(block.shape[0] * width, dtype=np.uint8)
-    n = write(block, prec, M, X, buf)
-    return memoryview(buf)[:n]
+    prec = _check(precisions, block.shape[1])
+    return _format(block, prec, _Scratch(block.shape[0], prec))
+
+
+#: rows formatted at a time by :func:`write_rows` (some 6 MB of scratch for 6 columns)
+CHUNK_ROWS = 50_000
+
+
+def write_rows(fh, columns, precisions, chunk: int = CHUNK_ROWS) -> None:
+    """Write the rows of ``columns`` to the binary file ``fh``, as :func:`format_rows`.
+
+    Parameters
+    ----------
+    fh : binary file
+        Open for writing.
+    columns : sequence of 1-d arrays
+        The columns, all of one length (converted to float, as the %-format path does).
+    precisions : sequence of int
+        As :func:`format_rows`.
+    chunk : int
+        Rows formatted at a time: the scratch arrays are this size whatever the table's. [-]
+    """
+    cols = [np.asarray(c) for c in columns]
+    prec = _check(precisions, len(cols))
+    n = len(cols[0]) if cols else 0
+    sc = _Scratch(min(n, chunk), prec)
+    for i0 in range(0, n, chunk):
+        i1 = min(n, i0 + chunk)
+        block = sc.block[:i1 - i0]
+        for j, c in enumerate(cols):
+            block[:, j] = c[i0:i1]
+        fh.write(_format(block, prec, sc))

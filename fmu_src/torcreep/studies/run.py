@@ -109,14 +109,17 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
     names = list(columns)
     fmt = ",".join(formats.get(c, "%d" if np.asarray(columns[c]).dtype.kind in "iu" else "%.12g")
                    for c in names)
-    block = np.column_stack([np.asarray(columns[c], dtype=float) for c in names]) if names else \
-        np.empty((0, 0))
-    fast = _compiled_csv(block, fmt)
-    if fast is not None:
+    precisions = _compiled_csv_precisions([np.asarray(columns[c]) for c in names], fmt)
+    if precisions is not None:
+        from torcreep.studies import _csvfast
+
         with open(path, "wb") as fh:
             fh.write((",".join(names) + "\n").encode())
-            fh.write(fast)
+            _csvfast.write_rows(fh, [np.asarray(columns[c], dtype=float) for c in names],
+                                precisions)
         return path
+    block = np.column_stack([np.asarray(columns[c], dtype=float) for c in names]) if names else \
+        np.empty((0, 0))
     with open(path, "w", newline="") as fh:
         fh.write(",".join(names) + "\n")
         # one %-format per block of rows: some 5x faster than csv.writer row by row
@@ -127,17 +130,17 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
     return path
 
 
-def _compiled_csv(block: np.ndarray, fmt: str) -> memoryview | None:
-    """The CSV rows of ``block`` from :mod:`torcreep.studies._csvfast` (numba), or None.
+def _compiled_csv_precisions(columns: list, fmt: str) -> list | None:
+    """The precisions for :mod:`torcreep.studies._csvfast` (numba), or None: use the %-format.
 
-    The same bytes as the %-format of ``write_table``; None (use that) without
-    numba, for formats other than ``%d`` and ``%.<P>g`` (P <= 13), for values that
-    are not finite and for small tables (compiled code pays only from some
-    thousand rows).
+    ``_csvfast`` writes the same bytes as the %-format of ``write_table``; None
+    without numba, for formats other than ``%d`` and ``%.<P>g`` (P <= 13), for
+    values that are not finite and for small tables (compiled code pays only
+    from some thousand rows).
     """
     import re
 
-    if block.shape[0] < 2_000 or not np.all(np.isfinite(block)):
+    if not columns or len(columns[0]) < 2_000:
         return None
     from torcreep.studies import _csvfast
 
@@ -147,9 +150,11 @@ def _compiled_csv(block: np.ndarray, fmt: str) -> memoryview | None:
         if m is None or (m.group(1) and not 1 <= int(m.group(1)) <= _csvfast.MAX_PRECISION):
             return None
         precisions.append(int(m.group(1) or 0))
+    if not all(np.all(np.isfinite(c)) for c in columns if c.dtype.kind == "f"):
+        return None
     if not _csvfast.available():
         return None
-    return _csvfast.format_rows(block, precisions)
+    return precisions
 
 
 def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Path, *,
