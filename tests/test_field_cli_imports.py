@@ -51,3 +51,17 @@ def test_every_subcommand_is_listed():
                      if isinstance(a, argparse._SubParsersAction))
         assert list(alone.choices) == [name]
         assert alone.choices[name].format_help() == sub.choices[name].format_help()
+
+
+def test_field_help_lists_the_builtin_studies_without_loading_them():
+    import subprocess
+    import sys
+
+    from torcreep.cli.field import _builtin_scenario_names
+    from torcreep.studies.scenario import builtin_scenarios
+
+    assert _builtin_scenario_names() == list(builtin_scenarios())
+    code = ("import sys; from torcreep.cli import build_parser; build_parser(only='field'); "
+            "print('numpy' in sys.modules, 'torcreep.studies.scenario' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False False"

@@ -6,9 +6,20 @@ import argparse
 import time
 from pathlib import Path
 
-from torcreep.studies.scenario import builtin_scenarios, load_study, study_from_dict
-
 __all__ = ["add_field_parser"]
+
+
+def _builtin_scenario_names() -> list:
+    """The built-in studies' names, as :func:`torcreep.studies.scenario.builtin_scenarios`.
+
+    Listed here without importing the study modules (numpy and the model), so
+    that ``torcreep field --help`` stays quick.
+    """
+    from importlib import resources
+
+    base = resources.files("torcreep").joinpath("studies/scenarios")
+    return [f.name[:-len(".toml")] for f in sorted(base.iterdir(), key=lambda f: f.name)
+            if f.name.endswith(".toml")]
 
 HELP = """\
 Simulate wheels rolling over the rail behind a wayside top-of-rail applicator.
@@ -83,7 +94,7 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("study")
     g.add_argument("--scenario", metavar="FILE", help="a scenario TOML file or a built-in study "
-                   f"({', '.join(builtin_scenarios())}); options below override it")
+                   f"({', '.join(_builtin_scenario_names())}); options below override it")
     g.add_argument("--out", metavar="DIR", required=True,
                    help="output folder: new, empty or one torcreep wrote before (its files from "
                         "the earlier run are replaced or removed)")
@@ -185,7 +196,7 @@ MAX_PASS_LINES = 12
 def _cmd_field(args) -> int:
     from torcreep._files import atomic_output
     from torcreep.studies.run import run_study, transfer_end, write_outputs
-    from torcreep.studies.scenario import describe_pattern
+    from torcreep.studies.scenario import describe_pattern, load_study, study_from_dict
 
     overrides, names = _overrides(args)
     if args.scenario:
