@@ -1,8 +1,8 @@
 """CSV text of a float block, byte for byte what Python's ``%.<P>g`` and ``%d`` give (numba).
 
-Formatting 3 million floats with Python's ``%`` operator costs some 0.6 s (the
-profiles of 1000 kept passes x 500 points); this module writes the same text
-from compiled code in a few tens of milliseconds.
+Formatting 3 million floats with Python's ``%`` operator costs some 0.6 s of
+CPU (the profiles of 1000 kept passes x 500 points); this module writes the
+same text from compiled code in some 0.12 s (measured on the 2-core target).
 
 How the text stays the same. ``%.Pg`` writes the value rounded to P
 significant digits, M x 10^(X-P+1) with 10^(P-1) <= M < 10^P, in fixed or
@@ -24,7 +24,7 @@ import functools
 
 import numpy as np
 
-__all__ = ["available", "format_rows", "MAX_PRECISION"]
+__all__ = ["available", "format_rows", "write_rows", "MAX_PRECISION", "CHUNK_ROWS"]
 
 #: Most significant digits written here: at 10^13 a float's last place is 2e-3, the
 #: margin at most 15 of them (0.03), still well inside the distance 0.5 between
