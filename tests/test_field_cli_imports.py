@@ -8,10 +8,9 @@ def test_the_field_command_imports_no_scipy_linalg(tmp_path):
 
     code = ("import sys; from torcreep.cli import main; "
             f"main(['field', '--passes', '3', '--length', '30', '--out', {str(tmp_path / 'o')!r}]); "
-            "print('scipy.linalg' in sys.modules, 'pint' in sys.modules, "
-            "'matplotlib.pyplot' in sys.modules)")
+            "print('scipy.linalg' in sys.modules, 'pint' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "False False False"
+    assert out.stdout.strip().splitlines()[-1] == "False False"
 
 
 def test_numba_still_compiles_an_inner_product_after_the_scipy_free_import():
@@ -65,3 +64,14 @@ def test_field_help_lists_the_builtin_studies_without_loading_them():
             "print('numpy' in sys.modules, 'torcreep.studies.scenario' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
+
+
+def test_matplotlib_without_property_docs_is_matplotlib_again_afterwards(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("from torcreep.cli.field import _import_matplotlib_without_property_docs as f; f(); "
+            "import matplotlib.artist as a, matplotlib.lines as l; "
+            "print(a.kwdoc.__name__, 'Properties:' in a.kwdoc(l.Line2D))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "kwdoc True"  # matplotlib's own kwdoc, restored
