@@ -9,6 +9,8 @@ of a legend entry each. PNG at 200 dpi; SVG or PDF by the file's suffix.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -39,6 +41,9 @@ def _finish(fig, path, caption: str = ""):
                  wrap=True)
     _tight_layout(fig, rect=(0, 0.045 if caption else 0, 1, 1))
     fig.savefig(path, dpi=DPI)
+    pyplot = sys.modules.get("matplotlib.pyplot")  # a caller's pyplot figure is closed here
+    if pyplot is not None:
+        pyplot.close(fig)  # nothing for the figures of this module (pyplot does not hold them)
     return path
 
 
