@@ -4,7 +4,7 @@
 
 Prints the wall and CPU time of the command in a fresh process (process start
 to exit: imports, the simulation, profiles.csv, summary.csv, ledger, scenario
-and both figures written), minimum and median of ``--repeat`` runs, with the
+and the three figures written), minimum and median of ``--repeat`` runs, with the
 load average before and after: the machine is shared, so the CPU time (user +
 system of the process) is the measure that load does not change much.
 ``--pin CPU`` runs the command under ``taskset -c CPU`` (Linux), one core.
@@ -60,7 +60,14 @@ def main() -> None:
         shutil.rmtree(tmp / f"run{i}")
     load1 = os.getloadavg()[0]
 
-    from torcreep.studies.run import profile_table, run_study, summary_table, write_table
+    from torcreep.studies.run import (
+        damage_table,
+        plot_study_damage,
+        profile_table,
+        run_study,
+        summary_table,
+        write_table,
+    )
     from torcreep.studies.scenario import study_from_dict
     from torcreep.viz.figures import plot_passes, plot_track
 
@@ -76,7 +83,7 @@ def main() -> None:
     write_table(tmp / "warm.csv", profile_table(result), {"x_m": "%.6g"})  # the CSV kernels
     t = _cpu()
     write_table(tmp / "profiles.csv", profile_table(result), {"x_m": "%.6g"})
-    write_table(tmp / "summary.csv", summary_table(result))
+    write_table(tmp / "summary.csv", summary_table(result) | damage_table(study, result))
     phases["profiles.csv + summary.csv"] = _cpu() - t
     t = _cpu()
     plot_passes(result, tmp / "passes.png", mu_clean=0.58, caption="caption")
@@ -84,6 +91,9 @@ def main() -> None:
     t = _cpu()
     plot_track(result, tmp / "track.png", mu_clean=0.58, caption="caption")
     phases["track.png"] = _cpu() - t
+    t = _cpu()
+    plot_study_damage(study, result, tmp / "damage.png", caption="caption")
+    phases["damage.png (T-gamma, FI_surf)"] = _cpu() - t
     shutil.rmtree(tmp)
 
     rows = len(result.kept_passes) * len(result.x)
