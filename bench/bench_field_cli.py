@@ -9,7 +9,7 @@ load average before and after: the machine is shared, so the CPU time (user +
 system of the process) is the measure that load does not change much.
 ``--pin CPU`` runs the command under ``taskset -c CPU`` (Linux), one core.
 Then, in one process, the CPU time of each phase: reading the study, the
-simulation, the profiles and summary (CSV), and the two figures.
+simulation, the profiles and summary (CSV), and the three figures.
 
 Goal (issue 14): at most 3 s for the whole command (it took 21 s: the
 1000-entry legend 16.6 s, profiles.csv 4.9 s; then 3.1-3.5 s, mostly imports).
