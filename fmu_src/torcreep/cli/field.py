@@ -6,9 +6,20 @@ import argparse
 import time
 from pathlib import Path
 
-from torcreep.studies.scenario import builtin_scenarios, load_study, study_from_dict
-
 __all__ = ["add_field_parser"]
+
+
+def _builtin_scenario_names() -> list:
+    """The built-in studies' names, as :func:`torcreep.studies.scenario.builtin_scenarios`.
+
+    Listed here without importing the study modules (numpy and the model), so
+    that ``torcreep field --help`` stays quick.
+    """
+    from importlib import resources
+
+    base = resources.files("torcreep").joinpath("studies/scenarios")
+    return [f.name[:-len(".toml")] for f in sorted(base.iterdir(), key=lambda f: f.name)
+            if f.name.endswith(".toml")]
 
 HELP = """\
 Simulate wheels rolling over the rail behind a wayside top-of-rail applicator.
@@ -83,7 +94,7 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("study")
     g.add_argument("--scenario", metavar="FILE", help="a scenario TOML file or a built-in study "
-                   f"({', '.join(builtin_scenarios())}); options below override it")
+                   f"({', '.join(_builtin_scenario_names())}); options below override it")
     g.add_argument("--out", metavar="DIR", required=True,
                    help="output folder: new, empty or one torcreep wrote before (its files from "
                         "the earlier run are replaced or removed)")
@@ -185,7 +196,7 @@ MAX_PASS_LINES = 12
 def _cmd_field(args) -> int:
     from torcreep._files import atomic_output
     from torcreep.studies.run import run_study, transfer_end, write_outputs
-    from torcreep.studies.scenario import describe_pattern
+    from torcreep.studies.scenario import describe_pattern, load_study, study_from_dict
 
     overrides, names = _overrides(args)
     if args.scenario:
@@ -198,7 +209,11 @@ def _cmd_field(args) -> int:
         from torcreep._extras import require
 
         require("pyarrow")  # before the computation: a missing extra is one line, at once
+    from torcreep.sim._fastloop import import_numba_without_scipy
     from torcreep.sim.field import _load_engine
+
+    import_numba_without_scipy()  # a short run: scipy's import would be a tenth of it
+    _import_matplotlib_without_property_docs()
 
     out = Path(args.out)
     with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation
@@ -244,6 +259,36 @@ def _cmd_field(args) -> int:
         print(f"  simulated {work:.3g} interactions in {t_sim:.2f} s "
               f"({work / t_sim:.3g} interactions/s)")
     return 0
+
+
+def _import_matplotlib_without_property_docs() -> None:
+    """Import matplotlib's artists without writing their property lists into docstrings.
+
+    On import matplotlib builds, for every artist class, the docstring of its
+    ``set`` method and of the functions that take its properties (``plot`` and
+    the like) from the docstrings of all its setters (``matplotlib.artist.kwdoc``):
+    some 8000 ``inspect.cleandoc`` calls, 0.08 s of a 1.9 s command. A command
+    that only writes figures reads none of them, so while the figure modules
+    are imported ``kwdoc`` returns an empty text; afterwards it is matplotlib's
+    again (classes defined later are documented as usual). For the command
+    line only; does nothing when matplotlib's figures are already imported.
+    """
+    import sys
+
+    if "matplotlib.figure" in sys.modules:
+        return
+    try:
+        import matplotlib.artist as artist
+    except ImportError:  # no matplotlib: the figure code says so
+        return
+    real = artist.kwdoc
+    artist.kwdoc = lambda _artist: ""
+    try:
+        import matplotlib.collections  # noqa: F401
+        import matplotlib.colorbar  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+    finally:
+        artist.kwdoc = real
 
 
 def _cmd_lanes(study, out: Path) -> int:

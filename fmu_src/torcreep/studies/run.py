@@ -150,6 +150,15 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
     names = list(columns)
     fmt = ",".join(formats.get(c, "%d" if np.asarray(columns[c]).dtype.kind in "iu" else "%.12g")
                    for c in names)
+    precisions = _compiled_csv_precisions([np.asarray(columns[c]) for c in names], fmt)
+    if precisions is not None:
+        from torcreep.studies import _csvfast
+
+        with open(path, "wb") as fh:
+            fh.write((",".join(names) + "\n").encode())
+            _csvfast.write_rows(fh, [np.asarray(columns[c], dtype=float) for c in names],
+                                precisions)
+        return path
     block = np.column_stack([np.asarray(columns[c], dtype=float) for c in names]) if names else \
         np.empty((0, 0))
     with open(path, "w", newline="") as fh:
@@ -160,6 +169,33 @@ def write_table(path: Path, columns: dict, formats: dict | None = None) -> Path:
             part = block[i:i + step]
             fh.write((line * len(part)) % tuple(part.ravel().tolist()))
     return path
+
+
+def _compiled_csv_precisions(columns: list, fmt: str) -> list | None:
+    """The precisions for :mod:`torcreep.studies._csvfast` (numba), or None: use the %-format.
+
+    ``_csvfast`` writes the same bytes as the %-format of ``write_table``; None
+    without numba, for formats other than ``%d`` and ``%.<P>g`` (P <= 13), for
+    values that are not finite and for small tables (compiled code pays only
+    from some thousand rows).
+    """
+    import re
+
+    if not columns or len(columns[0]) < 2_000:
+        return None
+    from torcreep.studies import _csvfast
+
+    precisions = []
+    for f in fmt.split(","):
+        m = re.fullmatch(r"%(?:d|\.(\d+)g)", f)
+        if m is None or (m.group(1) and not 1 <= int(m.group(1)) <= _csvfast.MAX_PRECISION):
+            return None
+        precisions.append(int(m.group(1) or 0))
+    if not all(np.all(np.isfinite(c)) for c in columns if c.dtype.kind == "f"):
+        return None
+    if not _csvfast.available():
+        return None
+    return precisions
 
 
 def write_outputs(study: Study, result: FieldResult, comparisons: dict, out: Path, *,
