@@ -65,13 +65,3 @@ def test_field_help_lists_the_builtin_studies_without_loading_them():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
 
-
-def test_matplotlib_without_property_docs_is_matplotlib_again_afterwards(tmp_path):
-    import subprocess
-    import sys
-
-    code = ("from torcreep.cli.field import _import_matplotlib_without_property_docs as f; f(); "
-            "import matplotlib.artist as a, matplotlib.lines as l; "
-            "print(a.kwdoc.__name__, 'Properties:' in a.kwdoc(l.Line2D))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "kwdoc True"  # matplotlib's own kwdoc, restored

@@ -213,7 +213,6 @@ def _cmd_field(args) -> int:
     from torcreep.sim.field import _load_engine
 
     import_numba_without_scipy()  # a short run: scipy's import would be a tenth of it
-    _import_matplotlib_without_property_docs()
 
     out = Path(args.out)
     with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation
@@ -259,36 +258,6 @@ def _cmd_field(args) -> int:
         print(f"  simulated {work:.3g} interactions in {t_sim:.2f} s "
               f"({work / t_sim:.3g} interactions/s)")
     return 0
-
-
-def _import_matplotlib_without_property_docs() -> None:
-    """Import matplotlib's artists without writing their property lists into docstrings.
-
-    On import matplotlib builds, for every artist class, the docstring of its
-    ``set`` method and of the functions that take its properties (``plot`` and
-    the like) from the docstrings of all its setters (``matplotlib.artist.kwdoc``):
-    some 8000 ``inspect.cleandoc`` calls, 0.08 s of a 1.9 s command. A command
-    that only writes figures reads none of them, so while the figure modules
-    are imported ``kwdoc`` returns an empty text; afterwards it is matplotlib's
-    again (classes defined later are documented as usual). For the command
-    line only; does nothing when matplotlib's figures are already imported.
-    """
-    import sys
-
-    if "matplotlib.figure" in sys.modules:
-        return
-    try:
-        import matplotlib.artist as artist
-    except ImportError:  # no matplotlib: the figure code says so
-        return
-    real = artist.kwdoc
-    artist.kwdoc = lambda _artist: ""
-    try:
-        import matplotlib.collections  # noqa: F401
-        import matplotlib.colorbar  # noqa: F401
-        import matplotlib.figure  # noqa: F401
-    finally:
-        artist.kwdoc = real
 
 
 def _cmd_lanes(study, out: Path) -> int:
