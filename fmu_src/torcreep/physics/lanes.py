@@ -19,7 +19,7 @@ from torcreep._validation import check_range
 from torcreep.physics.tor import _interaction
 
 __all__ = ["lane_edges", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
-           "lane_interaction", "LANE_WIDTH", "HEAD_WIDTH"]
+           "lane_interaction", "outer_lane", "LANE_WIDTH", "HEAD_WIDTH"]
 
 #: Default lane width: 2 mm, about a fifth of the patch width 2b = 10 mm at 80 kN
 #: (R21 geometry), so that the Hertz load distribution is resolved by ~5 lanes. [m]
@@ -119,6 +119,37 @@ def hertz_lane_shares(y, b, edges):
         raise ValueError(f"y = {y!r} m puts the patch (half-width b = {b:g} m) off the lanes "
                          f"[{edges[0]:g}, {edges[-1]:g}] m")
     return s / total
+
+
+def outer_lane(y, n_lanes):
+    """The lane that receives an application whose contact patch covers no lane.
+
+    Parameters
+    ----------
+    y : float
+        Lateral position of the patch centre on the rail head (lanes centred
+        on y = 0, :func:`lane_edges`). [m]
+    n_lanes : int
+        Number of lanes. [-]
+
+    Returns
+    -------
+    int
+        The outer lane on the patch's side: 0 (the lane at the most negative
+        y) for y < 0, else ``n_lanes - 1``. [-]
+
+    Notes
+    -----
+    The rule for an application at x_0 before a pass whose patch lies
+    entirely beside the lanes (docs/model.md, "Lanes and curves"): the
+    applicator's product is not lost but lies on the rail head's outermost
+    lane on that side, so that the mass ledger closes. Every lane engine of
+    the field simulator (:mod:`torcreep.sim.lateral`, the compiled
+    :mod:`torcreep.sim._lanefield`, which compiles this very function) and
+    the FMU's rail (:mod:`torcreep.sim.rail`) call it; scalar Python only, so
+    that numba compiles it.
+    """
+    return 0 if y < 0.0 else n_lanes - 1
 
 
 def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c,

@@ -6,7 +6,10 @@ shares (:func:`torcreep.physics.lanes.hertz_lane_shares`) computed for the
 lanes the patch covers only, and each covered lane's interaction by the
 scalar :func:`torcreep.physics.tor._interaction` compiled from its own source
 (as :mod:`torcreep.sim._fastloop` does), with the per-unit-load-share reading
-and the edge transfer of :func:`torcreep.physics.lanes.lane_interaction`.
+and the edge transfer of :func:`torcreep.physics.lanes.lane_interaction`;
+an application before a patch that covers no lane goes into the outer lane on
+its side (:func:`torcreep.physics.lanes.outer_lane`, compiled from its source,
+as :func:`torcreep.sim.lateral.application_shares`).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import functools
 import math
 
+from torcreep.physics.lanes import outer_lane
 from torcreep.sim._fastloop import _jit_rebound, compiled_interaction
 
 __all__ = ["lane_loop"]
@@ -25,7 +29,8 @@ def _kernel():
 
     inter, _ = compiled_interaction()
     g = numba.njit(cache=True)(_G)
-    return _jit_rebound(_lane_loop_source, _interaction=inter, _G=g)
+    outer = numba.njit(cache=True)(outer_lane)  # the rule itself, compiled (no copy)
+    return _jit_rebound(_lane_loop_source, _interaction=inter, _G=g, _outer_lane=outer)
 
 
 def _G(u):
@@ -76,8 +81,11 @@ def _lane_loop_source(P, n, edges, apply, band, m0, f_p, f_c, loaded, b, y0, yp,
                         first = l
                     last = l
             if i == 0 and apply[j]:
-                for l in range(lo, hi + 1):
-                    rail[0, l] += band[j] * s[l]
+                if last >= 0:
+                    for l in range(lo, hi + 1):
+                        rail[0, l] += band[j] * s[l]
+                else:  # a patch covering no lane (sim.lateral.application_shares)
+                    rail[0, _outer_lane(y, nl)] += band[j]  # noqa: F821
             mu_c = mu_clean
             dm_sum = 0.0
             if loaded[j] and last >= 0:

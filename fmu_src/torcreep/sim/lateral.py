@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from torcreep._validation import check_choice, check_range
-from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
+from torcreep.physics.lanes import (_G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction,
+                                    outer_lane)
 from torcreep.physics.tor import TINY, _interaction
 from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
 
@@ -298,6 +299,40 @@ def _shares(y, b, edges):
     return s / np.maximum(s.sum(axis=-1, keepdims=True), TINY)
 
 
+def application_shares(shares, y):
+    """Shares by which an application at x_0 enters the rail lanes.
+
+    Parameters
+    ----------
+    shares : ndarray, shape (n_lanes,)
+        Load shares of the passing wheel's patch at x_0 (:func:`_shares`). [-]
+    y : float
+        Lateral position of that patch's centre. [m]
+
+    Returns
+    -------
+    ndarray, shape (n_lanes,)
+        ``shares`` itself if the patch covers a lane (the first wheel spreads
+        the band by its load shares), else 1 on the outer lane on the patch's
+        side (:func:`torcreep.physics.lanes.outer_lane`) and 0 elsewhere. [-]
+
+    Notes
+    -----
+    The one rule "which lanes receive an application" (docs/model.md, "Lanes
+    and curves"), called by :func:`simulate_lanes_reference`, the numpy
+    engine of :func:`simulate_lanes` and the FMU's rail
+    (:mod:`torcreep.sim.rail`); the compiled engine (:mod:`torcreep.sim._lanefield`)
+    tests "covers no lane" on the shares it computes and calls the compiled
+    :func:`~torcreep.physics.lanes.outer_lane`. It sums to 1 in both cases,
+    so no application is lost and the mass ledger closes.
+    """
+    if (shares > 0.0).any():
+        return shares
+    s = np.zeros(shares.shape)
+    s[outer_lane(y, s.size)] = 1.0
+    return s
+
+
 def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
     """The plain double loop over passes and points, one lane interaction at a time.
 
@@ -317,8 +352,10 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     Notes
     -----
     R11-R13 per lane: the application of pass j goes into the rail lanes at
-    x_0 by pass j's load shares there (the first wheel spreads the band);
-    every wheel arrives clean. Obviously correct and slow.
+    x_0 by pass j's load shares there (the first wheel spreads the band), or
+    into the outer lane on its side if that patch covers no lane
+    (:func:`application_shares`); every wheel arrives clean. Obviously
+    correct and slow.
     """
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -334,9 +371,9 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     consumed, carried = [], []
     count = 0
     for j in range(P):
-        s0 = _shares(_band_y(y0, yp, sway, 0, j), b[j], edges)
         if pre["apply"][j]:
-            rail[0] += pre["band"][j] * s0
+            ya = _band_y(y0, yp, sway, 0, j)
+            rail[0] += pre["band"][j] * application_shares(_shares(ya, b[j], edges), ya)
         wheel = np.zeros(nl)
         mus = []
         for i in range(n):
@@ -383,6 +420,7 @@ def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_shar
     w_out = np.where(cov, w * ss, w_in)
     dm_out = np.where(cov, dm * ss, 0.0)
     mu_c = np.sum(np.where(cov, s * mu, 0.0), axis=1)
+    mu_c = np.where(cov.any(axis=1), mu_c, mu_clean)  # a patch covering no lane: clean
     if edge_share > 0.0:
         nl = s.shape[1]
         idx = np.arange(nl)
@@ -440,7 +478,8 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
         j_lo, j_hi = d - i_hi, d - i_lo
         if i_lo == 0 and apply[d]:
-            rail[0] += band[d] * _shares(_band_y(y0, yp, sway, 0, d), b[d], edges)
+            ya = _band_y(y0, yp, sway, 0, d)
+            rail[0] += band[d] * application_shares(_shares(ya, b[d], edges), ya)
         sl = slice(i_lo, i_hi + 1)
         jj = np.arange(j_hi, j_lo - 1, -1)  # pass of each point i_lo .. i_hi
         L = i_hi - i_lo + 1

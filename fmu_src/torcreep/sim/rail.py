@@ -44,7 +44,7 @@ from torcreep.physics.tor import (
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
-from torcreep.sim.lateral import Lanes, _shares, simulate_lanes
+from torcreep.sim.lateral import Lanes, _shares, application_shares, simulate_lanes
 
 __all__ = ["RailParameters", "RailCoSimulation", "INPUTS", "OUTPUTS", "INPUT_RANGES",
            "PARAMETER_RANGES", "SEMI_AXIS_RANGE", "ADHESION_MAX", "check_parameters"]
@@ -941,10 +941,10 @@ class RailCoSimulation:
         of the patch at ``wheel[k].y`` (its b; a lifted wheel's application is
         spread as by a 1 m patch, the field simulator's placeholder), the
         application into the rail lanes at x_0 by those shares, then
-        :func:`torcreep.physics.lanes.lane_interaction`. One departure: an
-        application before a patch that covers no lane at all goes into the
-        outer lane on the patch's side (the field simulator's step would drop it,
-        its ledger then not closing), so the FMU's ledger always closes.
+        :func:`torcreep.physics.lanes.lane_interaction`. An application before
+        a patch that covers no lane at all goes into the outer lane on the
+        patch's side (:func:`torcreep.sim.lateral.application_shares`, the field
+        simulator's rule), so the ledger always closes.
         """
         L, w = self._lanes, self.wheels[k]
         if i >= self.n_points:  # leaves the track, carrying its product off
@@ -962,11 +962,7 @@ class RailCoSimulation:
             ap = self.applicator
             if ap.fires_before(a):
                 old = L.rail[0].copy()
-                if s.any():
-                    new = old + ap.band_mass * s
-                else:  # a patch off every lane: the outer lane on its side keeps the product
-                    new = old.copy()
-                    new[0 if y < 0.0 else L.n - 1] += ap.band_mass
+                new = old + ap.band_mass * application_shares(s, y)  # the field simulator's rule
                 self._book_lanes((new, old))
                 L.rail[0] = new
                 self.rail[0] = math.fsum(new.tolist())
