@@ -190,3 +190,83 @@ def test_bad_segment_is_rejected():
     with pytest.raises(ValueError, match=r"^kind = 'bend' is not one of 'tangent', 'transition', "
                        r"'curve'"):
         TrackLayout.from_dict({"segments": [{"kind": "bend", "length": 10.0}]})
+
+
+# --- an application before a patch off every lane (docs/model.md 8, the FMU rail's rule) ---
+
+def _lane_engines():
+    sims = {"reference": simulate_lanes_reference,
+            "numpy": functools.partial(simulate_lanes, engine="numpy")}
+    if importlib.util.find_spec("numba"):
+        sims["compiled"] = functools.partial(simulate_lanes, engine="compiled")
+    return sims
+
+
+@pytest.mark.parametrize("y, lane", [(-0.05, 0), (0.05, 35)])
+def test_band_off_the_lanes_puts_the_application_on_the_outer_lane(y, lane):
+    # The band at y = -50 mm (+50 mm) with b = 5 mm covers none of the 36 lanes
+    # (-36 .. 36 mm) anywhere: no wheel interacts (mu_clean, nothing consumed), and every
+    # application lies in the outer lane on that side at x_0 (the rule the FMU's rail
+    # follows). Dose 2^-12 kg: 8 of them sum exactly, so the ledger closes exactly
+    # (closure 0, not only to round-off), in every engine.
+    dose = 2.0**-12
+    sc = scenario(P=8, length=40.0, dose=dose)
+    ln = Lanes(layout=TrackLayout(segments=(Segment("tangent", 1e9, y=y),)))
+    for name, sim in _lane_engines().items():
+        res = quiet(sim, sc, ln, keep="all")
+        expected = np.zeros_like(res.rail_final)
+        expected[0, lane] = 8 * dose
+        assert np.array_equal(res.rail_final, expected), name
+        assert res.ledger["closure_rel"] == 0.0, name
+        assert res.ledger["applied_kg"] == res.ledger["on_rail_kg"] == 8 * dose, name
+        assert res.ledger["consumed_kg"] == res.ledger["carried_off_kg"] == 0.0, name
+        assert np.all(res.mu == sc.polach.mu0), name
+        # (mu_mean: a sum of n_points terms mu / n_points, equal to mu0 to round-off)
+        assert np.allclose(res.summary["mu_mean"], sc.polach.mu0, rtol=0, atol=1e-15), name
+        assert not np.any(res.m_wheel) and res.lane_interactions == 0, name
+
+
+# the band leaves the lanes at the applicator for passes 1 and 3 of 4 (uniform wander
+# around 30 mm: 42.3 and 43.2 mm, b = 5.0 mm beyond the 36 mm edge), covers lanes for
+# passes 2 and 4, and comes onto the head through the transition into the curve
+OFF = TrackLayout(segments=(Segment("tangent", 10.0, y=0.03), Segment("transition", 15.0),
+                            Segment("curve", 100.0, radius=300.0, direction="right",
+                                    y_high=-0.01, sway=6e-3, sway_wavelength=20.0)),
+                  wander=8e-3, wander_kind="uniform", seed=4)
+
+
+def _off_at_applicator(layout, sc, passes):
+    # passes whose patch at x_0 covers no lane: |y| - b >= 36 mm (layout's public methods)
+    y = (layout.band_position(sc.x[:1])[0] + layout.offsets(passes)
+         + layout.sway_amplitude(sc.x[:1])[0]
+         * np.sin(layout.sway_angle(sc.x[:1])[0] + layout.phases(passes)))
+    b = sc.geometry.semi_axes(sc.traffic.Q)[1]
+    return np.abs(y) - b >= 0.036
+
+
+@pytest.mark.parametrize("edge", [0.0, 0.15])
+def test_band_leaving_the_lanes_at_the_applicator_keeps_the_ledger_and_engines_equal(edge):
+    # A band that leaves the lanes at some applications and not at others: the ledger
+    # closes to round-off (1e-13 as test_ledger_closes_with_lanes; measured 1.4e-16;
+    # before the rule every engine dropped 2 of the 4 applications, closure 0.5), the
+    # outer lane at x_0 holds product, and the numpy and compiled engines equal the
+    # reference loop as in test_engines_equal_reference_loop (1e-12; measured: mu 2.2e-16,
+    # masses 7e-17 of the dose; before, the numpy engine gave mu = 0 for a patch off
+    # every lane instead of mu_clean).
+    sc = scenario(P=4, length=100.0, dose=2e-4, cx=0.05)
+    off = _off_at_applicator(OFF, sc, 4)
+    assert off.tolist() == [True, False, True, False]
+    ln = Lanes(edge_share=edge, layout=OFF)
+    res = {name: quiet(sim, sc, ln, keep="all") for name, sim in _lane_engines().items()}
+    ref = res["reference"]
+    assert ref.m_rail[0, 0, 35] == 2e-4  # pass 1's application, untouched by pass 1
+    assert ref.mu.min() < 0.5  # the wheels met product on the lanes
+    for name, r in res.items():
+        assert r.ledger["closure_rel"] <= 1e-13, name
+        assert r.ledger["applied_kg"] == pytest.approx(8e-4, rel=1e-15), name
+        assert np.max(np.abs(r.mu - ref.mu)) <= 1e-12, name
+        assert np.max(np.abs(r.m_rail - ref.m_rail)) <= 1e-12 * 2e-4, name
+        assert np.max(np.abs(r.m_wheel - ref.m_wheel)) <= 1e-12 * 2e-4, name
+        assert np.max(np.abs(r.rail_final - ref.rail_final)) <= 1e-12 * 2e-4, name
+        assert np.allclose(r.summary["mu_mean"], ref.summary["mu_mean"], rtol=0, atol=1e-12)
+        assert r.lane_interactions == ref.lane_interactions, name
