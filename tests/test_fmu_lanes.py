@@ -29,6 +29,13 @@ CURVE = TrackLayout(segments=(Segment("tangent", 20.0), Segment("transition", 15
                               Segment("curve", 100.0, radius=300.0, direction="right",
                                       sway=4e-3, sway_wavelength=20.0)),
                     wander=3e-3, seed=4)
+# the band leaves the lanes at the applicator for passes 1 and 3 (uniform wander around
+# 30 mm: 42.3 and 43.2 mm, b = 5.0 mm, beyond the 36 mm edge), not for passes 2 and 4,
+# and comes onto the head through the transition (tests/test_lanes.py's OFF)
+OFF = TrackLayout(segments=(Segment("tangent", 10.0, y=0.03), Segment("transition", 15.0),
+                            Segment("curve", 100.0, radius=300.0, direction="right",
+                                    y_high=-0.01, sway=6e-3, sway_wavelength=20.0)),
+                  wander=8e-3, wander_kind="uniform", seed=4)
 
 
 def _quiet(fn, *a, **kw):
@@ -89,24 +96,34 @@ def _drive_lanes(fmu_path, params, band, v=10.0, cx=0.05, dt=0.05, length=100.0,
 
 # --- 1. the field simulator's lane run --------------------------------------------------------
 
+@pytest.mark.parametrize("layout", ["curve", "off"])
 @pytest.mark.parametrize("edge", [0.0, 0.15])
-def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge):
+def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge, layout):
     # Issue 10: wheel[k].y driven through a curve (layout + wander + sway, sampled per
     # axle passage and track point as the field simulator does) gives the reference lane
     # run's friction and per-lane rail and wheel masses at every point, and its final
     # rail, to <= 1e-9 (the same calls in the same order: measured 0, bit-identical; the
     # tolerance leaves room for the FMU's own Hertz ellipse and factors, which equal the
-    # field simulator's to ~1e-16).
+    # field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
+    # applications; both put that product into the outer lane on its side
+    # (sim.lateral.application_shares), so the field simulator's ledger closes as the
+    # FMU's does and the two still agree.
     length = 100.0
     params = {"product": "FM-A", "dose": 2e-4, "apply_every": 1, "track_length": length,
               "lane_count": 36, "edge_share": edge}
     sc = FieldScenario(FMA, Applicator(2e-4, every=1), Traffic(4, Q=80e3, v=10.0, cx=0.05),
                        length)
-    band = _band(CURVE, sc, 4)
+    lay = {"curve": CURVE, "off": OFF}[layout]
+    band = _band(lay, sc, 4)
     assert np.ptp(band) > 0.02  # the band really crosses many 2 mm lanes
     prof, state, ledger = _drive_lanes(fmu_path, params, band, length=length)
-    ref = _quiet(simulate_lanes_reference, sc, Lanes(edge_share=edge, layout=CURVE),
+    ref = _quiet(simulate_lanes_reference, sc, Lanes(edge_share=edge, layout=lay),
                  keep="all")
+    if layout == "off":  # patches at x_0 off every lane (|y| - b >= 36 mm), passes 1 and 3
+        b = sc.geometry.semi_axes(80e3)[1]
+        assert (np.abs(band[:, 0]) - b >= 0.036).tolist() == [True, False, True, False]
+        assert ref.m_rail[0, 0, 35] == 2e-4  # pass 1's application on the outer lane
+        assert ref.ledger["closure_rel"] <= 1e-13  # (it was 0.5 before the rule)
     scale = 2e-4  # the band mass [kg]
     for k in range(4):
         np.testing.assert_allclose(prof[k]["out"][:, 0], ref.mu[k], rtol=1e-9, atol=0)
@@ -345,8 +362,8 @@ def test_lane_state_restores_into_an_instance_with_other_parameters(fmu_path):
 
 def test_an_application_before_a_patch_off_the_lanes_stays_on_the_outer_lane():
     # y = -50 mm with b = 5 mm misses all 36 lanes (-36 .. 36 mm): the wheel does not
-    # interact (mu_clean), and the application goes into lane 0 (the field simulator's
-    # step would drop it and its ledger would not close; docs/fmu.md, "Lanes")
+    # interact (mu_clean), and the application goes into lane 0, the outer lane on its
+    # side (sim.lateral.application_shares, the field simulator's rule; docs/fmu.md, "Lanes")
     m = RailCoSimulation(RailParameters(product="FM-A", dose=2e-4, lane_count=36), 1)
     u = np.zeros((len(INPUTS), 1))
     u[0], u[1], u[2], u[5], u[Y] = 80e3, 10.0, 0.02, -1.0, -0.05
