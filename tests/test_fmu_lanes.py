@@ -3,8 +3,10 @@ simulator's lane run; a hand-checked interaction; reduction, atomic step, state,
 
 import json
 import math
+import re
 import sys
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -525,3 +527,100 @@ def test_lane_steps_keep_the_exact_ledger(edge, seed, lanes, lifts):
         lhs = t["on_rail"] + t["on_wheels"] - t["start"]
         assert np.max(np.abs(lhs - (t["applied"] - t["consumed"] - t["carried_off"]))) \
             <= 1e-12 * m.applied
+
+
+# --- 8. a diagnosis's model.toml with [lanes] (model_file; torcreep field --model) ----------------
+
+def _model_toml(tmp_path, lanes: str, simulation: str = "") -> str:
+    f = tmp_path / "model.toml"
+    f.write_text('product = "FM-A"\n[simulation]\n' + simulation + "[lanes]\n" + lanes)
+    return str(f)
+
+
+def test_model_file_lanes_set_the_fmu_lanes(tmp_path):
+    # [lanes] as torcreep diagnose writes it (edge_share and the survey's widths): the lanes
+    # are the field simulator's, round(72 mm / 2 mm) = 36 (whatever lane_count says), and
+    # the model steps bit-identically to one given the same lane parameters directly
+    f = _model_toml(tmp_path, "head_width = 0.072\nlane_width = 0.002\nedge_share = 0.15\n")
+    via_file = RailParameters(product="FM-A", apply_every=1, model_file=f)
+    direct = RailParameters(product="FM-A", apply_every=1, lane_count=36, edge_share=0.15)
+    assert via_file.lane_parameters() == replace(via_file, lane_count=36, edge_share=0.15)
+    models = [RailCoSimulation(p, 4) for p in (via_file, direct)]
+    assert models[0].p == via_file  # the parameters themselves are not changed
+    u = np.zeros((len(INPUTS), 4))
+    u[0], u[1], u[2] = 80e3, 10.0, 0.03
+    for i in range(40):
+        u[5] = -1.0 - SPACING + 0.9 * i
+        u[Y] = 0.006 * np.sin(0.3 * i + np.arange(4))
+        assert [m.step(u) for m in models] == [[], []]
+        assert models[0].out == models[1].out
+    a, b = (json.dumps(m.get_state()) for m in models)
+    assert a == b and models[0]._lanes.n == 36 and models[0]._lanes.edge_share == 0.15
+    assert models[0].mass_on_track > 0
+    # lane_count in the table: those lanes (3 mm wide, edges -30 .. 30 mm)
+    f = _model_toml(tmp_path, "lane_count = 20\nlane_width = 0.003\n")
+    m = RailCoSimulation(RailParameters(model_file=f, lane_count=36), 1)
+    assert m._lanes.n == 20 and m._lanes.edges[[0, -1]].tolist() == pytest.approx([-0.03, 0.03])
+    assert m._lanes.edge_share == 0.0
+    # a model.toml without [lanes]: the lane parameters act (here: none)
+    plain = tmp_path / "plain.toml"
+    plain.write_text("[simulation]\nwander = 0.5\n")
+    assert RailCoSimulation(RailParameters(model_file=str(plain)), 1)._lanes is None
+
+
+def test_model_file_lanes_are_checked(tmp_path):
+    f = _model_toml(tmp_path, "edge_shar = 0.1\n")
+    with pytest.raises(ValueError, match=re.escape(f"{f} [lanes]: unknown key 'edge_shar'; "
+                                                   "known: lane_count, head_width, lane_width, "
+                                                   "edge_share")):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+    f = _model_toml(tmp_path, "edge_share = 1.5\n")
+    with pytest.raises(ValueError, match=re.escape(f"model_file {f} [lanes]: edge_share = 1.5 "
+                                                   "is outside the accepted range")):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+    f = _model_toml(tmp_path, "lane_count = 40\n")
+    with pytest.raises(ValueError, match=r"^lane_count x lane_width = 40 x 0.002 m = 0.08 m is "
+                       r"wider than head_width = 0.072 m"):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+    f = _model_toml(tmp_path, "lane_count = 2.5\n")
+    with pytest.raises(ValueError, match=r"lane_count = 2.5 is outside the accepted range: "
+                       r"whole number >= 1$"):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+
+
+def test_fmu_model_file_lanes_give_the_field_simulators_lane_run(fmu_path, tmp_path):
+    # Through fmpy: lanes and edge transfer only from model_file (lane_count, edge_share
+    # left at their defaults 0), driven through the curve, equal the reference lane run
+    # with Lanes(edge_share=0.15) to 1e-9 as the lane-parameter test above (measured 0)
+    f = _model_toml(tmp_path, "head_width = 0.072\nlane_width = 0.002\nedge_share = 0.15\n")
+    params = {"product": "FM-A", "dose": 2e-4, "apply_every": 1, "track_length": 100.0,
+              "model_file": f}
+    sc = FieldScenario(FMA, Applicator(2e-4, every=1), Traffic(4, Q=80e3, v=10.0, cx=0.05),
+                       100.0)
+    band = _band(CURVE, sc, 4)
+    prof, state, _ = _drive_lanes(fmu_path, params, band)
+    ref = _quiet(simulate_lanes_reference, sc, Lanes(edge_share=0.15, layout=CURVE), keep="all")
+    for k in range(4):
+        np.testing.assert_allclose(prof[k]["out"][:, 0], ref.mu[k], rtol=1e-9, atol=0)
+        assert np.max(np.abs(prof[k]["rail"] - ref.m_rail[k])) <= 1e-9 * 2e-4
+        assert np.max(np.abs(prof[k]["wheel"] - ref.m_wheel[k])) <= 1e-9 * 2e-4
+    assert np.max(np.abs(np.array(state["lanes"]["rail"]) - ref.rail_final)) <= 1e-9 * 2e-4
+
+
+def test_torcreep_field_model_applies_the_lanes(tmp_path, capsys):
+    # torcreep field --model: the [lanes] table runs the lane model with its edge share
+    # (over a layout's [lanes]); lane_count n becomes n lanes of lane_width
+    from torcreep.cli import main
+
+    f = _model_toml(tmp_path, "edge_share = 0.15\n", simulation="wander = 0.5\n")
+    base = ["field", "--passes", "4", "--length", "60", "--creepage", "0.05"]
+    assert _quiet(main, base + ["--model", f, "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert " x 36 lanes " in out and "edge share 0.15" in out
+    f = _model_toml(tmp_path, "lane_count = 20\nlane_width = 0.003\nedge_share = 0.1\n")
+    layout = tmp_path / "layout.toml"
+    layout.write_text("[track]\nwander = 0.002\n[lanes]\nedge_share = 0.3\nlane_width = 0.001\n")
+    assert _quiet(main, base + ["--layout", str(layout), "--model", f,
+                                "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert " x 20 lanes " in out and "edge share 0.1\n" in out

@@ -120,7 +120,8 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                    help="track layout with lanes (TOML: a [track] table, or its keys at the top "
                    "level: rail, wander, seed, [[segments]]); runs the lane model")
     g.add_argument("--model", metavar="MODEL.toml",
-                   help="apply the extensions a diagnosis found (its model.toml, [simulation])")
+                   help="apply the extensions a diagnosis found (its model.toml: [simulation], "
+                   "and [lanes], which runs the lane model)")
     g = p.add_argument_group("output")
     g.add_argument("--keep", type=lambda t: _csv_ints(t, "--keep"),
                    help="passes whose profiles are written and plotted, e.g. 1,10,100 or all "
@@ -171,10 +172,13 @@ def _overrides(args) -> tuple[dict, dict]:
         put("compare", "creepages", [t.strip() for t in args.compare_creepages.split(",")
                                      if t.strip()], "--compare-creepages")
     if args.model:
-        from torcreep.sim.extensions import read_model_file
+        from torcreep.sim.extensions import field_lanes, read_model_file, read_model_lanes
 
         ext = read_model_file(args.model)
         o["extensions"] = {k: v for k, v in vars(ext).items() if v is not None}
+        lanes = read_model_lanes(args.model)  # edge transfer: the lanes it was found on
+        if lanes:  # over the layout's [lanes] (the diagnosis's finding wins)
+            o["lanes"] = {**o.get("lanes", {}), **field_lanes(lanes)}
     return o, names
 
 

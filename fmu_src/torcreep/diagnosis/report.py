@@ -302,6 +302,11 @@ def write_report(exp, d: Diagnosis, out: Path) -> list:
             if a.form != "position":
                 continue
             if a.name == "edge_transfer":  # a [lanes] parameter of torcreep field --layout
+                from torcreep.diagnosis.field import survey_lanes
+
+                ln = survey_lanes(exp.meta, where=str(exp.path))  # the lanes it was found on
+                if ln is not None:
+                    lanes_table.update(head_width=ln.head_width, lane_width=ln.lane_width)
                 lanes_table["edge_share"] = a.params["edge_share"][0]
             else:
                 skipped.append(f"{a.name} (position): a registered position candidate, not "

@@ -85,8 +85,9 @@ _PARAM_META = {
                   "exp(-axle/ext_drift_axles)) (0 = none); mu_clean + ext_drift must stay "
                   "above mu_TOR and at most 2"),
     "ext_drift_axles": ("1", "extension clean_friction_drift: axles of the drift"),
-    "model_file": ("", "a diagnosis's model.toml ([simulation]); replaces the ext_* values "
-                   "when given"),
+    "model_file": ("", "a diagnosis's model.toml: when given, its [simulation] replaces the "
+                   "ext_* values and its [lanes] (if any) lane_count, head_width, lane_width, "
+                   "edge_share"),
     "shear_yield": ("Pa", "shear yield strength k of the surface in FI_surf (default 300 MPa, "
                     "an assumption)"),
     "lane_count": ("", "lanes across the rail head: 0 = none (the report's one-lane model, "

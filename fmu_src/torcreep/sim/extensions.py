@@ -15,6 +15,12 @@ section ``[extensions]`` or ``--model model.toml``) and the FMU (parameters
 
 Not carried: ``measurement_gain`` (it corrects the measurement, not the rail)
 and covariate effects (they need the covariate's value).
+
+Edge transfer (a position candidate) is carried in model.toml's ``[lanes]``
+table instead (``edge_share`` and the lanes it was found on, ``head_width``,
+``lane_width``; optionally ``lane_count``): :func:`read_model_lanes`, applied
+by ``torcreep field --model`` (the scenario's ``[lanes]``) and by the FMU's
+``model_file`` (its lane parameters).
 """
 
 from __future__ import annotations
@@ -25,8 +31,8 @@ from pathlib import Path
 
 from torcreep._validation import check_range, read_toml
 
-__all__ = ["Extensions", "EXTENSION_KEYS", "read_model_file", "simulation_table",
-           "apply_to_scenario"]
+__all__ = ["Extensions", "EXTENSION_KEYS", "read_model_file", "read_model_lanes",
+           "MODEL_LANE_KEYS", "field_lanes", "simulation_table", "apply_to_scenario"]
 
 EXTENSION_KEYS = ("mass_scale", "wander", "exp_pressure", "exp_creepage", "drift", "drift_cycles",
                   "polach_A", "polach_B")
@@ -95,6 +101,72 @@ def read_model_file(path) -> Extensions:
     p = Path(path)
     doc = read_toml(p, "model")
     return Extensions.from_dict(doc.get("simulation", {}), where=f"{p} [simulation]")
+
+
+#: Keys of model.toml's ``[lanes]`` table: the FMU's lane parameters of the same names
+MODEL_LANE_KEYS = ("lane_count", "head_width", "lane_width", "edge_share")
+
+
+def read_model_lanes(path) -> dict:
+    """The ``[lanes]`` table of a diagnosis's model.toml, checked; ``{}`` without one.
+
+    Parameters
+    ----------
+    path : path-like
+        The model.toml.
+
+    Returns
+    -------
+    dict
+        Some of ``lane_count`` [-] (a whole number >= 1), ``head_width`` [m],
+        ``lane_width`` [m], ``edge_share`` [-] (floats): what the table gives.
+        Their ranges are checked where they are used (the FMU's parameter
+        ranges, :class:`torcreep.sim.lateral.Lanes`).
+
+    Notes
+    -----
+    Written by ``torcreep diagnose`` when it accepts ``edge_transfer``
+    (:mod:`torcreep.diagnosis.report`): the fitted ``edge_share`` and the
+    survey's ``head_width`` and ``lane_width``. Without ``lane_count`` the
+    lanes are the field simulator's, round(head_width / lane_width) across the
+    head (:class:`torcreep.sim.lateral.Lanes`), as the diagnosis simulated them.
+    """
+    p = Path(path)
+    table = read_toml(p, "model").get("lanes", {})
+    where = f"{p} [lanes]"
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table")
+    out = {}
+    for k, v in table.items():
+        if k not in MODEL_LANE_KEYS:
+            raise ValueError(f"{where}: unknown key '{k}'; known: {', '.join(MODEL_LANE_KEYS)}")
+        if k == "lane_count":
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{where}: lane_count = {v!r} is outside the accepted range: "
+                                 "whole number >= 1")
+            out[k] = v
+        elif isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{where}: {k} = {v!r} is not a number")
+        else:
+            out[k] = float(v)
+    return out
+
+
+def field_lanes(table: dict) -> dict:
+    """model.toml's ``[lanes]`` (:func:`read_model_lanes`) as a scenario's ``[lanes]`` table.
+
+    The field simulator's lanes fill the head (:class:`torcreep.sim.lateral.Lanes`:
+    ``head_width``, ``lane_width``, ``edge_share``), so a ``lane_count`` n becomes
+    ``head_width`` = n x ``lane_width`` (the table's lane width, else the default
+    2 mm), the same lanes as the FMU's (centred, n of them). [m, -]
+    """
+    out = {k: v for k, v in table.items() if k != "lane_count"}
+    if "lane_count" in table:
+        from torcreep.physics.lanes import LANE_WIDTH
+
+        out["lane_width"] = w = table.get("lane_width", LANE_WIDTH)
+        out["head_width"] = table["lane_count"] * w
+    return out
 
 
 def apply_to_scenario(sc, ext: Extensions):

@@ -22,8 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from torcreep._validation import check_choice, check_range
-from torcreep.physics.lanes import (_G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction,
-                                    outer_lane)
+from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction, outer_lane
 from torcreep.physics.tor import TINY, _interaction
 from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
 

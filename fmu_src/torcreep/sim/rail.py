@@ -188,7 +188,9 @@ class RailParameters:
     ext_drift_axles : float
         Axles over which the clean friction drifts. [-]
     model_file : str
-        A diagnosis's model.toml; when given it replaces the ext_* values.
+        A diagnosis's model.toml; when given, its ``[simulation]`` table replaces
+        the ext_* values and its ``[lanes]`` table, if any, the lane parameters
+        (:meth:`lane_parameters`).
     shear_yield : float
         Shear yield strength k of FI_surf (default 300 MPa, an assumption:
         torcreep.physics.damage.SHEAR_YIELD). [Pa]
@@ -254,6 +256,34 @@ class RailParameters:
         return Extensions(mass_scale=self.ext_mass_scale, wander=self.ext_wander,
                           exp_pressure=exps[0], exp_creepage=exps[1], drift=self.ext_drift,
                           drift_cycles=self.ext_drift_axles)
+
+    def lane_parameters(self) -> RailParameters:
+        """These parameters with the lanes of ``model_file``'s ``[lanes]`` table, if it has one.
+
+        The table's keys (``lane_count``, ``head_width`` [m], ``lane_width`` [m],
+        ``edge_share`` [-]; :func:`torcreep.sim.extensions.read_model_lanes`)
+        replace the parameters of the same names; without ``lane_count`` in
+        it the lanes are the field simulator's, round(head_width / lane_width)
+        across the head (the diagnosis's lanes; 36 with the default widths),
+        whatever the ``lane_count`` parameter. Without ``model_file`` or without
+        a ``[lanes]`` table in it: these parameters themselves.
+        """
+        if not self.model_file:
+            return self
+        from torcreep.sim.extensions import read_model_lanes
+
+        table = read_model_lanes(self.model_file)
+        if not table:
+            return self
+        q = replace(self, **table)
+        try:
+            check_parameters(q)
+            if "lane_count" not in table:  # the field simulator's lanes (sim.lateral.Lanes)
+                q = replace(q, lane_count=lane_edges(q.head_width, q.lane_width).size - 1)
+                check_parameters(q)
+        except ValueError as exc:
+            raise ValueError(f"model_file {self.model_file} [lanes]: {exc}") from None
+        return q
 
     @classmethod
     def names(cls) -> list[str]:
@@ -857,8 +887,9 @@ class RailCoSimulation:
 
     # --- lanes (lane_count >= 1; docs/fmu.md "Lanes") -------------------------------------
     def _lane_state(self):
-        """The lane state of these parameters, None without lanes; checks the lane rules."""
-        p = self.p
+        """The lane state of these parameters (``model_file``'s ``[lanes]`` applied), None
+        without lanes; checks the lane rules."""
+        p = self.p.lane_parameters()
         if p.lane_count == 0:
             return None
         width = p.lane_count * p.lane_width
