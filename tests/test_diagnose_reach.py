@@ -180,6 +180,13 @@ def test_report_and_model_file_of_an_edge_transfer_diagnosis(curve_survey, tmp_p
     # edge transfer is carried as the [lanes] parameter of torcreep field --layout
     assert model["lanes"]["edge_share"] == pytest.approx(d.accepted[0].params["edge_share"][0])
     assert "edge_share" not in model["simulation"]
+    # with the lanes it was fitted on (the survey's: the defaults, 72 mm head, 2 mm lanes),
+    # which the FMU's model_file applies: 36 lanes with that edge share
+    assert model["lanes"]["head_width"] == 0.072 and model["lanes"]["lane_width"] == 0.002
+    from torcreep.sim.rail import RailParameters
+
+    lp = RailParameters(model_file=str(tmp_path / "out" / "model.toml")).lane_parameters()
+    assert lp.lane_count == 36 and lp.edge_share == model["lanes"]["edge_share"]
 
 
 def test_no_false_positive_on_tangent_track_without_edge_effect(tmp_path):
