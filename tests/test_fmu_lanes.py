@@ -98,9 +98,11 @@ def _drive_lanes(fmu_path, params, band, v=10.0, cx=0.05, dt=0.05, length=100.0,
 
 # --- 1. the field simulator's lane run --------------------------------------------------------
 
-@pytest.mark.parametrize("layout", ["curve", "off"])
-@pytest.mark.parametrize("edge", [0.0, 0.15])
-def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge, layout):
+@pytest.mark.parametrize("layout, edge, drift", [("curve", 0.0, 0.0), ("curve", 0.15, 0.0),
+                                                  ("off", 0.0, 0.0), ("off", 0.15, 0.0),
+                                                  ("curve", 0.15, 0.1), ("off", 0.0, -0.1)])
+def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge, layout,
+                                                                        drift):
     # Issue 10: wheel[k].y driven through a curve (layout + wander + sway, sampled per
     # axle passage and track point as the field simulator does) gives the reference lane
     # run's friction and per-lane rail and wheel masses at every point, and its final
@@ -109,12 +111,17 @@ def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path
     # field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
     # applications; both put that product into the outer lane on its side
     # (sim.lateral.application_shares), so the field simulator's ledger closes as the
-    # FMU's does and the two still agree.
+    # FMU's does and the two still agree. drift: the clean_friction_drift extension over 3
+    # axles (FMU ext_drift, axle k = pass k; field mu_clean_drift over the pass count):
+    # both apply it to the lanes' friction (review H1; the field lanes ignored it before).
     length = 100.0
     params = {"product": "FM-A", "dose": 2e-4, "apply_every": 1, "track_length": length,
               "lane_count": 36, "edge_share": edge}
     sc = FieldScenario(FMA, Applicator(2e-4, every=1), Traffic(4, Q=80e3, v=10.0, cx=0.05),
                        length)
+    if drift:
+        params |= {"ext_drift": drift, "ext_drift_axles": 3.0}
+        sc = replace(sc, mu_clean_drift=(drift, 3.0))
     lay = {"curve": CURVE, "off": OFF}[layout]
     band = _band(lay, sc, 4)
     assert np.ptp(band) > 0.02  # the band really crosses many 2 mm lanes

@@ -270,3 +270,37 @@ def test_band_leaving_the_lanes_at_the_applicator_keeps_the_ledger_and_engines_e
         assert np.max(np.abs(r.rail_final - ref.rail_final)) <= 1e-12 * 2e-4, name
         assert np.allclose(r.summary["mu_mean"], ref.summary["mu_mean"], rtol=0, atol=1e-12)
         assert r.lane_interactions == ref.lane_interactions, name
+
+
+# --- clean_friction_drift with lanes (review H1) ----------------------------------------
+
+def test_drift_with_lanes_at_a_fixed_position_equals_the_one_lane_drift():
+    # clean_friction_drift (mu_clean -> mu_clean + 0.1 over 10 passes) with every product
+    # lane covered at a fixed position (y = 0): the lane engines apply the drift as the
+    # one-lane simulator does (Eq. 8 affine in mu_clean), so friction, summaries and the
+    # damage columns equal simulate_field's with the same drift to round-off (1e-12;
+    # before the fix the lane engines returned the undrifted friction, ~0.05 apart)
+    from dataclasses import replace
+
+    from torcreep.sim.damage import damage_summary
+
+    sc = replace(scenario(P=30, length=100.0), mu_clean_drift=(0.1, 10.0))
+    ref = quiet(simulate_field, sc, keep="all", engine="diagonal")
+    plain = quiet(simulate_field, replace(sc, mu_clean_drift=None), keep="all",
+                  engine="diagonal")
+    assert np.max(np.abs(ref.mu - plain.mu)) > 0.01  # the drift really acts
+    dref = quiet(damage_summary, sc, ref)
+    sims = [functools.partial(simulate_lanes, engine="numpy"), simulate_lanes_reference]
+    if importlib.util.find_spec("numba"):
+        sims.append(functools.partial(simulate_lanes, engine="compiled"))
+    for sim in sims:
+        res = quiet(sim, sc, Lanes(), keep="all")
+        assert np.max(np.abs(res.mu - ref.mu)) <= 1e-12
+        for key in ("mu_mean", "mu_end"):
+            assert np.max(np.abs(res.summary[key] - ref.summary[key])) <= 1e-12
+        assert np.max(np.abs(res.m_rail.sum(-1) - ref.m_rail)) <= 1e-12 * 2e-4
+        d = quiet(damage_summary, sc, res)
+        for key in ("tgamma_mean", "tgamma_max"):  # [N], values ~1e3: 1e-12 relative
+            np.testing.assert_allclose(d[key], dref[key], rtol=1e-12, atol=0)
+        for key in ("fi_surf_mean", "fi_surf_max"):
+            np.testing.assert_allclose(d[key], dref[key], rtol=0, atol=1e-12)

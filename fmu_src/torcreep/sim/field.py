@@ -335,7 +335,15 @@ def _clean_adhesion(sc: FieldScenario, mu_clean, passes=None, engine: str = "aut
 
 
 def _apply_drift(sc: FieldScenario, pre, kept, out, summary) -> None:
-    """clean_friction_drift on the results: the masses do not depend on friction (Eq. 8 linear)."""
+    """clean_friction_drift on the results: the masses do not depend on friction (Eq. 8 linear).
+
+    Used by every field engine, one-lane and lane (:mod:`torcreep.sim.lateral`):
+    rescales ``out["mu"]`` (shape (len(kept), n_points)), ``out["adhesion"]``
+    where present, and the summaries' ``mu_mean``, ``mu_min``, ``mu_end``
+    where present. With lanes the contact friction is the load-weighted mean
+    of the lanes' Eq. 8 frictions (shares summing to 1), so the same affine
+    rescaling holds for it.
+    """
     drift, cycles = sc.mu_clean_drift
     mu0, mu_tor = sc.polach.mu0, sc.product.mu_TOR
     P = sc.traffic.n_passes
@@ -343,11 +351,13 @@ def _apply_drift(sc: FieldScenario, pre, kept, out, summary) -> None:
     rows = np.array(kept, dtype=np.int64) - 1
     if rows.size:
         out["mu"] = rescale_friction(out["mu"], mu0, mu_c[rows, None], mu_tor)
-        out["adhesion"] = (_clean_adhesion(sc, mu_c[rows], rows)[:, None] * out["mu"]
-                           / mu_c[rows, None])
+        if "adhesion" in out:
+            out["adhesion"] = (_clean_adhesion(sc, mu_c[rows], rows)[:, None] * out["mu"]
+                               / mu_c[rows, None])
     if summary is not None:
         for key in ("mu_mean", "mu_min", "mu_end"):
-            summary[key] = rescale_friction(summary[key], mu0, mu_c, mu_tor)
+            if key in summary:
+                summary[key] = rescale_friction(summary[key], mu0, mu_c, mu_tor)
 
 
 def _keep_list(keep, n_passes):

@@ -24,7 +24,7 @@ import numpy as np
 from torcreep._validation import check_choice, check_range
 from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction, outer_lane
 from torcreep.physics.tor import TINY, _interaction
-from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
+from torcreep.sim.field import FieldScenario, _apply_drift, _keep_list, _ledger, _prepare
 
 __all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
            "simulate_lanes_reference", "KINDS", "WANDER_KINDS"]
@@ -354,7 +354,10 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     x_0 by pass j's load shares there (the first wheel spreads the band), or
     into the outer lane on its side if that patch covers no lane
     (:func:`application_shares`); every wheel arrives clean. Obviously
-    correct and slow.
+    correct and slow. A ``clean_friction_drift`` (``sc.mu_clean_drift``) is
+    applied to the frictions afterwards, as by the one-lane simulator
+    (:func:`torcreep.sim.field._apply_drift`; Eq. 8 is affine in the clean
+    friction at a given mass, lane by lane).
     """
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -398,6 +401,8 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
         summ["mu_mean"][j], summ["mu_end"][j] = np.mean(mus), mus[-1]
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
                       **out)
@@ -513,6 +518,8 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
             out["m_wheel"][kk, idx + i_lo] = w[idx]
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
                       **out)
@@ -544,6 +551,8 @@ def _simulate_lanes_compiled(sc, lanes, keep):
                       np.zeros(nl))
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      float(acc[0]), float(acc[2]))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger,
                       lane_interactions=int(count), **out)
