@@ -451,6 +451,11 @@ def test_lane_parameters_are_checked():
         RailCoSimulation(RailParameters(lane_count=1001), 1)
     with pytest.raises(ValueError, match=r"^edge_share = 1.5 is outside the accepted range"):
         RailCoSimulation(RailParameters(edge_share=1.5), 1)
+    # edge_share acts only with lanes: refused, not ignored, without them (review M3)
+    with pytest.raises(ValueError, match=r"^edge_share = 0.3 acts only with lanes: "
+                       r"lane_count >= 1 \(accepted with lane_count = 0: 0\)$"):
+        RailCoSimulation(RailParameters(edge_share=0.3), 4)
+    RailCoSimulation(RailParameters(edge_share=0.0), 4)
     RailCoSimulation(RailParameters(lane_count=36), 1)  # 36 x 2 mm = 72 mm: fits exactly
     m = RailCoSimulation(RailParameters(lane_count=1), 1)
     assert m._lanes.n == 1 and m._lanes.edges.tolist() == [-1e-3, 1e-3]

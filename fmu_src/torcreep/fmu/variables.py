@@ -96,7 +96,8 @@ _PARAM_META = {
     "head_width": ("m", "rail head width the lanes must fit on (default 72 mm, 60E1)"),
     "lane_width": ("m", "width of one lane (default 2 mm)"),
     "edge_share": ("1", "share of the product entering each covered lane squeezed to the "
-                   "band's edges onto the wheel (0 = the report's model)"),
+                   "band's edges onto the wheel (0 = the report's model; > 0 needs "
+                   "lane_count >= 1)"),
 }
 # the host's semi-axes: 0 keeps the FMU's Hertz ellipse, else 1e-6 to 1 m (sim.rail.SEMI_AXIS_RANGE)
 _INPUT_BOUNDS = INPUT_RANGES

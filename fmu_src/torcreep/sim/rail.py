@@ -891,6 +891,9 @@ class RailCoSimulation:
         without lanes; checks the lane rules."""
         p = self.p.lane_parameters()
         if p.lane_count == 0:
+            if p.edge_share > 0.0:  # it would be ignored silently (review M3)
+                raise ValueError(f"edge_share = {p.edge_share!r} acts only with lanes: "
+                                 "lane_count >= 1 (accepted with lane_count = 0: 0)")
             return None
         width = p.lane_count * p.lane_width
         if width > p.head_width * (1.0 + 1e-9):
