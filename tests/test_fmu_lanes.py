@@ -591,9 +591,14 @@ def test_model_file_lanes_are_checked(tmp_path):
                                                    "is outside the accepted range")):
         RailCoSimulation(RailParameters(model_file=f), 1)
     f = _model_toml(tmp_path, "lane_count = 40\n")
-    with pytest.raises(ValueError, match=r"^lane_count x lane_width = 40 x 0.002 m = 0.08 m is "
-                       r"wider than head_width = 0.072 m"):
+    with pytest.raises(ValueError, match=re.escape(f"{f} [lanes]: lane_count x lane_width = 40 "
+                                                   "x 0.002 m = 0.08 m is wider than head_width "
+                                                   "= 0.072 m")):
         RailCoSimulation(RailParameters(model_file=f), 1)
+    # the FMU's own widths are what the table's missing ones default to: 40 x 2 mm fit on
+    # a 100 mm head
+    m = RailCoSimulation(RailParameters(model_file=f, head_width=0.1), 1)
+    assert m._lanes.n == 40
     f = _model_toml(tmp_path, "lane_count = 2.5\n")
     with pytest.raises(ValueError, match=r"lane_count = 2.5 is outside the accepted range: "
                        r"whole number >= 1$"):
@@ -636,3 +641,24 @@ def test_torcreep_field_model_applies_the_lanes(tmp_path, capsys):
                                 "--out", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
     assert " x 20 lanes " in out and "edge share 0.1\n" in out
+
+
+@pytest.mark.parametrize("lanes", ["lane_count = 50\nlane_width = 0.002\nhead_width = 0.072\n",
+                                   "lane_count = 40\n"], ids=["50x2mm-on-72mm", "40-defaults"])
+def test_field_and_fmu_refuse_the_same_model_file_lanes(tmp_path, capsys, lanes):
+    # review M4: 50 lanes of 2 mm (100 mm) do not fit on a 72 mm head; the FMU refused the
+    # file, torcreep field --model ran 50 lanes on a 100 mm head. Now both refuse it with
+    # the message naming lane_count, lane_width and head_width (one rule,
+    # physics.lanes.check_lanes_fit, applied by sim.extensions.read_model_lanes).
+    from torcreep.cli import main
+
+    f = _model_toml(tmp_path, lanes)
+    n = 50 if "50" in lanes else 40
+    msg = f"{f} [lanes]: lane_count x lane_width = {n} x 0.002 m = {n * 0.002:g} m is wider " \
+          "than head_width = 0.072 m"
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+    assert _quiet(main, ["field", "--passes", "2", "--length", "20", "--model", f,
+                         "--out", str(tmp_path / "out")]) == 1
+    assert msg in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

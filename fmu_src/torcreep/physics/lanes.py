@@ -18,7 +18,7 @@ import numpy as np
 from torcreep._validation import check_range
 from torcreep.physics.tor import _interaction
 
-__all__ = ["lane_edges", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
+__all__ = ["lane_edges", "check_lanes_fit", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
            "lane_interaction", "outer_lane", "LANE_WIDTH", "HEAD_WIDTH"]
 
 #: Default lane width: 2 mm, about a fifth of the patch width 2b = 10 mm at 80 kN
@@ -47,6 +47,34 @@ def lane_edges(head_width=HEAD_WIDTH, lane_width=LANE_WIDTH):
     check_range("lane_width", lane_width, 0.0, head_width, lo_open=True, unit="m")
     n = max(1, int(round(head_width / lane_width)))
     return (np.arange(n + 1) - n / 2.0) * lane_width
+
+
+def check_lanes_fit(lane_count, lane_width, head_width) -> None:
+    """Raise ValueError unless ``lane_count`` lanes of ``lane_width`` fit on the head.
+
+    Parameters
+    ----------
+    lane_count : int
+        Number of lanes. [-]
+    lane_width : float
+        Width of one lane. [m]
+    head_width : float
+        Rail head width the lanes must fit on. [m]
+
+    Notes
+    -----
+    The cross-parameter rule n x lane_width <= head_width (relative slack
+    1e-9 for decimal widths, 36 x 0.002 = 0.072), the one rule of the FMU's
+    lanes (:mod:`torcreep.sim.rail`) and of a model.toml's ``[lanes]``
+    (:func:`torcreep.sim.extensions.read_model_lanes`), so that the FMU and
+    ``torcreep field --model`` accept and refuse the same file. The message
+    names the three parameters.
+    """
+    width = lane_count * lane_width
+    if width > head_width * (1.0 + 1e-9):
+        raise ValueError(f"lane_count x lane_width = {lane_count} x {lane_width!r} m = "
+                         f"{width:g} m is wider than head_width = {head_width!r} m "
+                         "(accepted: lanes that fit on the rail head)")
 
 
 def lane_centres(edges):

@@ -107,13 +107,17 @@ def read_model_file(path) -> Extensions:
 MODEL_LANE_KEYS = ("lane_count", "head_width", "lane_width", "edge_share")
 
 
-def read_model_lanes(path) -> dict:
+def read_model_lanes(path, head_width=None, lane_width=None) -> dict:
     """The ``[lanes]`` table of a diagnosis's model.toml, checked; ``{}`` without one.
 
     Parameters
     ----------
     path : path-like
         The model.toml.
+    head_width, lane_width : float, optional
+        The widths the table's missing ones default to in the fit check
+        (default the field simulator's, 72 mm and 2 mm; the FMU passes its
+        parameters). [m]
 
     Returns
     -------
@@ -121,7 +125,10 @@ def read_model_lanes(path) -> dict:
         Some of ``lane_count`` [-] (a whole number >= 1), ``head_width`` [m],
         ``lane_width`` [m], ``edge_share`` [-] (floats): what the table gives.
         Their ranges are checked where they are used (the FMU's parameter
-        ranges, :class:`torcreep.sim.lateral.Lanes`).
+        ranges, :class:`torcreep.sim.lateral.Lanes`); a ``lane_count`` is
+        checked here to fit on the head, n x lane_width <= head_width
+        (:func:`torcreep.physics.lanes.check_lanes_fit`, the FMU's rule), so
+        the FMU and ``torcreep field --model`` accept and refuse the same file.
 
     Notes
     -----
@@ -149,6 +156,16 @@ def read_model_lanes(path) -> dict:
             raise ValueError(f"{where}: {k} = {v!r} is not a number")
         else:
             out[k] = float(v)
+    if "lane_count" in out:
+        from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, check_lanes_fit
+
+        h = out.get("head_width", HEAD_WIDTH if head_width is None else head_width)
+        w = out.get("lane_width", LANE_WIDTH if lane_width is None else lane_width)
+        if h > 0.0 and w > 0.0:  # other values: refused by the range checks where used
+            try:
+                check_lanes_fit(out["lane_count"], w, h)
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
     return out
 
 

@@ -28,7 +28,7 @@ from torcreep.defaults import DEFAULTS
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.damage import SHEAR_YIELD
-from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
+from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, check_lanes_fit, lane_edges, lane_interaction
 from torcreep.physics.polach import (
     PolachParameters,
     polach_contact_terms,
@@ -272,7 +272,8 @@ class RailParameters:
             return self
         from torcreep.sim.extensions import read_model_lanes
 
-        table = read_model_lanes(self.model_file)
+        table = read_model_lanes(self.model_file, head_width=self.head_width,
+                                 lane_width=self.lane_width)
         if not table:
             return self
         q = replace(self, **table)
@@ -895,11 +896,7 @@ class RailCoSimulation:
                 raise ValueError(f"edge_share = {p.edge_share!r} acts only with lanes: "
                                  "lane_count >= 1 (accepted with lane_count = 0: 0)")
             return None
-        width = p.lane_count * p.lane_width
-        if width > p.head_width * (1.0 + 1e-9):
-            raise ValueError(f"lane_count x lane_width = {p.lane_count} x {p.lane_width!r} m = "
-                             f"{width:g} m is wider than head_width = {p.head_width!r} m "
-                             "(accepted: lanes that fit on the rail head)")
+        check_lanes_fit(p.lane_count, p.lane_width, p.head_width)
         if self.n_points * p.lane_count > 10**8:
             raise ValueError(f"lane_count = {p.lane_count} on {self.n_points} track points "
                              f"holds {self.n_points * p.lane_count:.3g} lane masses (accepted: "
