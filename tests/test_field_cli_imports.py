@@ -2,15 +2,18 @@
 
 
 def test_the_field_command_imports_no_scipy_linalg(tmp_path):
-    # numba's BLAS probe would import scipy.linalg (0.2 s); the command needs none of it
+    # numba's BLAS probe would import scipy.linalg (0.2 s); the command needs none of it,
+    # nor pint, nor pyplot (its figures, the damage one too, are drawn without it: review M5)
     import subprocess
     import sys
 
     code = ("import sys; from torcreep.cli import main; "
             f"main(['field', '--passes', '3', '--length', '30', '--out', {str(tmp_path / 'o')!r}]); "
-            "print('scipy.linalg' in sys.modules, 'pint' in sys.modules)")
+            "print('scipy.linalg' in sys.modules, 'pint' in sys.modules, "
+            "'matplotlib.pyplot' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "False False"
+    assert out.stdout.strip().splitlines()[-1] == "False False False"
+    assert (tmp_path / "o" / "damage.png").exists()  # the damage figure was drawn
 
 
 def test_numba_still_compiles_an_inner_product_after_the_scipy_free_import():

@@ -13,13 +13,13 @@ def drawn(monkeypatch):
     import matplotlib.pyplot as plt
 
     kept = []
-    real = figures._finish
+    real = figures.finish
 
     def keep(fig, path, caption=""):
         kept.append((fig, path, caption))
         return path
 
-    monkeypatch.setattr(figures, "_finish", keep)
+    monkeypatch.setattr(figures, "finish", keep)
     yield kept
     for fig, *_ in kept:
         plt.close(fig)

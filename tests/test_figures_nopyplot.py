@@ -5,18 +5,22 @@ import numpy as np
 import torcreep.viz.figures as figures
 
 
-def test_a_pyplot_figure_given_to_finish_is_closed(tmp_path):
-    import matplotlib
+def test_the_lane_figures_need_no_pyplot(tmp_path):
+    # review M5: viz.lanes imported pyplot and set the Agg backend at import (every
+    # torcreep field run); now its figures are figures.figure's, without pyplot
+    import subprocess
+    import sys
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    before = len(plt.get_fignums())
-    fig, ax = plt.subplots()
-    ax.plot([0, 1], [0, 1])
-    figures._finish(fig, tmp_path / "a.png", caption="a caption")
-    assert len(plt.get_fignums()) == before  # viz.lanes hands its pyplot figures to _finish
-    assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
+    code = ("import sys, numpy as np; import matplotlib; backend = matplotlib.rcParams._get("
+            "'backend'); from torcreep.viz.lanes import plot_damage; x = np.linspace(0, 10, 5); "
+            f"plot_damage(x, [('a', x, x / 10)], (1.0, 0.5), {str(tmp_path / 'd.png')!r}, 't'); "
+            f"plot_damage(x, [('a', x, x / 10)], (1.0, 0.5), {str(tmp_path / 'e.svg')!r}, 't', "
+            "caption='c'); print('matplotlib.pyplot' in sys.modules, "
+            "matplotlib.rcParams._get('backend') == backend)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False True"
+    assert (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+    assert b"<svg" in (tmp_path / "e.svg").read_bytes()[:500]
 
 
 def test_module_figures_are_not_held_by_pyplot(tmp_path):

@@ -9,13 +9,11 @@ of a legend entry each. PNG at 200 dpi; SVG or PDF by the file's suffix.
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 from matplotlib.figure import Figure
 
 __all__ = ["plot_track", "plot_passes", "plot_curves", "plot_fmu_run", "DPI", "MAX_LEGEND_LINES",
-           "coinciding"]
+           "coinciding", "figure", "finish"]
 
 #: resolution of PNG figures [dots per inch]
 DPI = 200
@@ -26,24 +24,28 @@ COINCIDE_ATOL = 5e-4
 _STYLES = ("-", "--", ":", "-.")
 
 
-def _figure(nrows: int = 1, ncols: int = 1, **kw):
+def figure(nrows: int = 1, ncols: int = 1, **kw):
     """A figure and its axes without pyplot: no backend machinery, nothing to close.
 
-    ``savefig`` picks the Agg, SVG or PDF canvas by the file's suffix.
+    ``figsize`` [in] is required; the other keywords go to ``Figure.subplots``.
+    ``savefig`` picks the Agg, SVG or PDF canvas by the file's suffix. Used by
+    this module and :mod:`torcreep.viz.lanes` (the figures of ``torcreep
+    field``), so that drawing them neither imports pyplot nor sets a backend.
     """
     fig = Figure(figsize=kw.pop("figsize"))
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def _finish(fig, path, caption: str = ""):
+def finish(fig, path, caption: str = ""):
+    """Add the caption line under the plot, lay the figure out and save it at :data:`DPI`.
+
+    ``fig`` is a :func:`figure` (not held by pyplot: nothing to close). Returns ``path``.
+    """
     if caption:
         fig.text(0.5, 0.008, caption, ha="center", va="bottom", fontsize="small", color="0.25",
                  wrap=True)
     _tight_layout(fig, rect=(0, 0.045 if caption else 0, 1, 1))
     fig.savefig(path, dpi=DPI)
-    pyplot = sys.modules.get("matplotlib.pyplot")  # a caller's pyplot figure is closed here
-    if pyplot is not None:
-        pyplot.close(fig)  # nothing for the figures of this module (pyplot does not hold them)
     return path
 
 
@@ -116,7 +118,7 @@ def plot_track(result, path, row: int = -1, mu_clean: float | None = None, title
                caption: str = ""):
     """Figure 47: a) product mass on wheel and rail, b) friction along the track, one pass."""
     p = result.kept_passes[row]
-    fig, (ax1, ax2) = _figure(2, 1, figsize=(7.5, 6.4), sharex=True)
+    fig, (ax1, ax2) = figure(2, 1, figsize=(7.5, 6.4), sharex=True)
     ax1.plot(result.x, result.m_wheel[row] * 1e3, label="wheel", color="tab:red")
     ax1.plot(result.x, result.m_rail[row] * 1e3, label="rail", color="tab:blue")
     ax1.set_ylabel("TOR product mass [g]")
@@ -132,7 +134,7 @@ def plot_track(result, path, row: int = -1, mu_clean: float | None = None, title
     ax2.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _finish(fig, path, caption)
+    return finish(fig, path, caption)
 
 
 def plot_passes(result, path, title: str = "", mu_clean: float | None = None, caption: str = ""):
@@ -141,7 +143,7 @@ def plot_passes(result, path, title: str = "", mu_clean: float | None = None, ca
     Up to :data:`MAX_LEGEND_LINES` passes get a legend entry each; more are
     drawn as one line collection coloured by pass number, with a colour bar.
     """
-    fig, ax = _figure(figsize=(7.5, 4.6))
+    fig, ax = figure(figsize=(7.5, 4.6))
     passes = list(result.kept_passes)
     mu = np.asarray(result.mu)
     x = np.asarray(result.x)
@@ -173,12 +175,12 @@ def plot_passes(result, path, title: str = "", mu_clean: float | None = None, ca
     ax.set_ylabel("coefficient of friction [-]")
     ax.set_title(title or "friction along the track")
     ax.grid(alpha=0.3)
-    return _finish(fig, path, caption)
+    return finish(fig, path, caption)
 
 
 def plot_curves(curves, path, title: str, mu_clean: float | None = None, caption: str = ""):
     """Figures 48, 51, 52: friction along the track, one line per (label, x, mu)."""
-    fig, ax = _figure(figsize=(7.5, 4.6))
+    fig, ax = figure(figsize=(7.5, 4.6))
     _plot_lines(ax, list(curves))
     _clean_line(ax, mu_clean)
     ax.set_xlabel("distance from applicator [m]")
@@ -186,13 +188,13 @@ def plot_curves(curves, path, title: str, mu_clean: float | None = None, caption
     ax.set_title(title)
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
-    return _finish(fig, path, caption)
+    return finish(fig, path, caption)
 
 
 def plot_fmu_run(res, path, title: str = "", caption: str = ""):
     """Friction, creep force and product masses of wheel 1 against time (an FMU run)."""
     t = res["time"]
-    fig, (ax1, ax2, ax3) = _figure(3, 1, figsize=(7.5, 7.0), sharex=True)
+    fig, (ax1, ax2, ax3) = figure(3, 1, figsize=(7.5, 7.0), sharex=True)
     ax1.plot(t, res["wheel[1].mu"], color="k")
     ax1.set_ylabel("mu [-]")
     ax2.plot(t, res["wheel[1].Fx"] / 1e3, color="tab:purple")
@@ -206,4 +208,4 @@ def plot_fmu_run(res, path, title: str = "", caption: str = ""):
         ax.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _finish(fig, path, caption)
+    return finish(fig, path, caption)

@@ -1,14 +1,15 @@
-"""Figures of the lane model: friction over distance and lateral position. matplotlib, Agg."""
+"""Figures of the lane model: friction over distance and lateral position.
+
+matplotlib without pyplot (:func:`torcreep.viz.figures.figure`): importing this
+module neither imports pyplot nor sets a backend.
+"""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from torcreep.physics.tor import tor_friction_coefficient  # noqa: E402
+from torcreep.physics.tor import tor_friction_coefficient
+from torcreep.viz import figures
 
 __all__ = ["lane_friction_map", "plot_lane_map", "plot_damage"]
 
@@ -44,7 +45,7 @@ def lane_friction_map(rail, lane_width, b, product, mu_clean):
 def plot_lane_map(result, path, title, product, mu_clean, lane_width, b):
     """Heat map of :func:`lane_friction_map` after the last pass, with the kept passes' band."""
     mu = lane_friction_map(result.rail_final, lane_width, b, product, mu_clean)
-    fig, ax = plt.subplots(figsize=(8.0, 4.2))
+    fig, ax = figures.figure(figsize=(8.0, 4.2))
     y = result.y * 1e3
     im = ax.pcolormesh(result.x, y, mu.T, shading="nearest", cmap="viridis_r",
                        vmin=product.mu_TOR, vmax=mu_clean)
@@ -56,7 +57,6 @@ def plot_lane_map(result, path, title, product, mu_clean, lane_width, b):
     ax.legend(fontsize="small", loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -66,7 +66,7 @@ def plot_damage(x, curves, clean, path, title, caption: str = ""):
     ``caption``: a line under the plot (as the report-style figures,
     :mod:`torcreep.viz.figures`, 200 dpi); without it 110 dpi.
     """
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    fig, (ax1, ax2) = figures.figure(2, 1, figsize=(7.5, 6.0), sharex=True)
     for label, tg, fi in curves:
         ax1.plot(x, tg, label=label)
         ax2.plot(x, fi, label=label)
@@ -82,10 +82,7 @@ def plot_damage(x, curves, clean, path, title, caption: str = ""):
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
     if caption:
-        from torcreep.viz.figures import _finish
-
-        return _finish(fig, path, caption)
+        return figures.finish(fig, path, caption)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
