@@ -85,5 +85,5 @@ def test_field_cli_with_layout_file(tmp_path, capsys):
 
 def test_unknown_lanes_key_is_rejected():
     with pytest.raises(ValueError, match=r"^scenario: unknown key 'lanes.width'; known: "
-                       r"edge_share, head_width, lane_width$"):
+                       r"head_width, lane_width, edge_share$"):
         torcreep.studies.scenario.study_from_dict({"lanes": {"width": 1.0}})

@@ -582,7 +582,7 @@ def test_model_file_lanes_set_the_fmu_lanes(tmp_path):
 
 def test_model_file_lanes_are_checked(tmp_path):
     f = _model_toml(tmp_path, "edge_shar = 0.1\n")
-    with pytest.raises(ValueError, match=re.escape(f"{f} [lanes]: unknown key 'edge_shar'; "
+    with pytest.raises(ValueError, match=re.escape(f"{f}: unknown key 'lanes.edge_shar'; "
                                                    "known: lane_count, head_width, lane_width, "
                                                    "edge_share")):
         RailCoSimulation(RailParameters(model_file=f), 1)

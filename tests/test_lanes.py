@@ -304,3 +304,48 @@ def test_drift_with_lanes_at_a_fixed_position_equals_the_one_lane_drift():
             np.testing.assert_allclose(d[key], dref[key], rtol=1e-12, atol=0)
         for key in ("fi_surf_mean", "fi_surf_max"):
             np.testing.assert_allclose(d[key], dref[key], rtol=0, atol=1e-12)
+
+
+# --- one parser for [lanes] tables (review L2) -------------------------------------------
+
+@pytest.mark.parametrize("table, message", [
+    ({"edge_shar": 0.1}, "{w}: unknown key 'lanes.edge_shar'; known: {keys}"),
+    ({"edge_share": "x"}, "{w}: lanes.edge_share = 'x' is not a number"),
+    ({"edge_share": True}, "{w}: lanes.edge_share = True is not a number"),
+])
+def test_every_lanes_table_reader_gives_the_same_messages(tmp_path, table, message):
+    # a scenario's [lanes], a survey's meta and a model.toml's [lanes] are parsed by one
+    # function (sim.lateral.lane_table): the same messages, naming the source and the key
+    # (before: three parsers, keys listed in different orders and formats)
+    import re
+
+    import tomli_w
+
+    from torcreep.diagnosis.field import survey_lanes
+    from torcreep.sim.extensions import read_model_lanes
+    from torcreep.studies.scenario import study_from_dict
+
+    keys = "head_width, lane_width, edge_share"
+    with pytest.raises(ValueError, match="^" + re.escape(message.format(w="scenario", keys=keys))
+                       + "$"):
+        study_from_dict({"lanes": table})
+    with pytest.raises(ValueError, match="^" + re.escape(message.format(w="meta.toml", keys=keys))
+                       + "$"):
+        survey_lanes({"lanes": table}, where="meta.toml")
+    f = tmp_path / "model.toml"
+    f.write_text('product = "FM-A"\n' + tomli_w.dumps({"lanes": table}))
+    with pytest.raises(ValueError, match="^" + re.escape(message.format(
+            w=str(f), keys="lane_count, " + keys)) + "$"):
+        read_model_lanes(f)
+
+
+def test_lanes_from_table_names_the_source_for_ranges_and_layouts():
+    ln = Lanes.from_table({"edge_share": 0.2, "lane_width": 0.004}, "a.toml",
+                          {"rail": "right", "wander": 0.002})
+    assert ln == Lanes(lane_width=0.004, edge_share=0.2,
+                       layout=TrackLayout(rail="right", wander=0.002))
+    assert Lanes.from_table(None, "a.toml") == Lanes()
+    with pytest.raises(ValueError, match=r"^a\.toml: lanes: edge_share = 1\.5 is outside"):
+        Lanes.from_table({"edge_share": 1.5}, "a.toml")
+    with pytest.raises(ValueError, match=r"^a\.toml: layout: rail"):
+        Lanes.from_table({}, "a.toml", {"rail": "middle"})

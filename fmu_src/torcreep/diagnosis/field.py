@@ -43,11 +43,12 @@ from torcreep.physics.tor import clean_friction_drift, rescale_friction
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
+from torcreep.sim.lateral import LANE_KEYS as _LANE_KEYS
 
 __all__ = ["FieldPredictor", "LATERAL_WANDER", "survey_lanes", "LANE_KEYS"]
 
 #: Keys of a survey's ``[lanes]`` table (torcreep.sim.lateral.Lanes).
-LANE_KEYS = ("head_width", "lane_width", "edge_share")
+LANE_KEYS = _LANE_KEYS
 
 
 def survey_lanes(meta: dict, where: str = "meta"):
@@ -70,7 +71,7 @@ def survey_lanes(meta: dict, where: str = "meta"):
     torcreep.sim.lateral.Lanes or None
     """
     from torcreep._validation import read_toml
-    from torcreep.sim.lateral import Lanes, TrackLayout
+    from torcreep.sim.lateral import Lanes
 
     track, lanes = meta.get("track"), meta.get("lanes")
     if meta.get("layout"):
@@ -84,18 +85,9 @@ def survey_lanes(meta: dict, where: str = "meta"):
             lanes = doc.get("lanes")
     if track is None and lanes is None:
         return None
-    track, lanes = dict(track or {}), dict(lanes or {})
+    track = dict(track or {})
     track.pop("length", None)  # the survey's track length is its own (track_length)
-    for k, v in lanes.items():
-        if k not in LANE_KEYS:
-            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(LANE_KEYS)}")
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{where}: lanes.{k} = {v!r} is not a number")
-    try:
-        layout = TrackLayout.from_dict(track)
-        return Lanes(layout=layout, **{k: float(v) for k, v in lanes.items()})
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: layout: {exc}") from None
+    return Lanes.from_table(lanes, where, track)
 
 
 class FieldPredictor:

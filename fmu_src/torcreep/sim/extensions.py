@@ -138,22 +138,18 @@ def read_model_lanes(path, head_width=None, lane_width=None) -> dict:
     lanes are the field simulator's, round(head_width / lane_width) across the
     head (:class:`torcreep.sim.lateral.Lanes`), as the diagnosis simulated them.
     """
+    from torcreep.sim.lateral import lane_table
+
     p = Path(path)
-    table = read_toml(p, "model").get("lanes", {})
+    table = lane_table(read_toml(p, "model").get("lanes", {}), str(p), MODEL_LANE_KEYS)
     where = f"{p} [lanes]"
-    if not isinstance(table, dict):
-        raise ValueError(f"{where} must be a table")
     out = {}
     for k, v in table.items():
-        if k not in MODEL_LANE_KEYS:
-            raise ValueError(f"{where}: unknown key '{k}'; known: {', '.join(MODEL_LANE_KEYS)}")
-        if k == "lane_count":
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        if k == "lane_count":  # the FMU's rule beyond the field's lanes
+            if not isinstance(v, int) or v < 1:
                 raise ValueError(f"{where}: lane_count = {v!r} is outside the accepted range: "
                                  "whole number >= 1")
             out[k] = v
-        elif isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{where}: {k} = {v!r} is not a number")
         else:
             out[k] = float(v)
     if "lane_count" in out:

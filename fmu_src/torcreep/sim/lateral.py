@@ -27,7 +27,7 @@ from torcreep.physics.tor import TINY, _interaction
 from torcreep.sim.field import FieldScenario, _apply_drift, _keep_list, _ledger, _prepare
 
 __all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
-           "simulate_lanes_reference", "KINDS", "WANDER_KINDS"]
+           "simulate_lanes_reference", "KINDS", "WANDER_KINDS", "LANE_KEYS", "lane_table"]
 
 KINDS = ("tangent", "transition", "curve")
 #: distributions of the per-pass wander (:attr:`TrackLayout.wander_kind`)
@@ -199,6 +199,47 @@ class TrackLayout:
                    wander_kind=str(doc.get("wander_kind", "normal")))
 
 
+#: Keys of a ``[lanes]`` table (:class:`Lanes`'s numbers): head_width [m], lane_width [m],
+#: edge_share [-]
+LANE_KEYS = ("head_width", "lane_width", "edge_share")
+
+
+def lane_table(table, where: str, keys=LANE_KEYS) -> dict:
+    """A ``[lanes]`` table's entries, checked: known keys, numbers.
+
+    Parameters
+    ----------
+    table : dict
+        The table (a scenario's, a survey's, a layout file's or a model.toml's).
+    where : str
+        The file (or source) named in messages, as ``{where}: unknown key
+        'lanes.k'; known: ...`` and ``{where}: lanes.k = v is not a number``.
+    keys : tuple of str
+        The accepted keys (default :data:`LANE_KEYS`; a model.toml adds
+        ``lane_count``).
+
+    Returns
+    -------
+    dict
+        The table's entries as given (numbers; their ranges are checked where
+        they are used, e.g. :class:`Lanes`).
+
+    Notes
+    -----
+    The one parser of ``[lanes]`` tables (:meth:`Lanes.from_table`,
+    :func:`torcreep.sim.extensions.read_model_lanes`). Standard library only
+    (on the FMU's path).
+    """
+    if not isinstance(table, dict):
+        raise ValueError(f"{where}: lanes must be a table")
+    for k, v in table.items():
+        if k not in keys:
+            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(keys)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{where}: lanes.{k} = {v!r} is not a number")
+    return dict(table)
+
+
 @dataclass(frozen=True)
 class Lanes:
     """The lateral model: lanes, layout and edge transfer.
@@ -224,6 +265,41 @@ class Lanes:
     def __post_init__(self):
         check_range("edge_share", self.edge_share, 0.0, 1.0)
         lane_edges(self.head_width, self.lane_width)  # validates
+
+    @classmethod
+    def from_table(cls, table, where: str, track=None) -> Lanes:
+        """Lanes from a ``[lanes]`` table and a ``[track]``-style table.
+
+        Parameters
+        ----------
+        table : dict or None
+            ``head_width`` [m], ``lane_width`` [m], ``edge_share`` [-]
+            (:func:`lane_table`); missing ones keep their defaults.
+        where : str
+            The file (or source) named in messages.
+        track : dict or None
+            The layout (:meth:`TrackLayout.from_dict`); None: the default
+            layout (a tangent, no wander).
+
+        Returns
+        -------
+        Lanes
+
+        Notes
+        -----
+        Every error names ``where``: unknown keys and non-numbers as
+        :func:`lane_table`, a bad layout as ``{where}: layout: ...``, a value
+        out of range as ``{where}: lanes: ...``.
+        """
+        values = {k: float(v) for k, v in lane_table(table or {}, where).items()}
+        try:
+            layout = TrackLayout.from_dict(dict(track)) if track is not None else TrackLayout()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: layout: {exc}") from None
+        try:
+            return cls(layout=layout, **values)
+        except ValueError as exc:
+            raise ValueError(f"{where}: lanes: {exc}") from None
 
     @property
     def edges(self) -> np.ndarray:

@@ -431,18 +431,10 @@ def _lanes(d: dict, where: str):
     tr, ln = d["track"], d["lanes"]
     if not ln and not tr["segments"]:
         return None
-    from torcreep.sim.lateral import Lanes, TrackLayout
+    from torcreep.sim.lateral import Lanes
 
-    known = {"head_width", "lane_width", "edge_share"}
-    for k in ln:
-        if k not in known:
-            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(sorted(known))}")
-    layout = TrackLayout.from_dict({k: tr[k] for k in ("rail", "wander", "seed", "wander_kind")}
-                                   | ({"segments": tr["segments"]} if tr["segments"] else {}))
-    for k, v in ln.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{where}: lanes.{k} = {v!r} is not a number")
-    return Lanes(layout=layout, **{k: float(v) for k, v in ln.items()})
+    return Lanes.from_table(ln, where, {k: tr[k] for k in ("rail", "wander", "seed", "wander_kind")}
+                            | ({"segments": tr["segments"]} if tr["segments"] else {}))
 
 
 def _slowness(r: _Reader, key: str) -> float:
