@@ -57,10 +57,12 @@ def survey_lanes(meta: dict, where: str = "meta"):
     Parameters
     ----------
     meta : dict
-        The survey's meta values: ``layout`` (a TOML file, absolute or relative
-        to the working directory, with a ``[track]`` table or its keys at the
-        top, and optionally ``[lanes]``: the format of ``torcreep field
-        --layout``), or ``track`` (rail, wander [m], seed, segments) and
+        The survey's meta values: ``layout`` (a TOML file with a ``[track]``
+        table or its keys at the top, and optionally ``[lanes]``: the format
+        of ``torcreep field --layout``; in a meta file absolute or relative to
+        the meta file, which :func:`torcreep.diagnosis.measured.read_meta`
+        resolves before calling this; a path given here directly is opened as
+        it is), or ``track`` (rail, wander [m], seed, segments) and
         ``lanes`` (head_width [m], lane_width [m], edge_share [-]) tables.
         A ``[lanes]`` table given beside a layout file wins over the file's.
     where : str
