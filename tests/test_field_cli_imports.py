@@ -1,5 +1,7 @@
 """Issue 14: what a short ``torcreep field`` run does not import (each is a tenth of a second)."""
 
+import pytest
+
 
 def test_the_field_command_imports_no_scipy_linalg(tmp_path):
     # numba's BLAS probe would import scipy.linalg (0.2 s); the command needs none of it,
@@ -68,3 +70,35 @@ def test_field_help_lists_the_builtin_studies_without_loading_them():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
 
+
+
+@pytest.mark.parametrize("error", [ImportError, AttributeError])
+def test_a_failing_scipy_free_numba_import_falls_back_to_the_plain_import(monkeypatch, error):
+    # review L4: if a future numba stops catching the ImportError of its BLAS probe (or
+    # probes otherwise), import_numba_without_scipy must not raise: it imports numba's
+    # numpy support the plain way (the probe module no longer blocked) instead
+    import builtins
+    import sys
+    import types
+
+    pytest.importorskip("numba")
+    from torcreep.sim import _fastloop
+
+    monkeypatch.delitem(sys.modules, "numba.np.arraymath", raising=False)
+    monkeypatch.delitem(sys.modules, "scipy.linalg", raising=False)
+    blocked = []  # per import of numba.np.arraymath: was the BLAS probe blocked?
+    real = builtins.__import__
+
+    def fake(name, *args, **kw):
+        if name == "numba.np.arraymath":
+            blocked.append(sys.modules.get("scipy.linalg.cython_blas", 0) is None)
+            if len(blocked) == 1:
+                raise error("numba's probe did not take the blocked module")
+            return types.ModuleType("numba")
+        return real(name, *args, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    _fastloop.import_numba_without_scipy()  # no exception
+    assert blocked == [True, False]  # the trick, then the plain import
+    assert "scipy.linalg.cython_blas" not in sys.modules or \
+        sys.modules["scipy.linalg.cython_blas"] is not None

@@ -44,7 +44,11 @@ def import_numba_without_scipy() -> None:
     For a command-line process only (``torcreep field``): a program that
     compiles its own numba code keeps numba's default by not calling this. Does
     nothing when numba's numpy support or scipy.linalg is already imported,
-    or without numba.
+    or without numba. If the trick fails (a numba whose BLAS probe no longer
+    catches the ImportError, or that looks elsewhere: any ImportError or
+    AttributeError), numba's numpy support is imported the plain way, with
+    scipy; should that fail too, nothing is raised here and numba's own import
+    where it is used reports it.
     """
     import sys
 
@@ -53,9 +57,15 @@ def import_numba_without_scipy() -> None:
     name = "scipy.linalg.cython_blas"
     sys.modules[name] = None  # importing it raises ImportError: numba takes "no BLAS"
     try:
-        import numba.np.arraymath  # noqa: F401
-    finally:
-        del sys.modules[name]  # a later `import scipy.linalg` works as usual
+        try:
+            import numba.np.arraymath  # noqa: F401
+        finally:
+            del sys.modules[name]  # a later `import scipy.linalg` works as usual
+    except (ImportError, AttributeError):
+        try:  # the plain import (scipy's BLAS found as numba expects)
+            import numba.np.arraymath  # noqa: F401, F811
+        except (ImportError, AttributeError):
+            pass
 
 
 def _jit_rebound(func, **compiled):
