@@ -16,6 +16,7 @@ from fmpy import read_model_description
 import torcreep
 import torcreep.sim.rail as rail
 from fmu_driver import Driver
+from rail_faults import Fault, rail_model
 from torcreep.fmu.variables import output_dependencies
 from torcreep.physics.creep import WheelRailGeometry, tor_creep_force, tor_creep_force_jacobian
 from torcreep.physics.polach import PolachParameters
@@ -118,28 +119,6 @@ def test_model_keeps_its_own_copy_of_the_parameters():
 
 # --- 2. a step is atomic ---------------------------------------------------------------------
 
-class _Fault:
-    """Wrap a function so that its n-th call raises (a fault deep inside a step)."""
-
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, *args, **kw):
-        self.calls += 1
-        if self.calls == self.n:
-            raise RuntimeError("injected fault")
-        return self.target(*args, **kw)
-
-
-def _rail_model(n_wheels=4):
-    m = RailCoSimulation(RailParameters(product="FM-A", apply_every=1), n_wheels)
-    u = np.zeros((len(INPUTS), n_wheels))
-    u[0], u[1], u[2], u[3] = 80e3, 10.0, 0.02, 0.001
-    u[5] = -1.0 - SPACING[:n_wheels]
-    m.place(u)
-    return m, u
-
-
 @pytest.mark.parametrize("name,n", [
     ("wheel_rail_interaction", 3),  # inside _enter, after two interactions were committed
     ("polach_creep_stiffness_scaled", 2),  # computing the outputs, after every interaction
@@ -147,8 +126,8 @@ def _rail_model(n_wheels=4):
     ("pressure_factor", 4),
 ])
 def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n):
-    m, u = _rail_model()
-    ref, _ = _rail_model()
+    m, u = rail_model()
+    ref, _ = rail_model()
     for i in range(1, 30):  # onto the film
         u[5] = -1.0 - SPACING + 0.4 * i
         assert m.step(u) == [] and ref.step(u) == []
@@ -159,7 +138,7 @@ def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n
     from torcreep.physics import tor
 
     where = tor if name in ("creepage_factor", "pressure_factor") else rail
-    monkeypatch.setattr(where, name, _Fault(getattr(where, name), n))
+    monkeypatch.setattr(where, name, Fault(getattr(where, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
     assert getattr(where, name).calls == n  # the fault did happen inside the step
@@ -190,7 +169,7 @@ def test_fault_inside_the_fmu_is_a_discard_with_the_state_unchanged(fmu_path, mo
     dt = 1.0  # 12 m: several points per wheel
     d.set_reals(IN_NAMES, _inputs(d.t + dt))
     before = d.serialized_state()
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    monkeypatch.setattr(rail, name, Fault(getattr(rail, name), n))
     d.log.clear()
     assert d.step(dt) == "discard"
     assert getattr(rail, name).calls == n
@@ -236,7 +215,7 @@ def test_absurd_input_is_a_discard_naming_it_and_changes_nothing(fmu_path, name,
 def test_output_outside_its_bounds_is_a_discard_naming_the_inputs():
     # A host ellipse of 1 m x 1 m carrying 1e-300 N: Polach's spin formula overflows.
     # Inputs each inside their ranges, so the output check must catch it.
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     before = m.get_state()
     u[0], u[4], u[6], u[7] = 1e-300, 1000.0, 1.0, 1.0
     problems = m.step(u)
@@ -482,7 +461,7 @@ def test_stiffness_outputs_equal_central_differences_of_the_fmus_forces(fmu_path
 def test_stiffness_is_the_librarys_jacobian_scaled_by_the_friction():
     # The FMU's stiffness is torcreep.physics.creep.tor_creep_force_jacobian at the wheel's
     # friction (Eq. 2 scales every entry by mu/mu_clean); same expressions: <= 1e-15.
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     for i in range(1, 12):
         u[5] = -1.0 + 0.5 * i
         assert m.step(u) == []
@@ -578,7 +557,7 @@ def test_cross_parameter_rules_name_the_parameters():
 
 
 def test_declared_input_bounds_are_what_is_accepted():
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     for name, (lo, hi) in INPUT_RANGES.items():
         r = [n for n, _, _ in INPUTS].index(name)
         for bound, toward in ((lo, -math.inf), (hi, math.inf)):

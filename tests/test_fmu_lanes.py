@@ -15,6 +15,7 @@ from fmpy import read_model_description
 import torcreep
 import torcreep.sim.rail as rail
 from fmu_driver import Driver
+from rail_faults import Fault, rail_model
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.tor import creepage_factor, pressure_factor, wheel_rail_interaction
 from torcreep.sim.field import Applicator, FieldScenario, Traffic
@@ -285,25 +286,8 @@ def test_lanes_at_y0_reduce_to_the_one_lane_model():
 
 # --- 4. atomic step, state ----------------------------------------------------------------------
 
-class _Fault:
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, *args, **kw):
-        self.calls += 1
-        if self.calls == self.n:
-            raise RuntimeError("injected fault")
-        return self.target(*args, **kw)
-
-
 def _lane_model(edge=0.2):
-    m = RailCoSimulation(RailParameters(product="FM-A", apply_every=1, lane_count=36,
-                                        edge_share=edge), 4)
-    u = np.zeros((len(INPUTS), 4))
-    u[0], u[1], u[2], u[3] = 80e3, 10.0, 0.02, 0.001
-    u[5] = -1.0 - SPACING
-    m.place(u)
-    return m, u
+    return rail_model(4, lane_count=36, edge_share=edge)
 
 
 @pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("_shares", 5),
@@ -319,7 +303,7 @@ def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, na
     u[Y] = [0.01, -0.006, 0.002, 0.0]
     before = m.get_state()
     parts = m.mass_on_track
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    monkeypatch.setattr(rail, name, Fault(getattr(rail, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
     assert getattr(rail, name).calls == n
