@@ -139,6 +139,25 @@ def _rail_model(n_wheels=4):
     return m, u
 
 
+def _inject(monkeypatch, name, n):
+    """A fault at the n-th call of ``name`` as the rail calls it; the wrapper."""
+    from torcreep.physics import _scalar
+
+    if name in ("creepage_factor", "pressure_factor"):
+        # Eq. 5 and 6 run as tor.py's scalar twins (physics._scalar), which call each
+        # other through one shared globals dictionary
+        twins = _scalar.consumption_factors.__globals__
+        fault = _Fault(twins[name], n)
+        monkeypatch.setitem(twins, name, fault)
+    elif name == "wheel_rail_interaction":  # Eq. 3-9: the scalar twin of tor._interaction
+        fault = _Fault(_scalar.interaction, n)
+        monkeypatch.setattr(_scalar, "interaction", fault)
+    else:
+        fault = _Fault(getattr(rail, name), n)
+        monkeypatch.setattr(rail, name, fault)
+    return fault
+
+
 @pytest.mark.parametrize("name,n", [
     ("wheel_rail_interaction", 3),  # inside _enter, after two interactions were committed
     ("polach_creep_stiffness_scaled", 2),  # computing the outputs, after every interaction
@@ -154,14 +173,10 @@ def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n
     u[5] += 12.0  # one long step: every wheel enters several points, one passes x = 0
     assert len(m._events(u[5].tolist())) > 8
     before = m.get_state()
-    # Eq. 5 and 6 are called through physics.tor's ConsumptionLaw, the others from the rail
-    from torcreep.physics import tor
-
-    where = tor if name in ("creepage_factor", "pressure_factor") else rail
-    monkeypatch.setattr(where, name, _Fault(getattr(where, name), n))
+    fault = _inject(monkeypatch, name, n)
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
-    assert getattr(where, name).calls == n  # the fault did happen inside the step
+    assert fault.calls == n  # the fault did happen inside the step
     assert m.get_state() == before  # == on floats: bit-identical (no nan in a state)
     assert m.mass_on_track == math.fsum(before["rail"] + [w[2] for w in before["wheels"]
                                                           if 0 <= w[0] < m.n_points])
@@ -189,10 +204,10 @@ def test_fault_inside_the_fmu_is_a_discard_with_the_state_unchanged(fmu_path, mo
     dt = 1.0  # 12 m: several points per wheel
     d.set_reals(IN_NAMES, _inputs(d.t + dt))
     before = d.serialized_state()
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    fault = _inject(monkeypatch, name, n)
     d.log.clear()
     assert d.step(dt) == "discard"
-    assert getattr(rail, name).calls == n
+    assert fault.calls == n
     assert any("internal error, step discarded (state unchanged)" in text and
                "injected fault" in text for _, text in d.log), d.log
     assert d.serialized_state() == before  # every variable and the hidden state

@@ -25,6 +25,7 @@ import numpy as np
 
 from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
+from torcreep.physics import _scalar as scalar
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.damage import SHEAR_YIELD
@@ -37,8 +38,6 @@ from torcreep.physics.tor import (
     CREEPAGE_CALIBRATED,
     P_MEAN_CALIBRATED,
     calibration_problems,
-    clean_friction_drift,
-    wheel_rail_interaction,
 )
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import apply_to_scenario
@@ -660,23 +659,23 @@ class RailCoSimulation:
         a, b = contacts[k][0], contacts[k][1]
         p_mean = Q / (math.pi * a * b)  # R9
         self._calibration(p_mean, math.hypot(cx, cy))
-        f_p, f_c = map(float, self._law.factors(p_mean, cx, cy))  # Eq. 5, 6 or the power law
-        r, m_w, dm, mu = wheel_rail_interaction(rail[i], w.m, i + 1.0, self.m0,
-                                                self.product, self._mu_clean(w), f_p, f_c,
-                                                check=False)
-        r, m_w = float(r), float(m_w)
+        # Eq. 5, 6 (or the power law) and wheel_rail_interaction (Eq. 3-9) on Python
+        # floats: tor.py's own code with math for numpy (torcreep.physics._scalar)
+        f_p, f_c = scalar.consumption_factors(self._law, p_mean, cx, cy)
+        r, m_w, dm, mu = scalar.interaction(rail[i], w.m, i + 1.0, self.m0, self.product,
+                                            self._mu_clean(w), f_p, f_c)
         self._book(r, rail[i])
         self._book(m_w, w.m)
         rail[i] = r
-        self.consumed += float(dm)
-        w.m, w.mu, w.m_rail = m_w, float(mu), r
+        self.consumed += dm
+        w.m, w.mu, w.m_rail = m_w, mu, r
 
     def _mu_clean(self, w) -> float:
         """Clean friction this wheel sees (clean_friction_drift: by its axle number)."""
         if self.ext.drift == 0.0:
             return self.p.mu_clean
-        return float(clean_friction_drift(self.p.mu_clean, w.axle or self.axles, self.ext.drift,
-                                          self.ext.drift_cycles))
+        return scalar.clean_friction_drift(self.p.mu_clean, w.axle or self.axles, self.ext.drift,
+                                           self.ext.drift_cycles)
 
     def _calibration(self, p_mean: float, c: float) -> None:
         if len(self._warned) == 2:  # both causes already reported
