@@ -26,7 +26,7 @@ class TorCreepEmptyDirect(DirectRealAccess, Fmi2Slave):
         self.specs = variable_specs(n_wheels)
         self.u = [[0.0] * n_wheels for _ in INPUTS]
         self.y = tuple((0.0,) * n_wheels for _ in OUTPUTS)
-        self.yw = [(0.0,) * len(OUTPUTS) for _ in range(n_wheels)]
+        self.yf = [0.0] * (n_wheels * len(OUTPUTS))  # wheel-major, as TorCreep keeps them
         register_variables(self, self.specs)
         self.index_variables(self.specs)
 

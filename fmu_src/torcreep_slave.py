@@ -10,6 +10,7 @@ host all FMUs share one interpreter and one ``sys.modules``.
 """
 
 import traceback
+from operator import attrgetter
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
@@ -40,6 +41,7 @@ class TorCreep(DirectRealAccess, Fmi2Slave):
         self.n_wheels = n_wheels
         self.params = RailParameters()
         self.model = None
+        self._global_getter = None
         self.specs = variable_specs(n_wheels)
         self.u = [[0.0] * n_wheels for _ in INPUTS]  # rows as INPUTS (fmu.access)
         self._zero_outputs()
@@ -47,11 +49,20 @@ class TorCreep(DirectRealAccess, Fmi2Slave):
         self.index_variables(self.specs)  # direct get/set of inputs and outputs (fmu.access)
 
     def _zero_outputs(self):
-        self.y = tuple((0.0,) * self.n_wheels for _ in OUTPUTS)  # rows as OUTPUTS
-        self.yw = [(0.0,) * len(OUTPUTS) for _ in range(self.n_wheels)]  # one tuple per wheel
+        self.yf = [0.0] * (self.n_wheels * len(OUTPUTS))  # wheel-major, as OUTPUTS (fmu.access)
 
     def _take_outputs(self):
-        self.y, self.yw = self.model.out, self.model.out_wheels
+        self.yf = self.model.out_flat  # a new list per committed step
+
+    _y_of = None
+
+    @property
+    def y(self):
+        """The outputs as rows of :data:`OUTPUTS` (the variables' getters), views of ``yf``."""
+        if self._y_of is not self.yf:
+            f, n = self.yf, len(OUTPUTS)
+            self._y, self._y_of = tuple(tuple(f[r::n]) for r in range(n)), f
+        return self._y
 
     _GLOBALS = {"applied_mass": "applied", "consumed_mass": "consumed",
                 "mass_on_track": "mass_on_track", "mass_carried_off": "carried_off",
@@ -59,6 +70,15 @@ class TorCreep(DirectRealAccess, Fmi2Slave):
 
     def global_value(self, name):
         return 0 if self.model is None else getattr(self.model, self._GLOBALS[name])
+
+    def global_reals(self, names):  # fmu.access: all global Reals of one get in one call
+        if self.model is None or not names:
+            return [0.0] * len(names)
+        get = self._global_getter
+        if get is None or get[0] != names:
+            get = self._global_getter = (names, attrgetter(*(self._GLOBALS[n] for n in names)))
+        values = get[1](self.model)
+        return [float(values)] if len(names) == 1 else list(values)
 
     def to_xml(self, model_options=None):
         # the state options are part of the description the GUID is derived from

@@ -19,7 +19,9 @@ exception anywhere inside, leaves the state bit-identical.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, fields, replace
+from operator import lt
 
 import numpy as np
 
@@ -250,6 +252,8 @@ def check_parameters(p: RailParameters) -> None:
 
 
 _UNPLACED = -2
+_NAN_STIFFNESS = (math.nan,) * 8
+_MAX = sys.float_info.max
 
 
 def _rows(u) -> list:
@@ -353,11 +357,11 @@ class RailCoSimulation:
         self._G = shear_modulus(params.E, params.nu)
         self._kc: dict = {}  # Kalker's coefficients by a/b
         self._last_contacts = None  # (loads, a, b, contacts) of the last _contacts call
+        self._fast = None  # (x floors, x thresholds) of the input screen and _events, or None
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
         self.out = self._zero_outputs()  # rows as OUTPUTS, one value per wheel (tuples)
-        self.out_wheels = list(zip(*self.out))  # the same values, one tuple per wheel
         if state is None:
             self.reset_track()
         else:
@@ -385,7 +389,7 @@ class RailCoSimulation:
             self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
         self.out = self._zero_outputs()
-        self.out_wheels = list(zip(*self.out))
+        self._fast = None
         self._mass_parts = _exact_partials(self.rail)
 
     def get_state(self) -> dict:
@@ -415,13 +419,59 @@ class RailCoSimulation:
         self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
                        for a, b, c, d, e, f in s["wheels"]]
         self.out = tuple(tuple(float(v) for v in row) for row in s["out"])
-        self.out_wheels = list(zip(*self.out))
+        self._fast = None
         self._warned = set(s["warned"])
         self.messages.clear()
         self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
 
     def _zero_outputs(self) -> tuple:
         return tuple((0.0,) * self.n_wheels for _ in OUTPUTS)
+
+    # --- outputs: kept as one flat list, what a host reads every step ------------------
+    # out_flat: this step's outputs, wheel-major, OUTPUTS order within a wheel (a new list
+    # per committed step, never changed in place); out and out_wheels are views of it.
+    @property
+    def out(self) -> tuple:
+        """This step's outputs, rows as :data:`OUTPUTS`, one value per wheel (tuples)."""
+        f, n = self.out_flat, len(OUTPUTS)
+        return tuple(tuple(f[r::n]) for r in range(n))
+
+    @out.setter
+    def out(self, rows) -> None:
+        self.out_flat = [float(v) for wheel in zip(*rows) for v in wheel]
+
+    @property
+    def out_wheels(self) -> list:
+        """This step's outputs, one tuple per wheel (:data:`OUTPUTS` order)."""
+        f, n = self.out_flat, len(OUTPUTS)
+        return [tuple(f[i:i + n]) for i in range(0, len(f), n)]
+
+    def _fast_lists(self) -> tuple:
+        """(x floors, x thresholds) per wheel, for the input screen and :meth:`_events`.
+
+        A position below its floor jumps backwards (-max double for a wheel not placed);
+        one below its threshold enters no new point (:meth:`_point_of` is
+        monotonic; the threshold lies a relative 1e-9 below the next point's
+        start, -inf where unsure, so the full computation decides near it).
+        """
+        if self._fast is None:
+            n, dx, inf = self.n_points, self.dx, math.inf
+            floors, thresholds = [], []
+            for w in self.wheels:
+                p = w.point
+                floors.append(-_MAX if p == _UNPLACED else w.x)
+                if p == _UNPLACED:
+                    thresholds.append(-inf)
+                elif p == -1:
+                    thresholds.append(0.0)  # x < 0: upstream (_point_of)
+                elif p < n - 1:
+                    thresholds.append((p + 1) * dx * (1.0 - 1e-9))
+                elif p == n - 1:
+                    thresholds.append(self.p.track_length)  # x <= track_length: still here
+                else:
+                    thresholds.append(inf)  # past the end: nothing more to enter
+            self._fast = (floors, thresholds)
+        return self._fast
 
     def _wheel_masses(self) -> list:
         n = self.n_points
@@ -450,15 +500,18 @@ class RailCoSimulation:
         ``cols`` is ``u.tolist()`` when the caller has it already.
         """
         rows = _rows(u) if cols is None else cols
-        Q, v, cx, cy, spin, x, a, b = rows
+        # fast screen, one pass of comparisons per wheel (a nan fails every comparison,
+        # an infinity its bound; x between its floor and the largest double)
         q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
-        # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
-        # which the exact checks below then clear) makes the sum non-finite
-        if (math.isfinite(sum(Q + v + cx + cy + spin + x + a + b))
-                and min(Q) >= 0.0 and max(Q) <= q_hi and min(v) >= 0.0 and max(v) <= v_hi
-                and max(map(abs, cx + cy)) <= 1.0 and max(map(abs, spin)) <= s_hi
-                and not any(a) and not any(b)
-                and all(w.point == _UNPLACED or xk >= w.x for w, xk in zip(self.wheels, x))):
+        ab_lo, ab_hi = SEMI_AXIS_RANGE
+        for Q, v, cx, cy, spin, x, a, b, x_lo in zip(*rows, self._fast_lists()[0]):
+            if not (Q >= 0.0 and Q <= q_hi and v >= 0.0 and v <= v_hi and cx >= -1.0
+                    and cx <= 1.0 and cy >= -1.0 and cy <= 1.0 and spin >= -s_hi
+                    and spin <= s_hi and x >= x_lo and x <= _MAX
+                    and ((a == 0.0 and b == 0.0)
+                         or (a >= ab_lo and a <= ab_hi and b >= ab_lo and b <= ab_hi))):
+                break
+        else:
             return []  # the common case, without building messages
         problems = []
         units = {name: unit for name, unit, _ in INPUTS}
@@ -556,12 +609,15 @@ class RailCoSimulation:
             if 0 <= new < self.n_points:
                 self._enter(k, new, cols, contacts)
         out, problems = self._outputs(cols, contacts, True)
+        self._fast = None
         if problems:
             raise ValueError("; ".join(problems))
-        self.out, self.out_wheels = tuple(zip(*out)), out
+        self.out_flat = out
 
     def _events(self, xs: list) -> list:
         """The points the wheels enter on their way to ``xs``, in crossing order."""
+        if all(map(lt, xs, self._fast_lists()[1])):
+            return []  # every wheel stays at its point (the common step)
         events = []
         n = self.n_points
         for k, w in enumerate(self.wheels):
@@ -607,9 +663,11 @@ class RailCoSimulation:
             if saved is not None:
                 self._restore(saved)
             return problems
-        for w, x in zip(self.wheels, cols[_ROW["x"]]):  # commit
+        xs = cols[_ROW["x"]]
+        for w, x in zip(self.wheels, xs):  # commit
             w.x = x
-        self.out, self.out_wheels = tuple(zip(*out)), out
+        self._fast = None if events or self._fast is None else (list(xs), self._fast[1])
+        self.out_flat = out
         return []
 
     def _save(self, events: list) -> tuple:
@@ -631,6 +689,7 @@ class RailCoSimulation:
         self.applied, self.consumed, self.carried_off, self.axles, self.m0 = ledger
         self._mass_parts, self._warned = parts, warned
         del self.messages[n_messages:]
+        self._fast = None
 
     def _enter(self, k: int, i: int, cols: list, contacts: list) -> None:
         w = self.wheels[k]
@@ -706,50 +765,57 @@ class RailCoSimulation:
         return polach, mu_c
 
     def _outputs(self, cols: list, contacts: list, ledger: bool):
-        """This step's outputs (one tuple per wheel, in :data:`OUTPUTS` order) and their problems.
+        """This step's outputs (one flat list: wheel-major, :data:`OUTPUTS` order) and their problems.
 
         Reads the state, changes nothing. Every output must be finite and inside
         its declared bounds; a problem names the wheel and its inputs.
         """
         out = []
         problems = []
-        Qs, vs, cxs, cys, spins = cols[0], cols[1], cols[2], cols[3], cols[4]
         n, G = self.n_points, self._G
         k_shear = self.p.shear_yield
         no_drift = self.ext.drift == 0.0
         polach, mu_c = self.polach, self.p.mu_clean
         stiffness, hypot, isfinite, inf = polach_creep_stiffness_scaled, math.hypot, math.isfinite, math.inf
-        for k, w in enumerate(self.wheels):
-            on_track = 0 <= w.point < n
+        two_pi = 2.0 * math.pi
+        for k, w, c, Q, v, cx, cy, spin in zip(range(self.n_wheels), self.wheels, contacts,
+                                               *cols[:5]):
             if not no_drift:
                 polach, mu_c = self._polach_for(w)
-            mu = w.mu if on_track else mu_c
-            c = contacts[k]
+            p = w.point
+            if p >= 0 and p < n:  # on the track
+                mu, m_rail, m_wheel = w.mu, w.m_rail, w.m
+            else:
+                mu, m_rail, m_wheel = mu_c, 0.0, 0.0
             if c is not None:
-                Q = Qs[k]
                 a, b, c11, c22, c23, terms = c
                 # forces (bit-identical to polach_creep_force) and creep stiffness
                 # (polach_creep_force_jacobian), the clean curve scaled by mu/mu_clean
                 # (Eq. 2, scale_creep_curve; mu is latched, not a function of creepage)
                 try:
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = stiffness(
-                        Q, vs[k], cxs[k], cys[k], spins[k], a, b, c11, c22, c23, G, polach,
-                        mu / mu_c, terms)
+                        Q, v, cx, cy, spin, a, b, c11, c22, c23, G, polach, mu / mu_c, terms)
                 except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
-                    Fx = Fy = kxx = kxy = kyx = kyy = kxs = kys = math.nan
+                    Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = _NAN_STIFFNESS
                 adh = hypot(Fx, Fy) / Q
                 # torcreep.physics.damage.t_gamma and surface_fatigue_index, in scalar math
-                tg = abs(Fx * cxs[k]) + abs(Fy * cys[k])
-                fi = adh - 2.0 * math.pi * a * b * k_shear / (3.0 * Q)
+                tg = abs(Fx * cx) + abs(Fy * cy)
+                fi = adh - two_pi * a * b * k_shear / (3.0 * Q)
+                values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
+                # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
+                if (adh <= ADHESION_MAX and mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0
+                        and m_rail < inf and m_wheel >= 0.0 and m_wheel < inf
+                        and isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
+                    out += values
+                    continue
             else:
-                Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = tg = fi = 0.0
-            m_rail, m_wheel = (w.m_rail, w.m) if on_track else (0.0, 0.0)
-            values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
-            out.append(values)
-            # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
-            if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < inf
-                    and 0.0 <= m_wheel < inf and isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
-                problems.append(self._output_problem(k, values, cols))
+                values = (0.0, 0.0, mu, 0.0, m_rail, m_wheel) + (0.0,) * 8
+                if (mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0 and m_rail < inf
+                        and m_wheel >= 0.0 and m_wheel < inf):
+                    out += values
+                    continue
+            out += values
+            problems.append(self._output_problem(k, values, cols))
         if ledger and not all(0.0 <= m < math.inf for m in (
                 self.applied, self.consumed, self.carried_off, self.mass_on_track)):
             problems.append(f"the ledger left its bounds (applied {self.applied!r}, consumed "
