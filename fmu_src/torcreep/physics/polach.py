@@ -332,10 +332,6 @@ _ZERO_STIFFNESS = CreepStiffness(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _tuple_new = tuple.__new__  # builds a CreepStiffness without NamedTuple's Python-level __new__
 
 
-def _sign(x):
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
 def _polach_slope_terms(eps, kA, kS):
     """h(eps)/eps, h'(eps) and h(eps)/eps - h'(eps) of Polach's F = (2 Q mu/pi) h(eps).
 
@@ -432,8 +428,7 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
         _check_contact(Q, v, cx, cy, spin, a, b)
         Q, v, cx, cy, spin, a, b = (float(x) for x in (Q, v, cx, cy, spin, a, b))
     p = params
-    # --- the forces: the same expressions in the same order as _polach (bit-identical)
-    s = math.sqrt(cx * cx + cy * cy)
+    # the creepage's magnitude with spin as _polach computes it: the two limits below
     sy_spin = cy + spin * a
     asp, acy = abs(sy_spin), abs(cy)
     syc = sy_spin if asp > acy else cy
@@ -444,85 +439,9 @@ def polach_creep_force_jacobian(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     if sc == 0.0:  # no creepage: the exact limit (Notes)
         return _tuple_new(CreepStiffness, (0.0, 0.0, -G * a * b * c11 * kred, 0.0, 0.0,
                                            -G * a * b * c22 * kred, 0.0, -G * (a * b) ** 1.5 * c23))
-    s_ = s if s > 0.0 else 1.0
-    ebvs = math.exp(-p.B * v * s)
-    mu = p.mu0 * ((1.0 - p.A) * ebvs + p.A)
-    cjj = math.sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
-    eps = (math.pi * G * a * b) * cjj * sc / (4.0 * Q * mu)
-    F = (2.0 * Q * mu / math.pi) * (p.kA * eps / (1.0 + (p.kA * eps) ** 2) + math.atan(p.kS * eps))
-    kpsi = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
-    Km = 8.0 * b * math.sqrt(a * b) * G * c23 / (3.0 * kpsi)
-    eps_m = Km * abs(syc) / (Q * mu)
-    e2 = eps_m * eps_m
-    d = (e2 - 1.0) / (e2 + 1.0)
-    fd = d * d * d / 3.0 - d * d / 2.0 + 1.0 / 6.0
-    omd2 = 1.0 - d * d  # 1 - d^2
-    KM = abs(eps_m) * fd - math.sqrt(omd2 * omd2 * omd2) / 3.0
-    Fys = -(9.0 / 16.0) * a * Q * mu * KM * kpsi * spin / sc
-    Fx = -(F * cx / sc)
-    Fy = -(F * cy / sc + Fys)
-
-    # --- derivatives of the pieces by (cx, cy, spin)
-    m = abs(syc)
-    tx, ty, tm = cx / sc, cy / sc, m / sc  # tx^2 + tm^2 = 1, |ty| <= tm
-    if asp > acy:  # s_yc = s_y + phi a
-        sg = _sign(sy_spin)
-        m_y, m_p = sg, sg * a
-    elif asp < acy:  # s_yc = s_y
-        m_y, m_p = _sign(cy), 0.0
-    else:  # the switch itself: mean of both branches
-        m_y, m_p = 0.5 * (_sign(sy_spin) + _sign(cy)), 0.5 * _sign(sy_spin) * a
-    # s_c: dsc/dq = tx dcx/dq + tm dm/dq
-    sc_x, sc_y, sc_p = tx, tm * m_y, tm * m_p
-    # mu(s): ds/dq = n_q (0 at s = 0, the cone's mean slope)
-    nx, ny = (cx / s, cy / s) if s > 0.0 else (0.0, 0.0)
-    dmu = -p.mu0 * (1.0 - p.A) * p.B * v * ebvs
-    lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu  # d ln(mu)/dq
-    # c_jj: D = (c11^2 - c22^2) n_x n_y / c_jj^2, s dln(c_jj)/dcx = D n_y, s dln(c_jj)/dcy = -D n_x
-    D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
-
-    # --- P = F/s_c = (G a b c_jj / 2) h(eps)/eps; dP/dq = (P - Q_w)(dln mu - dsc/sc) + Q_w dln c_jj
-    # with Q_w = (G a b c_jj/2) h'(eps). Only cx dP/dq and cy dP/dq are needed: finite as s -> 0.
-    kab = 0.5 * G * a * b
-    h1, dh, h1_dh = _polach_slope_terms(eps, p.kA, p.kS)
-    c = kab * cjj
-    P, Pw, Pd = c * h1, c * dh, c * h1_dh  # Pd = P - Q_w
-    if s > 0.0:
-        Px = Py = P
-    else:  # pure spin: along cx the direction is cx (c11), along cy it is cy (c22)
-        eps1 = (math.pi * G * a * b) * sc / (4.0 * Q * mu)  # eps per unit c_jj
-        Px = kab * c11 * _polach_slope_terms(c11 * eps1, p.kA, p.kS)[0]
-        Py = kab * c22 * _polach_slope_terms(c22 * eps1, p.kA, p.kS)[0]
-    # cx * dP/dq, cy * dP/dq
-    xP_x = Pd * (cx * lmu_x - tx * sc_x) + Pw * D * nx * ny
-    xP_y = Pd * (cx * lmu_y - tx * sc_y) - Pw * D * nx * nx
-    xP_p = Pd * (-tx * sc_p)
-    yP_x = Pd * (cy * lmu_x - ty * sc_x) + Pw * D * ny * ny
-    yP_y = Pd * (cy * lmu_y - ty * sc_y) - Pw * D * nx * ny
-    yP_p = Pd * (-ty * sc_p)
-
-    # --- F_ys = -S phi tm K_M(e)/e, S = (3/2) G (ab)^1.5 c23 (Notes)
-    S = 1.5 * G * (a * b) ** 1.5 * c23
-    den = e2 + 1.0
-    KMe = fd - (8.0 / 3.0) * e2 / (den * den * den)
-    dKMe = (8.0 / 3.0) * eps_m / (den * den * den)
-    # de/dq = e (dm/dq / m - dln mu/dq) = (Km/(Q mu)) dm/dq - e dln mu/dq
-    kq = Km / (Q * mu)
-    e_x = -eps_m * lmu_x
-    e_y = kq * m_y - eps_m * lmu_y
-    e_p = kq * m_p
-    # phi dtm/dq = (phi/sc) tx (tx dm/dq - tm dcx/dq)
-    ps = spin / sc
-    tm_x = -ps * tx * tm
-    tm_y = ps * tx * tx * m_y
-    tm_p = ps * tx * tx * m_p
-    pt = spin * tm * dKMe
-    Fys_x = -S * (tm_x * KMe + pt * e_x)
-    Fys_y = -S * (tm_y * KMe + pt * e_y)
-    Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
-
-    return _tuple_new(CreepStiffness, (Fx, Fy, -(Px + xP_x), -xP_y, -(yP_x + Fys_x),
-                                       -(Py + yP_y + Fys_y), -xP_p, -(yP_p + Fys_p)))
+    # the working point proper: the one implementation of the forces and their derivatives
+    return _tuple_new(CreepStiffness, polach_creep_stiffness_scaled(
+        Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p, 1.0))  # x * 1.0 == x: no bit changes
 
 
 _sqrt, _exp, _atan, _PI = math.sqrt, math.exp, math.atan, math.pi
@@ -624,28 +543,34 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     Fx = -(F * cx / sc)
     Fy = -(F * cy / sc + Fys)
 
-    # --- derivatives (polach_creep_force_jacobian, same order)
-    tx, ty, tm = cx / sc, cy / sc, m / sc
-    if asp > acy:
+    # --- derivatives by (cx, cy, spin): the chain rule of polach_creep_force_jacobian's Notes,
+    # sharing the force's intermediate terms; reciprocals taken once
+    isc = 1.0 / sc
+    tx, tm = cx * isc, m * isc  # tx^2 + tm^2 = 1
+    if asp > acy:  # s_yc = s_y + phi a
         m_y = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
         m_p = m_y * a
-    elif asp < acy:
+    elif asp < acy:  # s_yc = s_y
         m_y, m_p = (1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)), 0.0
-    else:
+    else:  # the switch itself: mean of both branches
         sgs = 1.0 if sy_spin > 0.0 else (-1.0 if sy_spin < 0.0 else 0.0)
         sgy = 1.0 if cy > 0.0 else (-1.0 if cy < 0.0 else 0.0)
         m_y, m_p = 0.5 * (sgs + sgy), 0.5 * sgs * a
-    sc_x, sc_y, sc_p = tx, tm * m_y, tm * m_p
-    nx, ny = (cx / s, cy / s) if s > 0.0 else (0.0, 0.0)
-    dmu = -mu0 * (1.0 - A) * B * v * ebvs
-    lmu_x, lmu_y = dmu * nx / mu, dmu * ny / mu
-    D = (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
+    sc_y, sc_p = tm * m_y, tm * m_p  # dsc/dq = tx dcx/dq + tm dm/dq (sc_x = tx)
+    if s > 0.0:  # ds/dq = n_q (0 at s = 0, the cone's mean slope)
+        i_s = 1.0 / s
+        nx, ny = cx * i_s, cy * i_s
+    else:
+        nx = ny = 0.0
+    dlmu = -mu0 * (1.0 - A) * B * v * ebvs / mu  # d ln(mu)/ds
+    lmu_x, lmu_y = dlmu * nx, dlmu * ny
 
-    # _polach_slope_terms(eps, kA, kS), inlined with kA eps, its square and atan(kS eps) shared
+    # P = F/s_c = (G a b c_jj / 2) h(eps)/eps, h(eps) = kA eps/(1 + (kA eps)^2) + atan(kS eps):
+    # h/eps, h'(eps) and h/eps - h' with kA eps, its square and atan(kS eps) of the force
     r = 1.0 / (1.0 + x2)
     z2 = z * z
     rz = 1.0 / (1.0 + z2)
-    if z < 1e-3:
+    if z < 1e-3:  # atan(z)/z by its series: the next term z^8/9 < 1.2e-25
         atan_z = 1.0 - z2 * (1.0 / 3.0 - z2 * (1.0 / 5.0 - z2 / 7.0))
         atan_z_minus_rz = z2 * (2.0 / 3.0 - z2 * (4.0 / 5.0 - z2 * 6.0 / 7.0))
     else:
@@ -654,39 +579,40 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     kAr = kA * r
     c = kab * cjj
     P = c * (kAr + kS * atan_z)
-    Pw = c * (kAr * (2.0 * r - 1.0) + kS * rz)
-    Pd = c * (2.0 * kA * x2 * r * r + kS * atan_z_minus_rz)
+    Pw = c * (kAr * (2.0 * r - 1.0) + kS * rz)  # Q_w = (G a b c_jj / 2) h'(eps)
+    Pd = c * (2.0 * kA * x2 * r * r + kS * atan_z_minus_rz)  # P - Q_w
     if s > 0.0:
         Px = Py = P
-    else:  # pure spin
-        eps1 = piGab * sc / (4.0 * Q * mu)
+    else:  # pure spin: along cx the direction is cx (c11), along cy it is cy (c22)
+        eps1 = piGab * sc / (4.0 * Q * mu)  # eps per unit c_jj
         Px = kab * c11 * _polach_slope_terms(c11 * eps1, kA, kS)[0]
         Py = kab * c22 * _polach_slope_terms(c22 * eps1, kA, kS)[0]
-    PwD = Pw * D
-    xP_x = Pd * (cx * lmu_x - tx * sc_x) + PwD * nx * ny
-    xP_y = Pd * (cx * lmu_y - tx * sc_y) - PwD * nx * nx
-    xP_p = Pd * (-tx * sc_p)
-    yP_x = Pd * (cy * lmu_x - ty * sc_x) + PwD * ny * ny
-    yP_y = Pd * (cy * lmu_y - ty * sc_y) - PwD * nx * ny
-    yP_p = Pd * (-ty * sc_p)
+    # dP/dq = Pd (dln mu/dq - dsc/dq / sc) + Q_w dln c_jj/dq; with D = (c11^2 - c22^2) n_x n_y
+    # / c_jj^2: s dln c_jj/dcx = D n_y, s dln c_jj/dcy = -D n_x. Only cx dP/dq and cy dP/dq
+    # are needed (finite as s -> 0): cx dln c_jj/dcx = D n_x n_y, and so on.
+    PwD = Pw * (c11 * c11 - c22 * c22) * nx * ny / (cjj * cjj)
+    Wxy = PwD * nx * ny
+    G_x = Pd * (lmu_x - tx * isc)
+    G_y = Pd * (lmu_y - sc_y * isc)
+    G_p = -Pd * sc_p * isc
+    xP_x = cx * G_x + Wxy
+    xP_y = cx * G_y - PwD * nx * nx
+    yP_x = cy * G_x + PwD * ny * ny
+    yP_y = cy * G_y - Wxy
 
+    # F_ys = -S phi tm K_M(e)/e, S = (3/2) G (ab)^1.5 c23, e = eps_m; d(K_M/e)/de = (8/3) e/(1 + e^2)^3
     den = e2 + 1.0
-    den3 = den * den * den
-    KMe = fd - (8.0 / 3.0) * e2 / den3
-    dKMe = (8.0 / 3.0) * eps_m / den3
+    i3 = (8.0 / 3.0) / (den * den * den)
+    KMe = fd - e2 * i3  # K_M(e)/e
     kq = Km / Qmu
-    e_x = -eps_m * lmu_x
-    e_y = kq * m_y - eps_m * lmu_y
-    e_p = kq * m_p
-    ps = spin / sc
-    pstx = ps * tx
-    tm_x = -ps * tx * tm
-    tm_y = pstx * tx * m_y
-    tm_p = pstx * tx * m_p
-    pt = spin * tm * dKMe
-    Fys_x = -S * (tm_x * KMe + pt * e_x)
-    Fys_y = -S * (tm_y * KMe + pt * e_y)
-    Fys_p = -S * (tm * KMe + tm_p * KMe + pt * e_p)
-    return (Fx * scale, Fy * scale, -(Px + xP_x) * scale, -xP_y * scale,
-            -(yP_x + Fys_x) * scale, -(Py + yP_y + Fys_y) * scale, -xP_p * scale,
-            -(yP_p + Fys_p) * scale)
+    # de/dq = (Km/(Q mu)) dm/dq - e dln mu/dq;  phi dtm/dq = (phi/sc) tx (tx dm/dq - tm dcx/dq)
+    pt = spin * tm * eps_m * i3
+    pstx = spin * isc * tx
+    pstx2 = pstx * tx
+    nS = -S
+    Fys_x = nS * (-pstx * tm * KMe - pt * eps_m * lmu_x)
+    Fys_y = nS * (pstx2 * m_y * KMe + pt * (kq * m_y - eps_m * lmu_y))
+    Fys_p = nS * ((tm + pstx2 * m_p) * KMe + pt * kq * m_p)
+    ns = -scale
+    return (Fx * scale, Fy * scale, (Px + xP_x) * ns, xP_y * ns, (yP_x + Fys_x) * ns,
+            (Py + yP_y + Fys_y) * ns, cx * G_p * ns, (cy * G_p + Fys_p) * ns)

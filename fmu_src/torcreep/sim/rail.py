@@ -254,6 +254,8 @@ def check_parameters(p: RailParameters) -> None:
 _UNPLACED = -2
 _NAN_STIFFNESS = (math.nan,) * 8
 _MAX = sys.float_info.max
+#: Terms the running mass sum may hold before it is folded to its partials (_book)
+_MASS_TERMS = 32
 
 
 def _rows(u) -> list:
@@ -273,33 +275,14 @@ class _Wheel:
     axle: int = 0  # its axle number at the applicator (0: none)
 
 
-def _exact_add(partials: list, x: float) -> None:
-    """Add ``x`` to an exact sum kept as non-overlapping floats (Shewchuk 1997).
-
-    Each two-sum ``hi + lo == x + y`` is exact, so ``sum(partials)`` in exact
-    arithmetic stays the exact sum of everything added; ``math.fsum(partials)``
-    rounds it once. Shewchuk, J. R. (1997), Adaptive precision floating-point
-    arithmetic and fast robust geometric predicates, Discrete Comput. Geom. 18,
-    305-363, doi:10.1007/PL00009321 (the grow-expansion step).
-    """
-    i = 0
-    for y in partials:
-        if abs(x) < abs(y):
-            x, y = y, x
-        hi = x + y
-        lo = y - (hi - x)
-        if lo:
-            partials[i] = lo
-            i += 1
-        x = hi
-    partials[i:] = [x]
-
-
 def _exact_partials(values: list) -> list:
     """Partials whose exact sum is the exact sum of ``values`` (repeated math.fsum).
 
     Each round takes the correctly rounded remainder; a sum of doubles spans at
-    most 2098 bits, so 40 rounds of 53 bits always end it.
+    most 2098 bits, so 40 rounds of 53 bits always end it. ``math.fsum`` is
+    exact (Shewchuk, J. R. (1997), Adaptive precision floating-point arithmetic
+    and fast robust geometric predicates, Discrete Comput. Geom. 18, 305-363,
+    doi:10.1007/PL00009321), so the partials' exact sum equals the values'.
     """
     parts: list = []
     for _ in range(42):
@@ -358,6 +341,7 @@ class RailCoSimulation:
         self._kc: dict = {}  # Kalker's coefficients by a/b
         self._last_contacts = None  # (loads, a, b, contacts) of the last _contacts call
         self._fast = None  # (x floors, x thresholds) of the input screen and _events, or None
+        self._mass_cache = None  # (the mass terms list, its length, their sum) of the last read
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
@@ -485,13 +469,26 @@ class RailCoSimulation:
         Kept as an exact running sum of every change (O(1) per interaction):
         equal to ``math.fsum(rail + masses of the wheels on the track)``.
         """
-        return math.fsum(self._mass_parts)
+        parts, cached = self._mass_parts, self._mass_cache
+        if cached is not None and cached[0] is parts and cached[1] == len(parts):
+            return cached[2]  # nothing booked since (the list only grows or is replaced)
+        value = math.fsum(parts)
+        self._mass_cache = (parts, len(parts), value)
+        return value
 
     def _book(self, new: float, old: float) -> None:
-        """Book the change of one mass from ``old`` to ``new`` in the running sum."""
+        """Book the change of one mass from ``old`` to ``new`` in the running sum.
+
+        The list's exact sum is the exact mass: the two terms are appended as they
+        are and the list is folded back to non-overlapping partials
+        (:func:`_exact_partials`) once it is long, so a booking costs two appends.
+        """
         if new != old:
-            _exact_add(self._mass_parts, new)
-            _exact_add(self._mass_parts, -old)
+            parts = self._mass_parts
+            parts.append(new)
+            parts.append(-old)
+            if len(parts) > _MASS_TERMS:
+                self._mass_parts = _exact_partials(parts)
 
     # --- inputs -----------------------------------------------------------------------
     def check_inputs(self, u, cols: list | None = None) -> list[str]:
@@ -620,8 +617,11 @@ class RailCoSimulation:
             return []  # every wheel stays at its point (the common step)
         events = []
         n = self.n_points
+        thresholds = self._fast[1]
         for k, w in enumerate(self.wheels):
             x1 = xs[k]
+            if x1 < thresholds[k]:
+                continue  # stays at its point
             new = self._point_of(x1)
             if new > w.point:
                 x0, span = w.x, x1 - w.x
