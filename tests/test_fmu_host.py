@@ -666,7 +666,7 @@ def test_mass_on_track_is_the_exact_sum_after_a_long_run():
             if i % 37 == 0:
                 on_wheels = [w.m for w in m.wheels if 0 <= w.point < m.n_points]
                 assert m.mass_on_track == math.fsum(m.rail + on_wheels)
-                assert len(m._mass_parts) <= 8  # a read costs O(1)
+                assert len(m._mass_parts) <= rail._MASS_TERMS + 2  # bounded: a read costs O(1)
     assert interactions > 5000
     total = m.mass_on_track + m.consumed + m.carried_off
     assert total == pytest.approx(m.applied, rel=1e-12)
