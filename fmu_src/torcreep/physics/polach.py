@@ -147,11 +147,15 @@ def _polach(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p: PolachParameters)
     Q_ = xp.where(loaded, Q, 1.0)
     mu = p.mu0 * ((1.0 - p.A) * xp.exp(-p.B * v * s) + p.A)  # R20, Polach 2005 eq. 12
     # R19.2: creep coefficient in the direction of the creepage (zero creep: c11)
-    cjj = xp.where(s > 0.0, xp.sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2), c11)
+    # squares as products, not pow: numpy and numba multiply for ** 2, math calls pow, which
+    # differs from x * x in the last bit for ~0.1 % of arguments (glibc 2.36)
+    qx, qy = c11 * cx / s_, c22 * cy / s_
+    cjj = xp.where(s > 0.0, xp.sqrt(qx * qx + qy * qy), c11)
     # R19.3: gradient of the tangential stress, Polach 1999 eq. 6
     eps = (math.pi * G * a * b) * cjj * sc_ / (4.0 * Q_ * mu)
     # R19.4: Polach 2005 eq. 8
-    F = (2.0 * Q_ * mu / math.pi) * (p.kA * eps / (1.0 + (p.kA * eps) ** 2) + xp.atan(p.kS * eps))
+    kAe = p.kA * eps
+    F = (2.0 * Q_ * mu / math.pi) * (kAe / (1.0 + kAe * kAe) + xp.atan(p.kS * eps))
     # R19.5: spin, Polach 1999 eqs. 10-14
     kpsi = 1.0 + 6.3 * (1.0 - xp.exp(-a / b))
     eps_m = (8.0 * b * xp.sqrt(a * b) * G * c23 / (3.0 * kpsi)) * xp.abs(syc) / (Q_ * mu)
@@ -338,7 +342,7 @@ def _polach_slope_terms(eps, kA, kS):
     h(eps) = kA eps / (1 + (kA eps)^2) + atan(kS eps) (Polach 2005 eq. 8).
     Written without 0/0 at eps = 0 and without inf/inf at huge eps.
     """
-    x2 = (kA * eps) ** 2
+    x2 = (kA * eps) * (kA * eps)
     r = 1.0 / (1.0 + x2)
     z = kS * eps
     z2 = z * z
@@ -524,11 +528,15 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     s_ = s if s > 0.0 else 1.0
     ebvs = _exp(-B * v * s)
     mu = mu0 * ((1.0 - A) * ebvs + A)
-    cjj = _sqrt((c11 * cx / s_) ** 2 + (c22 * cy / s_) ** 2) if s > 0.0 else c11
+    if s > 0.0:
+        qx, qy = c11 * cx / s_, c22 * cy / s_
+        cjj = _sqrt(qx * qx + qy * qy)
+    else:
+        cjj = c11
     Qmu = Q * mu
     eps = piGab * cjj * sc / (4.0 * Q * mu)
     kAe = kA * eps
-    x2 = kAe ** 2
+    x2 = kAe * kAe
     z = kS * eps
     atan_kz = _atan(z)
     F = (2.0 * Q * mu / _PI) * (kAe / (1.0 + x2) + atan_kz)

@@ -795,7 +795,7 @@ class RailCoSimulation:
                 try:
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = stiffness(
                         Q, v, cx, cy, spin, a, b, c11, c22, c23, G, polach, mu / mu_c, terms)
-                except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
+                except ArithmeticError:  # math raises on an overflow where numpy gives inf
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = _NAN_STIFFNESS
                 adh = hypot(Fx, Fy) / Q
                 # torcreep.physics.damage.t_gamma and surface_fatigue_index, in scalar math
