@@ -166,3 +166,59 @@ def test_outside_calibration_warns_once():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         torcreep.simulate_twin_disc(FM_A, applied, 0.01, 2500e6)  # second time: silent
+
+
+def test_scalar_backend_has_numpys_semantics():
+    # physics._scalar's minimum/maximum/sign stand in for numpy's on two floats: the
+    # reference is numpy itself, including nan propagation, the tie (signed zeros: numpy
+    # returns the second argument) and sign(-0.0) = 0.0.
+    from torcreep.physics._scalar import SCALAR_NP
+
+    values = [0.0, -0.0, 1.5, -2.0, math.inf, -math.inf, math.nan, 5e-324]
+    for x in values:
+        for y in values:
+            for name in ("minimum", "maximum"):
+                want = float(getattr(np, name)(x, y))
+                got = getattr(SCALAR_NP, name)(x, y)
+                assert type(got) is float
+                assert (math.isnan(got) and math.isnan(want)) or (
+                    got == want and math.copysign(1.0, got) == math.copysign(1.0, want)), (name, x, y)
+        want = float(np.sign(x))
+        got = SCALAR_NP.sign(x)
+        assert (math.isnan(got) and math.isnan(want)) or (
+            got == want and math.copysign(1.0, got) == math.copysign(1.0, want)), x
+
+
+@pytest.mark.parametrize("name", ["FM-A", "FM-B", "TOR-oil", "TOR-grease", "TOR-hybrid"])
+def test_scalar_twins_equal_the_numpy_functions(name):
+    # The FMU runs Eq. 3-9 through physics._scalar's twins (tor.py's own code with math
+    # for numpy). Reference: the numpy functions on the same seeded random inputs. They
+    # differ only where numpy's exp (AVX-512, not correctly rounded) and glibc's differ
+    # by 1 ulp. Eq. 9 cancels where nearly all the mass is consumed (keep = 1 - dm/m
+    # small, its relative error ~1e-16/keep), so masses and dm are compared to 1e-12 of
+    # the mass present, mu and the factors to 1e-13 relative.
+    from torcreep.physics import _scalar, tor
+
+    product = torcreep.get_product(name)
+    rng = np.random.default_rng(11)
+    laws = (tor.ConsumptionLaw.of(product), tor.ConsumptionLaw.of(product, (0.5, 1.5)))
+    for _ in range(3000):
+        m_rail = float(rng.choice([0.0, rng.uniform(0, 5e-4), rng.uniform(0, 1e-7)]))
+        m_wheel = float(rng.choice([0.0, rng.uniform(0, 5e-4)]))
+        N, m0 = float(rng.integers(1, 300)), float(rng.choice([0.0, 2e-4]))
+        mu_clean = float(rng.uniform(product.mu_TOR + 1e-3, 1.0))
+        f_p, f_c = float(rng.uniform(0, 3)), float(rng.uniform(0, 3))
+        want = [float(x) for x in tor._interaction(m_rail, m_wheel, N, m0, product, mu_clean,
+                                                    f_p, f_c)]
+        got = _scalar.interaction(m_rail, m_wheel, N, m0, product, mu_clean, f_p, f_c)
+        assert all(type(x) is float for x in got)
+        scale = m_rail + m_wheel
+        np.testing.assert_allclose(got[:3], want[:3], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(got[3], want[3], rtol=1e-13)
+        p_mean, cx, cy = rng.uniform(5e8, 2e9), rng.uniform(-1, 1), rng.uniform(-0.1, 0.1)
+        for law in laws:
+            np.testing.assert_allclose(_scalar.consumption_factors(law, p_mean, cx, cy),
+                                       [float(x) for x in law.factors(p_mean, cx, cy)],
+                                       rtol=1e-13)
+    assert _scalar.clean_friction_drift(0.5, 10, 0.1, 1000.0) == pytest.approx(
+        float(tor.clean_friction_drift(0.5, 10, 0.1, 1000.0)), rel=1e-15)
