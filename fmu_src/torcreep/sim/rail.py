@@ -552,7 +552,8 @@ class RailCoSimulation:
         return min(int(x // self.dx), self.n_points - 1)
 
     def _contacts(self, u: np.ndarray, cols: list) -> list:
-        """Per wheel (a, b, c11, c22, c23, Polach's contact terms) of this step, None for a lifted wheel.
+        """Per wheel (a, b, c11, c22, c23, Polach's contact terms, FI_surf's 2 pi a b k / (3 Q)) of
+        this step, None for a lifted wheel.
 
         The host's semi-axes where given, else Hertz: a = ca Q^(1/3), b = cb
         Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
@@ -580,7 +581,9 @@ class RailCoSimulation:
                 if len(self._kc) > 4096:  # a host's ellipse changes every step
                     self._kc.clear()
                 kc = self._kc[ratio] = cached_kalker_coefficients(ratio, self.p.nu)
-            out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G),))
+            # FI_surf's 2 pi a b k / (3 Q) (torcreep.physics.damage), per contact
+            fi0 = 2.0 * math.pi * a * b * self.p.shear_yield / (3.0 * Qs[k])
+            out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G), fi0))
         self._last_contacts = (list(Qs), list(As), list(Bs), out)
         return out
 
@@ -773,11 +776,9 @@ class RailCoSimulation:
         out = []
         problems = []
         n, G = self.n_points, self._G
-        k_shear = self.p.shear_yield
         no_drift = self.ext.drift == 0.0
         polach, mu_c = self.polach, self.p.mu_clean
         stiffness, hypot, isfinite, inf = polach_creep_stiffness_scaled, math.hypot, math.isfinite, math.inf
-        two_pi = 2.0 * math.pi
         for k, w, c, Q, v, cx, cy, spin in zip(range(self.n_wheels), self.wheels, contacts,
                                                *cols[:5]):
             if not no_drift:
@@ -788,7 +789,7 @@ class RailCoSimulation:
             else:
                 mu, m_rail, m_wheel = mu_c, 0.0, 0.0
             if c is not None:
-                a, b, c11, c22, c23, terms = c
+                a, b, c11, c22, c23, terms, fi0 = c
                 # forces (bit-identical to polach_creep_force) and creep stiffness
                 # (polach_creep_force_jacobian), the clean curve scaled by mu/mu_clean
                 # (Eq. 2, scale_creep_curve; mu is latched, not a function of creepage)
@@ -800,7 +801,7 @@ class RailCoSimulation:
                 adh = hypot(Fx, Fy) / Q
                 # torcreep.physics.damage.t_gamma and surface_fatigue_index, in scalar math
                 tg = abs(Fx * cx) + abs(Fy * cy)
-                fi = adh - two_pi * a * b * k_shear / (3.0 * Q)
+                fi = adh - fi0
                 values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
                 # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
                 if (adh <= ADHESION_MAX and mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0
@@ -816,8 +817,10 @@ class RailCoSimulation:
                     continue
             out += values
             problems.append(self._output_problem(k, values, cols))
-        if ledger and not all(0.0 <= m < math.inf for m in (
-                self.applied, self.consumed, self.carried_off, self.mass_on_track)):
+        if ledger and not (self.applied >= 0.0 and self.applied < inf and self.consumed >= 0.0
+                           and self.consumed < inf and self.carried_off >= 0.0
+                           and self.carried_off < inf and self.mass_on_track >= 0.0
+                           and self.mass_on_track < inf):
             problems.append(f"the ledger left its bounds (applied {self.applied!r}, consumed "
                             f"{self.consumed!r}, carried off {self.carried_off!r}, on track "
                             f"{self.mass_on_track!r} kg) at this step's inputs")
