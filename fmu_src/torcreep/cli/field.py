@@ -6,9 +6,20 @@ import argparse
 import time
 from pathlib import Path
 
-from torcreep.studies.scenario import builtin_scenarios, load_study, study_from_dict
-
 __all__ = ["add_field_parser"]
+
+
+def _builtin_scenario_names() -> list:
+    """The built-in studies' names, as :func:`torcreep.studies.scenario.builtin_scenarios`.
+
+    Listed here without importing the study modules (numpy and the model), so
+    that ``torcreep field --help`` stays quick.
+    """
+    from importlib import resources
+
+    base = resources.files("torcreep").joinpath("studies/scenarios")
+    return [f.name[:-len(".toml")] for f in sorted(base.iterdir(), key=lambda f: f.name)
+            if f.name.endswith(".toml")]
 
 HELP = """\
 Simulate wheels rolling over the rail behind a wayside top-of-rail applicator.
@@ -83,7 +94,7 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("study")
     g.add_argument("--scenario", metavar="FILE", help="a scenario TOML file or a built-in study "
-                   f"({', '.join(builtin_scenarios())}); options below override it")
+                   f"({', '.join(_builtin_scenario_names())}); options below override it")
     g.add_argument("--out", metavar="DIR", required=True,
                    help="output folder: new, empty or one torcreep wrote before (its files from "
                         "the earlier run are replaced or removed)")
@@ -120,7 +131,8 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                    help="track layout with lanes (TOML: a [track] table, or its keys at the top "
                    "level: rail, wander, seed, [[segments]]); runs the lane model")
     g.add_argument("--model", metavar="MODEL.toml",
-                   help="apply the extensions a diagnosis found (its model.toml, [simulation])")
+                   help="apply the extensions a diagnosis found (its model.toml: [simulation], "
+                   "and [lanes], which runs the lane model)")
     g = p.add_argument_group("output")
     g.add_argument("--keep", type=lambda t: _csv_ints(t, "--keep"),
                    help="passes whose profiles are written and plotted, e.g. 1,10,100 or all "
@@ -171,10 +183,13 @@ def _overrides(args) -> tuple[dict, dict]:
         put("compare", "creepages", [t.strip() for t in args.compare_creepages.split(",")
                                      if t.strip()], "--compare-creepages")
     if args.model:
-        from torcreep.sim.extensions import read_model_file
+        from torcreep.sim.extensions import field_lanes, read_model_file, read_model_lanes
 
         ext = read_model_file(args.model)
         o["extensions"] = {k: v for k, v in vars(ext).items() if v is not None}
+        lanes = read_model_lanes(args.model)  # edge transfer: the lanes it was found on
+        if lanes:  # over the layout's [lanes] (the diagnosis's finding wins)
+            o["lanes"] = {**o.get("lanes", {}), **field_lanes(lanes)}
     return o, names
 
 
@@ -185,7 +200,7 @@ MAX_PASS_LINES = 12
 def _cmd_field(args) -> int:
     from torcreep._files import atomic_output
     from torcreep.studies.run import run_study, transfer_end, write_outputs
-    from torcreep.studies.scenario import describe_pattern
+    from torcreep.studies.scenario import describe_pattern, load_study, study_from_dict
 
     overrides, names = _overrides(args)
     if args.scenario:
@@ -198,7 +213,10 @@ def _cmd_field(args) -> int:
         from torcreep._extras import require
 
         require("pyarrow")  # before the computation: a missing extra is one line, at once
+    from torcreep.sim._fastloop import import_numba_without_scipy
     from torcreep.sim.field import _load_engine
+
+    import_numba_without_scipy()  # a short run: scipy's import would be a tenth of it
 
     out = Path(args.out)
     with atomic_output(out, force=args.force) as tmp:  # checks --out before the computation

@@ -19,7 +19,7 @@ from torcreep._validation import check_range
 from torcreep.physics.tor import _interaction
 
 __all__ = ["lane_edges", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
-           "lane_interaction", "LANE_WIDTH", "HEAD_WIDTH"]
+           "lane_interaction", "outer_lane", "LANE_WIDTH", "HEAD_WIDTH"]
 
 #: Default lane width: 2 mm, about a fifth of the patch width 2b = 10 mm at 80 kN
 #: (R21 geometry), so that the Hertz load distribution is resolved by ~5 lanes. [m]
@@ -83,7 +83,8 @@ def hertz_lateral_line_load(y, b):
 
 def _G(u):
     # primitive of (3/4)(1 - u^2) on [-1, 1], clipped: G(-1) = -1/2, G(1) = 1/2
-    u = np.clip(u, -1.0, 1.0)
+    # (minimum/maximum: np.clip's values, without its Python-level dispatch)
+    u = np.minimum(np.maximum(u, -1.0), 1.0)
     return 0.75 * (u - u * u * u / 3.0)
 
 
@@ -118,6 +119,37 @@ def hertz_lane_shares(y, b, edges):
         raise ValueError(f"y = {y!r} m puts the patch (half-width b = {b:g} m) off the lanes "
                          f"[{edges[0]:g}, {edges[-1]:g}] m")
     return s / total
+
+
+def outer_lane(y, n_lanes):
+    """The lane that receives an application whose contact patch covers no lane.
+
+    Parameters
+    ----------
+    y : float
+        Lateral position of the patch centre on the rail head (lanes centred
+        on y = 0, :func:`lane_edges`). [m]
+    n_lanes : int
+        Number of lanes. [-]
+
+    Returns
+    -------
+    int
+        The outer lane on the patch's side: 0 (the lane at the most negative
+        y) for y < 0, else ``n_lanes - 1``. [-]
+
+    Notes
+    -----
+    The rule for an application at x_0 before a pass whose patch lies
+    entirely beside the lanes (docs/model.md, "Lanes and curves"): the
+    applicator's product is not lost but lies on the rail head's outermost
+    lane on that side, so that the mass ledger closes. Every lane engine of
+    the field simulator (:mod:`torcreep.sim.lateral`, the compiled
+    :mod:`torcreep.sim._lanefield`, which compiles this very function) and
+    the FMU's rail (:mod:`torcreep.sim.rail`) call it; scalar Python only, so
+    that numba compiles it.
+    """
+    return 0 if y < 0.0 else n_lanes - 1
 
 
 def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c,
@@ -166,10 +198,11 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
     m_rail = np.asarray(m_rail, dtype=float)
     m_wheel = np.asarray(m_wheel, dtype=float)
     s = np.asarray(shares, dtype=float)
-    check_range("edge_share", edge_share, 0.0, 1.0)
-    cov = np.flatnonzero(s > 0.0)
+    if not (type(edge_share) is float and 0.0 <= edge_share <= 1.0):  # the common case, fast
+        check_range("edge_share", edge_share, 0.0, 1.0)
+    cov = (s > 0.0).nonzero()[0]  # (np.flatnonzero's values, without its dispatch)
     r_out, w_out = m_rail.copy(), m_wheel.copy()
-    dm = np.zeros_like(m_rail)
+    dm = np.zeros(m_rail.shape)
     mu_l = np.full(m_rail.shape, float(mu_clean))
     if cov.size == 0:
         return r_out, w_out, dm, float(mu_clean), mu_l
@@ -178,10 +211,10 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
     squeezed = 0.0
     if edge_share > 0.0:
         keep = 1.0 - edge_share
-        squeezed = float(np.sum(r_in + w_in)) * edge_share
+        squeezed = float((r_in + w_in).sum()) * edge_share
         r_in, w_in = r_in * keep, w_in * keep
-    fp = f_p if np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
-    fc = f_c if np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
+    fp = f_p if type(f_p) is float or np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
+    fc = f_c if type(f_c) is float or np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
     r, w, d, mu = _interaction(r_in / sc, w_in / sc, N, m0, product, mu_clean, fp, fc)
     r_out[cov], w_out[cov], dm[cov] = r * sc, w * sc, d * sc
     mu_l[cov] = mu

@@ -22,14 +22,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from torcreep._validation import check_choice, check_range
-from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
+from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction, outer_lane
 from torcreep.physics.tor import TINY, _interaction
 from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
 
 __all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
-           "simulate_lanes_reference", "KINDS"]
+           "simulate_lanes_reference", "KINDS", "WANDER_KINDS"]
 
 KINDS = ("tangent", "transition", "curve")
+#: distributions of the per-pass wander (:attr:`TrackLayout.wander_kind`)
+WANDER_KINDS = ("normal", "uniform")
 #: Default band position on the high (outer) rail of a curve: 12 mm towards the
 #: gauge corner. An illustrative assumption, not a measured value. [m]
 Y_HIGH = 12e-3
@@ -103,18 +105,24 @@ class TrackLayout:
         The rail simulated.
     wander : float
         Standard deviation of the per-pass lateral offset of the band
-        (normal, seeded, clipped at 3 sigma). [m]
+        (seeded; see ``wander_kind``). [m]
     seed : int
         Seed of the wander. [-]
+    wander_kind : {"normal", "uniform"}
+        Distribution of the per-pass offset: normal clipped at 3 sigma (the
+        default), or uniform on [-sqrt(3) sigma, sqrt(3) sigma] (the same
+        standard deviation ``wander``). [-]
     """
 
     segments: tuple = (Segment("tangent", 1e9),)
     rail: str = "left"
     wander: float = 0.0
     seed: int = 0
+    wander_kind: str = "normal"
 
     def __post_init__(self):
         check_choice("rail", self.rail, ("left", "right"))
+        check_choice("wander_kind", self.wander_kind, WANDER_KINDS)
         check_range("wander", self.wander, 0.0, unit="m")
         if not self.segments:
             raise ValueError("segments is empty; accepted: one or more segments")
@@ -157,9 +165,12 @@ class TrackLayout:
         return np.random.default_rng(self.seed + 1).uniform(0.0, 2.0 * np.pi, n_passes)
 
     def offsets(self, n_passes: int) -> np.ndarray:
-        """Per-pass wander offsets [m] (seeded normal, clipped at 3 sigma)."""
+        """Per-pass wander offsets [m] (seeded: normal clipped at 3 sigma, or uniform)."""
         if self.wander == 0.0:
             return np.zeros(n_passes)
+        if self.wander_kind == "uniform":
+            u = np.random.default_rng(self.seed).uniform(-1.0, 1.0, n_passes)
+            return self.wander * math.sqrt(3.0) * u
         z = np.random.default_rng(self.seed).standard_normal(n_passes)
         return self.wander * np.clip(z, -3.0, 3.0)
 
@@ -168,7 +179,7 @@ class TrackLayout:
         """From a ``[track]``-style table: ``rail``, ``wander`` [m], ``seed``, ``segments``
         (a list of tables with ``kind``, ``length`` [m], ``radius`` [m], ``direction``,
         ``y_high``, ``y_low``, ``y`` [m])."""
-        known = {"rail", "wander", "seed", "segments"}
+        known = {"rail", "wander", "seed", "segments", "wander_kind"}
         for k in doc:
             if k not in known:
                 raise ValueError(f"layout key {k!r} is unknown; accepted: {sorted(known)}")
@@ -184,7 +195,8 @@ class TrackLayout:
         segs = tuple(Segment(**s) for s in doc.get("segments", [{"kind": "tangent",
                                                                   "length": 1e9}]))
         return cls(segments=segs, rail=doc.get("rail", "left"),
-                   wander=float(doc.get("wander", 0.0)), seed=int(doc.get("seed", 0)))
+                   wander=float(doc.get("wander", 0.0)), seed=int(doc.get("seed", 0)),
+                   wander_kind=str(doc.get("wander_kind", "normal")))
 
 
 @dataclass(frozen=True)
@@ -281,8 +293,43 @@ def _band_y(y0, yp, sway, i, j):
 def _shares(y, b, edges):
     """Load shares per lane for patch centres y [m] (any shape) and half-widths b [m]."""
     u = (edges - np.asarray(y)[..., None]) / np.asarray(b)[..., None]
-    s = np.diff(_G(u), axis=-1)
+    g = _G(u)
+    s = g[..., 1:] - g[..., :-1]  # np.diff's values, without its Python-level overhead
     return s / np.maximum(s.sum(axis=-1, keepdims=True), TINY)
+
+
+def application_shares(shares, y):
+    """Shares by which an application at x_0 enters the rail lanes.
+
+    Parameters
+    ----------
+    shares : ndarray, shape (n_lanes,)
+        Load shares of the passing wheel's patch at x_0 (:func:`_shares`). [-]
+    y : float
+        Lateral position of that patch's centre. [m]
+
+    Returns
+    -------
+    ndarray, shape (n_lanes,)
+        ``shares`` itself if the patch covers a lane (the first wheel spreads
+        the band by its load shares), else 1 on the outer lane on the patch's
+        side (:func:`torcreep.physics.lanes.outer_lane`) and 0 elsewhere. [-]
+
+    Notes
+    -----
+    The one rule "which lanes receive an application" (docs/model.md, "Lanes
+    and curves"), called by :func:`simulate_lanes_reference`, the numpy
+    engine of :func:`simulate_lanes` and the FMU's rail
+    (:mod:`torcreep.sim.rail`); the compiled engine (:mod:`torcreep.sim._lanefield`)
+    tests "covers no lane" on the shares it computes and calls the compiled
+    :func:`~torcreep.physics.lanes.outer_lane`. It sums to 1 in both cases,
+    so no application is lost and the mass ledger closes.
+    """
+    if (shares > 0.0).any():
+        return shares
+    s = np.zeros(shares.shape)
+    s[outer_lane(y, s.size)] = 1.0
+    return s
 
 
 def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
@@ -304,8 +351,10 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     Notes
     -----
     R11-R13 per lane: the application of pass j goes into the rail lanes at
-    x_0 by pass j's load shares there (the first wheel spreads the band);
-    every wheel arrives clean. Obviously correct and slow.
+    x_0 by pass j's load shares there (the first wheel spreads the band), or
+    into the outer lane on its side if that patch covers no lane
+    (:func:`application_shares`); every wheel arrives clean. Obviously
+    correct and slow.
     """
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -321,9 +370,9 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     consumed, carried = [], []
     count = 0
     for j in range(P):
-        s0 = _shares(_band_y(y0, yp, sway, 0, j), b[j], edges)
         if pre["apply"][j]:
-            rail[0] += pre["band"][j] * s0
+            ya = _band_y(y0, yp, sway, 0, j)
+            rail[0] += pre["band"][j] * application_shares(_shares(ya, b[j], edges), ya)
         wheel = np.zeros(nl)
         mus = []
         for i in range(n):
@@ -370,6 +419,7 @@ def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_shar
     w_out = np.where(cov, w * ss, w_in)
     dm_out = np.where(cov, dm * ss, 0.0)
     mu_c = np.sum(np.where(cov, s * mu, 0.0), axis=1)
+    mu_c = np.where(cov.any(axis=1), mu_c, mu_clean)  # a patch covering no lane: clean
     if edge_share > 0.0:
         nl = s.shape[1]
         idx = np.arange(nl)
@@ -427,7 +477,8 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
         i_lo, i_hi = max(0, d - (P - 1)), min(n - 1, d)
         j_lo, j_hi = d - i_hi, d - i_lo
         if i_lo == 0 and apply[d]:
-            rail[0] += band[d] * _shares(_band_y(y0, yp, sway, 0, d), b[d], edges)
+            ya = _band_y(y0, yp, sway, 0, d)
+            rail[0] += band[d] * application_shares(_shares(ya, b[d], edges), ya)
         sl = slice(i_lo, i_hi + 1)
         jj = np.arange(j_hi, j_lo - 1, -1)  # pass of each point i_lo .. i_hi
         L = i_hi - i_lo + 1
