@@ -5,7 +5,7 @@ and with lanes (issue 10's goal: a cycle with lanes <= 1.3x without).
     python bench/bench_fmu.py [--steps 1400] [--runs 7] [--no-c]
 
 One step as a host does it: fmi2SetReal of all 36 inputs, fmi2DoStep, fmi2GetReal
-of all 52 Real outputs (forces, friction, masses, the creep stiffness, the ledger).
+of all 60 Real outputs (forces, friction, masses, the creep stiffness, Tgamma, FI_surf, the ledger).
 The vehicle runs at 20 m/s over the default 300 m track, communication step 10 ms;
 the default 1400 steps keep all four wheels on the track throughout (the front
 wheel from -1 m to 279 m), so every step computes product-film friction and the
