@@ -19,12 +19,15 @@ exception anywhere inside, leaves the state bit-identical.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, fields, replace
+from operator import lt
 
 import numpy as np
 
 from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS
+from torcreep.physics import _scalar as scalar
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.damage import SHEAR_YIELD
@@ -38,8 +41,6 @@ from torcreep.physics.tor import (
     CREEPAGE_CALIBRATED,
     P_MEAN_CALIBRATED,
     calibration_problems,
-    clean_friction_drift,
-    wheel_rail_interaction,
 )
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import apply_to_scenario
@@ -311,6 +312,10 @@ def check_parameters(p: RailParameters) -> None:
 
 
 _UNPLACED = -2
+_NAN_STIFFNESS = (math.nan,) * 8
+_MAX = sys.float_info.max
+#: Terms the running mass sum may hold before it is folded to its partials (_book)
+_MASS_TERMS = 32
 
 
 def _rows(u) -> list:
@@ -331,33 +336,14 @@ class _Wheel:
     lanes: object = None  # with lanes: product per lane on the wheel surface point [kg]
 
 
-def _exact_add(partials: list, x: float) -> None:
-    """Add ``x`` to an exact sum kept as non-overlapping floats (Shewchuk 1997).
-
-    Each two-sum ``hi + lo == x + y`` is exact, so ``sum(partials)`` in exact
-    arithmetic stays the exact sum of everything added; ``math.fsum(partials)``
-    rounds it once. Shewchuk, J. R. (1997), Adaptive precision floating-point
-    arithmetic and fast robust geometric predicates, Discrete Comput. Geom. 18,
-    305-363, doi:10.1007/PL00009321 (the grow-expansion step).
-    """
-    i = 0
-    for y in partials:
-        if abs(x) < abs(y):
-            x, y = y, x
-        hi = x + y
-        lo = y - (hi - x)
-        if lo:
-            partials[i] = lo
-            i += 1
-        x = hi
-    partials[i:] = [x]
-
-
 def _exact_partials(values: list) -> list:
     """Partials whose exact sum is the exact sum of ``values`` (repeated math.fsum).
 
     Each round takes the correctly rounded remainder; a sum of doubles spans at
-    most 2098 bits, so 40 rounds of 53 bits always end it.
+    most 2098 bits, so 40 rounds of 53 bits always end it. ``math.fsum`` is
+    exact (Shewchuk, J. R. (1997), Adaptive precision floating-point arithmetic
+    and fast robust geometric predicates, Discrete Comput. Geom. 18, 305-363,
+    doi:10.1007/PL00009321), so the partials' exact sum equals the values'.
     """
     parts: list = []
     for _ in range(42):
@@ -452,12 +438,13 @@ class RailCoSimulation:
         self._G = shear_modulus(params.E, params.nu)
         self._kc: dict = {}  # Kalker's coefficients by a/b
         self._last_contacts = None  # (loads, a, b, contacts) of the last _contacts call
+        self._fast = None  # (x floors, x thresholds) of the input screen and _events, or None
+        self._mass_cache = None  # (the mass terms list, its length, their sum) of the last read
         self.messages: list[str] = []
         self._warned: set[str] = set()
         self._drift_polach: dict = {}
         self._lanes = self._lane_state()  # None without lanes
         self.out = self._zero_outputs()  # rows as OUTPUTS, one value per wheel (tuples)
-        self.out_wheels = list(zip(*self.out))  # the same values, one tuple per wheel
         if state is None:
             self.reset_track()
         else:
@@ -485,7 +472,7 @@ class RailCoSimulation:
             self.m0 = self.applicator.band_mass if self.applied > 0 else 0.0
         self.wheels = [_Wheel(mu=p.mu_clean) for _ in range(self.n_wheels)]
         self.out = self._zero_outputs()
-        self.out_wheels = list(zip(*self.out))
+        self._fast = None
         self._mass_parts = _exact_partials(self.rail)
         if self._lanes is not None:
             self._reset_lanes()
@@ -519,7 +506,7 @@ class RailCoSimulation:
         self.wheels = [_Wheel(int(a), float(b), float(c), float(d), float(e), int(f))
                        for a, b, c, d, e, f in s["wheels"]]
         self.out = tuple(tuple(float(v) for v in row) for row in s["out"])
-        self.out_wheels = list(zip(*self.out))
+        self._fast = None
         self._warned = set(s["warned"])
         self.messages.clear()
         self._mass_parts = _exact_partials(self.rail + self._wheel_masses())
@@ -527,6 +514,52 @@ class RailCoSimulation:
 
     def _zero_outputs(self) -> tuple:
         return tuple((0.0,) * self.n_wheels for _ in OUTPUTS)
+
+    # --- outputs: kept as one flat list, what a host reads every step ------------------
+    # out_flat: this step's outputs, wheel-major, OUTPUTS order within a wheel (a new list
+    # per committed step, never changed in place); out and out_wheels are views of it.
+    @property
+    def out(self) -> tuple:
+        """This step's outputs, rows as :data:`OUTPUTS`, one value per wheel (tuples)."""
+        f, n = self.out_flat, len(OUTPUTS)
+        return tuple(tuple(f[r::n]) for r in range(n))
+
+    @out.setter
+    def out(self, rows) -> None:
+        self.out_flat = [float(v) for wheel in zip(*rows) for v in wheel]
+
+    @property
+    def out_wheels(self) -> list:
+        """This step's outputs, one tuple per wheel (:data:`OUTPUTS` order)."""
+        f, n = self.out_flat, len(OUTPUTS)
+        return [tuple(f[i:i + n]) for i in range(0, len(f), n)]
+
+    def _fast_lists(self) -> tuple:
+        """(x floors, x thresholds) per wheel, for the input screen and :meth:`_events`.
+
+        A position below its floor jumps backwards (-max double for a wheel not placed);
+        one below its threshold enters no new point (:meth:`_point_of` is
+        monotonic; the threshold lies a relative 1e-9 below the next point's
+        start, -inf where unsure, so the full computation decides near it).
+        """
+        if self._fast is None:
+            n, dx, inf = self.n_points, self.dx, math.inf
+            floors, thresholds = [], []
+            for w in self.wheels:
+                p = w.point
+                floors.append(-_MAX if p == _UNPLACED else w.x)
+                if p == _UNPLACED:
+                    thresholds.append(-inf)
+                elif p == -1:
+                    thresholds.append(0.0)  # x < 0: upstream (_point_of)
+                elif p < n - 1:
+                    thresholds.append((p + 1) * dx * (1.0 - 1e-9))
+                elif p == n - 1:
+                    thresholds.append(self.p.track_length)  # x <= track_length: still here
+                else:
+                    thresholds.append(inf)  # past the end: nothing more to enter
+            self._fast = (floors, thresholds)
+        return self._fast
 
     def _wheel_masses(self) -> list:
         n = self.n_points
@@ -540,13 +573,26 @@ class RailCoSimulation:
         Kept as an exact running sum of every change (O(1) per interaction):
         equal to ``math.fsum(rail + masses of the wheels on the track)``.
         """
-        return math.fsum(self._mass_parts)
+        parts, cached = self._mass_parts, self._mass_cache
+        if cached is not None and cached[0] is parts and cached[1] == len(parts):
+            return cached[2]  # nothing booked since (the list only grows or is replaced)
+        value = math.fsum(parts)
+        self._mass_cache = (parts, len(parts), value)
+        return value
 
     def _book(self, new: float, old: float) -> None:
-        """Book the change of one mass from ``old`` to ``new`` in the running sum."""
+        """Book the change of one mass from ``old`` to ``new`` in the running sum.
+
+        The list's exact sum is the exact mass: the two terms are appended as they
+        are and the list is folded back to non-overlapping partials
+        (:func:`_exact_partials`) once it is long, so a booking costs two appends.
+        """
         if new != old:
-            _exact_add(self._mass_parts, new)
-            _exact_add(self._mass_parts, -old)
+            parts = self._mass_parts
+            parts.append(new)
+            parts.append(-old)
+            if len(parts) > _MASS_TERMS:
+                self._mass_parts = _exact_partials(parts)
 
     # --- inputs -----------------------------------------------------------------------
     def check_inputs(self, u, cols: list | None = None) -> list[str]:
@@ -555,17 +601,19 @@ class RailCoSimulation:
         ``cols`` is ``u.tolist()`` when the caller has it already.
         """
         rows = _rows(u) if cols is None else cols
-        Q, v, cx, cy, spin, x, a, b, y = rows
+        # fast screen, one pass of comparisons per wheel (a nan fails every comparison,
+        # an infinity its bound; x between its floor and the largest double)
         q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
         y_hi = INPUT_RANGES["y"][1]
-        # fast screen: a nan/inf anywhere (or an overflowing sum of huge finite values,
-        # which the exact checks below then clear) makes the sum non-finite
-        if (math.isfinite(sum(Q + v + cx + cy + spin + x + a + b + y))
-                and min(Q) >= 0.0 and max(Q) <= q_hi and min(v) >= 0.0 and max(v) <= v_hi
-                and max(map(abs, cx + cy)) <= 1.0 and max(map(abs, spin)) <= s_hi
-                and max(map(abs, y)) <= y_hi
-                and not any(a) and not any(b)
-                and all(w.point == _UNPLACED or xk >= w.x for w, xk in zip(self.wheels, x))):
+        ab_lo, ab_hi = SEMI_AXIS_RANGE
+        for Q, v, cx, cy, spin, x, a, b, y, x_lo in zip(*rows, self._fast_lists()[0]):
+            if not (Q >= 0.0 and Q <= q_hi and v >= 0.0 and v <= v_hi and cx >= -1.0
+                    and cx <= 1.0 and cy >= -1.0 and cy <= 1.0 and spin >= -s_hi
+                    and spin <= s_hi and x >= x_lo and x <= _MAX and y >= -y_hi and y <= y_hi
+                    and ((a == 0.0 and b == 0.0)
+                         or (a >= ab_lo and a <= ab_hi and b >= ab_lo and b <= ab_hi))):
+                break
+        else:
             return []  # the common case, without building messages
         problems = []
         units = {name: unit for name, unit, _ in INPUTS}
@@ -609,7 +657,8 @@ class RailCoSimulation:
         return min(int(x // self.dx), self.n_points - 1)
 
     def _contacts(self, u: np.ndarray, cols: list) -> list:
-        """Per wheel (a, b, c11, c22, c23, Polach's contact terms) of this step, None for a lifted wheel.
+        """Per wheel (a, b, c11, c22, c23, Polach's contact terms, FI_surf's 2 pi a b k / (3 Q)) of
+        this step, None for a lifted wheel.
 
         The host's semi-axes where given, else Hertz: a = ca Q^(1/3), b = cb
         Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
@@ -637,7 +686,9 @@ class RailCoSimulation:
                 if len(self._kc) > 4096:  # a host's ellipse changes every step
                     self._kc.clear()
                 kc = self._kc[ratio] = cached_kalker_coefficients(ratio, self.p.nu)
-            out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G),))
+            # FI_surf's 2 pi a b k / (3 Q) (torcreep.physics.damage), per contact
+            fi0 = 2.0 * math.pi * a * b * self.p.shear_yield / (3.0 * Qs[k])
+            out.append((a, b) + kc + (polach_contact_terms(a, b, kc[2], self._G), fi0))
         self._last_contacts = (list(Qs), list(As), list(Bs), out)
         return out
 
@@ -663,16 +714,22 @@ class RailCoSimulation:
             if 0 <= new < self.n_points:
                 self._enter(k, new, cols, contacts)
         out, problems = self._outputs(cols, contacts, True)
+        self._fast = None
         if problems:
             raise ValueError("; ".join(problems))
-        self.out, self.out_wheels = tuple(zip(*out)), out
+        self.out_flat = out
 
     def _events(self, xs: list) -> list:
         """The points the wheels enter on their way to ``xs``, in crossing order."""
+        if all(map(lt, xs, self._fast_lists()[1])):
+            return []  # every wheel stays at its point (the common step)
         events = []
         n = self.n_points
+        thresholds = self._fast[1]
         for k, w in enumerate(self.wheels):
             x1 = xs[k]
+            if x1 < thresholds[k]:
+                continue  # stays at its point
             new = self._point_of(x1)
             if new > w.point:
                 x0, span = w.x, x1 - w.x
@@ -714,9 +771,11 @@ class RailCoSimulation:
             if saved is not None:
                 self._restore(saved)
             return problems
-        for w, x in zip(self.wheels, cols[_ROW["x"]]):  # commit
+        xs = cols[_ROW["x"]]
+        for w, x in zip(self.wheels, xs):  # commit
             w.x = x
-        self.out, self.out_wheels = tuple(zip(*out)), out
+        self._fast = None if events or self._fast is None else (list(xs), self._fast[1])
+        self.out_flat = out
         return []
 
     def _save(self, events: list) -> tuple:
@@ -743,6 +802,7 @@ class RailCoSimulation:
         self.applied, self.consumed, self.carried_off, self.axles, self.m0 = ledger
         self._mass_parts, self._warned = parts, warned
         del self.messages[n_messages:]
+        self._fast = None
 
     def _enter(self, k: int, i: int, cols: list, contacts: list) -> None:
         if self._lanes is not None:
@@ -773,23 +833,23 @@ class RailCoSimulation:
         a, b = contacts[k][0], contacts[k][1]
         p_mean = Q / (math.pi * a * b)  # R9
         self._calibration(p_mean, math.hypot(cx, cy))
-        f_p, f_c = map(float, self._law.factors(p_mean, cx, cy))  # Eq. 5, 6 or the power law
-        r, m_w, dm, mu = wheel_rail_interaction(rail[i], w.m, i + 1.0, self.m0,
-                                                self.product, self._mu_clean(w), f_p, f_c,
-                                                check=False)
-        r, m_w = float(r), float(m_w)
+        # Eq. 5, 6 (or the power law) and wheel_rail_interaction (Eq. 3-9) on Python
+        # floats: tor.py's own code with math for numpy (torcreep.physics._scalar)
+        f_p, f_c = scalar.consumption_factors(self._law, p_mean, cx, cy)
+        r, m_w, dm, mu = scalar.interaction(rail[i], w.m, i + 1.0, self.m0, self.product,
+                                            self._mu_clean(w), f_p, f_c)
         self._book(r, rail[i])
         self._book(m_w, w.m)
         rail[i] = r
-        self.consumed += float(dm)
-        w.m, w.mu, w.m_rail = m_w, float(mu), r
+        self.consumed += dm
+        w.m, w.mu, w.m_rail = m_w, mu, r
 
     def _mu_clean(self, w) -> float:
         """Clean friction this wheel sees (clean_friction_drift: by its axle number)."""
         if self.ext.drift == 0.0:
             return self.p.mu_clean
-        return float(clean_friction_drift(self.p.mu_clean, w.axle or self.axles, self.ext.drift,
-                                          self.ext.drift_cycles))
+        return scalar.clean_friction_drift(self.p.mu_clean, w.axle or self.axles, self.ext.drift,
+                                           self.ext.drift_cycles)
 
     def _calibration(self, p_mean: float, c: float) -> None:
         if len(self._warned) == 2:  # both causes already reported
@@ -820,52 +880,59 @@ class RailCoSimulation:
         return polach, mu_c
 
     def _outputs(self, cols: list, contacts: list, ledger: bool):
-        """This step's outputs (one tuple per wheel, in :data:`OUTPUTS` order) and their problems.
+        """This step's outputs (one flat list: wheel-major, :data:`OUTPUTS` order) and their problems.
 
         Reads the state, changes nothing. Every output must be finite and inside
         its declared bounds; a problem names the wheel and its inputs.
         """
         out = []
         problems = []
-        Qs, vs, cxs, cys, spins = cols[0], cols[1], cols[2], cols[3], cols[4]
         n, G = self.n_points, self._G
-        k_shear = self.p.shear_yield
         no_drift = self.ext.drift == 0.0
         polach, mu_c = self.polach, self.p.mu_clean
         stiffness, hypot, isfinite, inf = polach_creep_stiffness_scaled, math.hypot, math.isfinite, math.inf
-        for k, w in enumerate(self.wheels):
-            on_track = 0 <= w.point < n
+        for k, w, c, Q, v, cx, cy, spin in zip(range(self.n_wheels), self.wheels, contacts,
+                                               *cols[:5]):
             if not no_drift:
                 polach, mu_c = self._polach_for(w)
-            mu = w.mu if on_track else mu_c
-            c = contacts[k]
+            p = w.point
+            if p >= 0 and p < n:  # on the track
+                mu, m_rail, m_wheel = w.mu, w.m_rail, w.m
+            else:
+                mu, m_rail, m_wheel = mu_c, 0.0, 0.0
             if c is not None:
-                Q = Qs[k]
-                a, b, c11, c22, c23, terms = c
+                a, b, c11, c22, c23, terms, fi0 = c
                 # forces (bit-identical to polach_creep_force) and creep stiffness
                 # (polach_creep_force_jacobian), the clean curve scaled by mu/mu_clean
                 # (Eq. 2, scale_creep_curve; mu is latched, not a function of creepage)
                 try:
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = stiffness(
-                        Q, vs[k], cxs[k], cys[k], spins[k], a, b, c11, c22, c23, G, polach,
-                        mu / mu_c, terms)
-                except ArithmeticError:  # math's x ** 2 overflows where numpy's gives inf
-                    Fx = Fy = kxx = kxy = kyx = kyy = kxs = kys = math.nan
+                        Q, v, cx, cy, spin, a, b, c11, c22, c23, G, polach, mu / mu_c, terms)
+                except ArithmeticError:  # math raises on an overflow where numpy gives inf
+                    Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = _NAN_STIFFNESS
                 adh = hypot(Fx, Fy) / Q
                 # torcreep.physics.damage.t_gamma and surface_fatigue_index, in scalar math
-                tg = abs(Fx * cxs[k]) + abs(Fy * cys[k])
-                fi = adh - 2.0 * math.pi * a * b * k_shear / (3.0 * Q)
+                tg = abs(Fx * cx) + abs(Fy * cy)
+                fi = adh - fi0
+                values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
+                # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
+                if (adh <= ADHESION_MAX and mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0
+                        and m_rail < inf and m_wheel >= 0.0 and m_wheel < inf
+                        and isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
+                    out += values
+                    continue
             else:
-                Fx = Fy = adh = kxx = kxy = kyx = kyy = kxs = kys = tg = fi = 0.0
-            m_rail, m_wheel = (w.m_rail, w.m) if on_track else (0.0, 0.0)
-            values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
-            out.append(values)
-            # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
-            if not (adh <= ADHESION_MAX and 0.0 <= mu <= 2.0 and 0.0 <= m_rail < inf
-                    and 0.0 <= m_wheel < inf and isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
-                problems.append(self._output_problem(k, values, cols))
-        if ledger and not all(0.0 <= m < math.inf for m in (
-                self.applied, self.consumed, self.carried_off, self.mass_on_track)):
+                values = (0.0, 0.0, mu, 0.0, m_rail, m_wheel) + (0.0,) * 8
+                if (mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0 and m_rail < inf
+                        and m_wheel >= 0.0 and m_wheel < inf):
+                    out += values
+                    continue
+            out += values
+            problems.append(self._output_problem(k, values, cols))
+        if ledger and not (self.applied >= 0.0 and self.applied < inf and self.consumed >= 0.0
+                           and self.consumed < inf and self.carried_off >= 0.0
+                           and self.carried_off < inf and self.mass_on_track >= 0.0
+                           and self.mass_on_track < inf):
             problems.append(f"the ledger left its bounds (applied {self.applied!r}, consumed "
                             f"{self.consumed!r}, carried off {self.carried_off!r}, on track "
                             f"{self.mass_on_track!r} kg) at this step's inputs")
