@@ -16,6 +16,7 @@ from fmpy import read_model_description
 import torcreep
 import torcreep.sim.rail as rail
 from fmu_driver import Driver
+from rail_faults import Fault, rail_model
 from torcreep.fmu.variables import output_dependencies
 from torcreep.physics.creep import WheelRailGeometry, tor_creep_force, tor_creep_force_jacobian
 from torcreep.physics.polach import PolachParameters
@@ -118,28 +119,6 @@ def test_model_keeps_its_own_copy_of_the_parameters():
 
 # --- 2. a step is atomic ---------------------------------------------------------------------
 
-class _Fault:
-    """Wrap a function so that its n-th call raises (a fault deep inside a step)."""
-
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, *args, **kw):
-        self.calls += 1
-        if self.calls == self.n:
-            raise RuntimeError("injected fault")
-        return self.target(*args, **kw)
-
-
-def _rail_model(n_wheels=4):
-    m = RailCoSimulation(RailParameters(product="FM-A", apply_every=1), n_wheels)
-    u = np.zeros((len(INPUTS), n_wheels))
-    u[0], u[1], u[2], u[3] = 80e3, 10.0, 0.02, 0.001
-    u[5] = -1.0 - SPACING[:n_wheels]
-    m.place(u)
-    return m, u
-
-
 def _inject(monkeypatch, name, n):
     """A fault at the n-th call of ``name`` as the rail calls it; the wrapper."""
     from torcreep.physics import _scalar
@@ -148,13 +127,13 @@ def _inject(monkeypatch, name, n):
         # Eq. 5 and 6 run as tor.py's scalar twins (physics._scalar), which call each
         # other through one shared globals dictionary
         twins = _scalar.consumption_factors.__globals__
-        fault = _Fault(twins[name], n)
+        fault = Fault(twins[name], n)
         monkeypatch.setitem(twins, name, fault)
     elif name == "wheel_rail_interaction":  # Eq. 3-9: the scalar twin of tor._interaction
-        fault = _Fault(_scalar.interaction, n)
+        fault = Fault(_scalar.interaction, n)
         monkeypatch.setattr(_scalar, "interaction", fault)
     else:
-        fault = _Fault(getattr(rail, name), n)
+        fault = Fault(getattr(rail, name), n)
         monkeypatch.setattr(rail, name, fault)
     return fault
 
@@ -166,8 +145,8 @@ def _inject(monkeypatch, name, n):
     ("pressure_factor", 4),
 ])
 def test_fault_inside_a_step_leaves_the_state_bit_identical(monkeypatch, name, n):
-    m, u = _rail_model()
-    ref, _ = _rail_model()
+    m, u = rail_model()
+    ref, _ = rail_model()
     for i in range(1, 30):  # onto the film
         u[5] = -1.0 - SPACING + 0.4 * i
         assert m.step(u) == [] and ref.step(u) == []
@@ -251,7 +230,7 @@ def test_absurd_input_is_a_discard_naming_it_and_changes_nothing(fmu_path, name,
 def test_output_outside_its_bounds_is_a_discard_naming_the_inputs():
     # A host ellipse of 1 m x 1 m carrying 1e-300 N: Polach's spin formula overflows.
     # Inputs each inside their ranges, so the output check must catch it.
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     before = m.get_state()
     u[0], u[4], u[6], u[7] = 1e-300, 1000.0, 1.0, 1.0
     problems = m.step(u)
@@ -497,7 +476,7 @@ def test_stiffness_outputs_equal_central_differences_of_the_fmus_forces(fmu_path
 def test_stiffness_is_the_librarys_jacobian_scaled_by_the_friction():
     # The FMU's stiffness is torcreep.physics.creep.tor_creep_force_jacobian at the wheel's
     # friction (Eq. 2 scales every entry by mu/mu_clean); same expressions: <= 1e-15.
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     for i in range(1, 12):
         u[5] = -1.0 + 0.5 * i
         assert m.step(u) == []
@@ -552,7 +531,8 @@ def test_declared_parameter_bounds_are_exactly_what_is_accepted(fmu_path, tmp_pa
     companions = {"track_length": {"wheel_radius": 0.01},
                   "mu_clean": {"product": "LOW", "catalogue_file": _low_tor_catalogue(tmp_path)},
                   "ext_drift": {"mu_clean": 0.58},
-                  "lane_count": {"lane_width": 1e-5}}  # 1000 lanes of 10 um fit on the head
+                  "lane_count": {"lane_width": 1e-5},  # 1000 lanes of 10 um fit on the head
+                  "edge_share": {"lane_count": 1}}  # edge_share > 0 needs lanes (review M3)
     checked = 0
     for v in md.modelVariables:
         if v.causality != "parameter" or v.type == "String":
@@ -592,7 +572,7 @@ def test_cross_parameter_rules_name_the_parameters():
 
 
 def test_declared_input_bounds_are_what_is_accepted():
-    m, u = _rail_model(1)
+    m, u = rail_model(1)
     for name, (lo, hi) in INPUT_RANGES.items():
         r = [n for n, _, _ in INPUTS].index(name)
         for bound, toward in ((lo, -math.inf), (hi, math.inf)):

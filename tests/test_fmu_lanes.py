@@ -15,6 +15,7 @@ from fmpy import read_model_description
 import torcreep
 import torcreep.sim.rail as rail
 from fmu_driver import Driver
+from rail_faults import Fault, rail_model
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.tor import creepage_factor, pressure_factor, wheel_rail_interaction
 from torcreep.sim.field import Applicator, FieldScenario, Traffic
@@ -98,9 +99,11 @@ def _drive_lanes(fmu_path, params, band, v=10.0, cx=0.05, dt=0.05, length=100.0,
 
 # --- 1. the field simulator's lane run --------------------------------------------------------
 
-@pytest.mark.parametrize("layout", ["curve", "off"])
-@pytest.mark.parametrize("edge", [0.0, 0.15])
-def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge, layout):
+@pytest.mark.parametrize("layout, edge, drift", [("curve", 0.0, 0.0), ("curve", 0.15, 0.0),
+                                                  ("off", 0.0, 0.0), ("off", 0.15, 0.0),
+                                                  ("curve", 0.15, 0.1), ("off", 0.0, -0.1)])
+def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path, edge, layout,
+                                                                        drift):
     # Issue 10: wheel[k].y driven through a curve (layout + wander + sway, sampled per
     # axle passage and track point as the field simulator does) gives the reference lane
     # run's friction and per-lane rail and wheel masses at every point, and its final
@@ -109,12 +112,17 @@ def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path
     # field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
     # applications; both put that product into the outer lane on its side
     # (sim.lateral.application_shares), so the field simulator's ledger closes as the
-    # FMU's does and the two still agree.
+    # FMU's does and the two still agree. drift: the clean_friction_drift extension over 3
+    # axles (FMU ext_drift, axle k = pass k; field mu_clean_drift over the pass count):
+    # both apply it to the lanes' friction (review H1; the field lanes ignored it before).
     length = 100.0
     params = {"product": "FM-A", "dose": 2e-4, "apply_every": 1, "track_length": length,
               "lane_count": 36, "edge_share": edge}
     sc = FieldScenario(FMA, Applicator(2e-4, every=1), Traffic(4, Q=80e3, v=10.0, cx=0.05),
                        length)
+    if drift:
+        params |= {"ext_drift": drift, "ext_drift_axles": 3.0}
+        sc = replace(sc, mu_clean_drift=(drift, 3.0))
     lay = {"curve": CURVE, "off": OFF}[layout]
     band = _band(lay, sc, 4)
     assert np.ptp(band) > 0.02  # the band really crosses many 2 mm lanes
@@ -278,25 +286,8 @@ def test_lanes_at_y0_reduce_to_the_one_lane_model():
 
 # --- 4. atomic step, state ----------------------------------------------------------------------
 
-class _Fault:
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, *args, **kw):
-        self.calls += 1
-        if self.calls == self.n:
-            raise RuntimeError("injected fault")
-        return self.target(*args, **kw)
-
-
 def _lane_model(edge=0.2):
-    m = RailCoSimulation(RailParameters(product="FM-A", apply_every=1, lane_count=36,
-                                        edge_share=edge), 4)
-    u = np.zeros((len(INPUTS), 4))
-    u[0], u[1], u[2], u[3] = 80e3, 10.0, 0.02, 0.001
-    u[5] = -1.0 - SPACING
-    m.place(u)
-    return m, u
+    return rail_model(4, lane_count=36, edge_share=edge)
 
 
 @pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("_shares", 5),
@@ -312,7 +303,7 @@ def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, na
     u[Y] = [0.01, -0.006, 0.002, 0.0]
     before = m.get_state()
     parts = m.mass_on_track
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    monkeypatch.setattr(rail, name, Fault(getattr(rail, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
     assert getattr(rail, name).calls == n
@@ -444,6 +435,11 @@ def test_lane_parameters_are_checked():
         RailCoSimulation(RailParameters(lane_count=1001), 1)
     with pytest.raises(ValueError, match=r"^edge_share = 1.5 is outside the accepted range"):
         RailCoSimulation(RailParameters(edge_share=1.5), 1)
+    # edge_share acts only with lanes: refused, not ignored, without them (review M3)
+    with pytest.raises(ValueError, match=r"^edge_share = 0.3 acts only with lanes: "
+                       r"lane_count >= 1 \(accepted with lane_count = 0: 0\)$"):
+        RailCoSimulation(RailParameters(edge_share=0.3), 4)
+    RailCoSimulation(RailParameters(edge_share=0.0), 4)
     RailCoSimulation(RailParameters(lane_count=36), 1)  # 36 x 2 mm = 72 mm: fits exactly
     m = RailCoSimulation(RailParameters(lane_count=1), 1)
     assert m._lanes.n == 1 and m._lanes.edges.tolist() == [-1e-3, 1e-3]
@@ -570,7 +566,7 @@ def test_model_file_lanes_set_the_fmu_lanes(tmp_path):
 
 def test_model_file_lanes_are_checked(tmp_path):
     f = _model_toml(tmp_path, "edge_shar = 0.1\n")
-    with pytest.raises(ValueError, match=re.escape(f"{f} [lanes]: unknown key 'edge_shar'; "
+    with pytest.raises(ValueError, match=re.escape(f"{f}: unknown key 'lanes.edge_shar'; "
                                                    "known: lane_count, head_width, lane_width, "
                                                    "edge_share")):
         RailCoSimulation(RailParameters(model_file=f), 1)
@@ -579,9 +575,14 @@ def test_model_file_lanes_are_checked(tmp_path):
                                                    "is outside the accepted range")):
         RailCoSimulation(RailParameters(model_file=f), 1)
     f = _model_toml(tmp_path, "lane_count = 40\n")
-    with pytest.raises(ValueError, match=r"^lane_count x lane_width = 40 x 0.002 m = 0.08 m is "
-                       r"wider than head_width = 0.072 m"):
+    with pytest.raises(ValueError, match=re.escape(f"{f} [lanes]: lane_count x lane_width = 40 "
+                                                   "x 0.002 m = 0.08 m is wider than head_width "
+                                                   "= 0.072 m")):
         RailCoSimulation(RailParameters(model_file=f), 1)
+    # the FMU's own widths are what the table's missing ones default to: 40 x 2 mm fit on
+    # a 100 mm head
+    m = RailCoSimulation(RailParameters(model_file=f, head_width=0.1), 1)
+    assert m._lanes.n == 40
     f = _model_toml(tmp_path, "lane_count = 2.5\n")
     with pytest.raises(ValueError, match=r"lane_count = 2.5 is outside the accepted range: "
                        r"whole number >= 1$"):
@@ -624,3 +625,24 @@ def test_torcreep_field_model_applies_the_lanes(tmp_path, capsys):
                                 "--out", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
     assert " x 20 lanes " in out and "edge share 0.1\n" in out
+
+
+@pytest.mark.parametrize("lanes", ["lane_count = 50\nlane_width = 0.002\nhead_width = 0.072\n",
+                                   "lane_count = 40\n"], ids=["50x2mm-on-72mm", "40-defaults"])
+def test_field_and_fmu_refuse_the_same_model_file_lanes(tmp_path, capsys, lanes):
+    # review M4: 50 lanes of 2 mm (100 mm) do not fit on a 72 mm head; the FMU refused the
+    # file, torcreep field --model ran 50 lanes on a 100 mm head. Now both refuse it with
+    # the message naming lane_count, lane_width and head_width (one rule,
+    # physics.lanes.check_lanes_fit, applied by sim.extensions.read_model_lanes).
+    from torcreep.cli import main
+
+    f = _model_toml(tmp_path, lanes)
+    n = 50 if "50" in lanes else 40
+    msg = f"{f} [lanes]: lane_count x lane_width = {n} x 0.002 m = {n * 0.002:g} m is wider " \
+          "than head_width = 0.072 m"
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        RailCoSimulation(RailParameters(model_file=f), 1)
+    assert _quiet(main, ["field", "--passes", "2", "--length", "20", "--model", f,
+                         "--out", str(tmp_path / "out")]) == 1
+    assert msg in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -24,10 +24,10 @@ import numpy as np
 from torcreep._validation import check_choice, check_range
 from torcreep.physics.lanes import _G, HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction, outer_lane
 from torcreep.physics.tor import TINY, _interaction
-from torcreep.sim.field import FieldScenario, _keep_list, _ledger, _prepare
+from torcreep.sim.field import FieldScenario, _apply_drift, _keep_list, _ledger, _prepare
 
 __all__ = ["Segment", "TrackLayout", "Lanes", "LaneResult", "simulate_lanes",
-           "simulate_lanes_reference", "KINDS", "WANDER_KINDS"]
+           "simulate_lanes_reference", "KINDS", "WANDER_KINDS", "LANE_KEYS", "lane_table"]
 
 KINDS = ("tangent", "transition", "curve")
 #: distributions of the per-pass wander (:attr:`TrackLayout.wander_kind`)
@@ -199,6 +199,47 @@ class TrackLayout:
                    wander_kind=str(doc.get("wander_kind", "normal")))
 
 
+#: Keys of a ``[lanes]`` table (:class:`Lanes`'s numbers): head_width [m], lane_width [m],
+#: edge_share [-]
+LANE_KEYS = ("head_width", "lane_width", "edge_share")
+
+
+def lane_table(table, where: str, keys=LANE_KEYS) -> dict:
+    """A ``[lanes]`` table's entries, checked: known keys, numbers.
+
+    Parameters
+    ----------
+    table : dict
+        The table (a scenario's, a survey's, a layout file's or a model.toml's).
+    where : str
+        The file (or source) named in messages, as ``{where}: unknown key
+        'lanes.k'; known: ...`` and ``{where}: lanes.k = v is not a number``.
+    keys : tuple of str
+        The accepted keys (default :data:`LANE_KEYS`; a model.toml adds
+        ``lane_count``).
+
+    Returns
+    -------
+    dict
+        The table's entries as given (numbers; their ranges are checked where
+        they are used, e.g. :class:`Lanes`).
+
+    Notes
+    -----
+    The one parser of ``[lanes]`` tables (:meth:`Lanes.from_table`,
+    :func:`torcreep.sim.extensions.read_model_lanes`). Standard library only
+    (on the FMU's path).
+    """
+    if not isinstance(table, dict):
+        raise ValueError(f"{where}: lanes must be a table")
+    for k, v in table.items():
+        if k not in keys:
+            raise ValueError(f"{where}: unknown key 'lanes.{k}'; known: {', '.join(keys)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{where}: lanes.{k} = {v!r} is not a number")
+    return dict(table)
+
+
 @dataclass(frozen=True)
 class Lanes:
     """The lateral model: lanes, layout and edge transfer.
@@ -224,6 +265,41 @@ class Lanes:
     def __post_init__(self):
         check_range("edge_share", self.edge_share, 0.0, 1.0)
         lane_edges(self.head_width, self.lane_width)  # validates
+
+    @classmethod
+    def from_table(cls, table, where: str, track=None) -> Lanes:
+        """Lanes from a ``[lanes]`` table and a ``[track]``-style table.
+
+        Parameters
+        ----------
+        table : dict or None
+            ``head_width`` [m], ``lane_width`` [m], ``edge_share`` [-]
+            (:func:`lane_table`); missing ones keep their defaults.
+        where : str
+            The file (or source) named in messages.
+        track : dict or None
+            The layout (:meth:`TrackLayout.from_dict`); None: the default
+            layout (a tangent, no wander).
+
+        Returns
+        -------
+        Lanes
+
+        Notes
+        -----
+        Every error names ``where``: unknown keys and non-numbers as
+        :func:`lane_table`, a bad layout as ``{where}: layout: ...``, a value
+        out of range as ``{where}: lanes: ...``.
+        """
+        values = {k: float(v) for k, v in lane_table(table or {}, where).items()}
+        try:
+            layout = TrackLayout.from_dict(dict(track)) if track is not None else TrackLayout()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: layout: {exc}") from None
+        try:
+            return cls(layout=layout, **values)
+        except ValueError as exc:
+            raise ValueError(f"{where}: lanes: {exc}") from None
 
     @property
     def edges(self) -> np.ndarray:
@@ -354,7 +430,10 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
     x_0 by pass j's load shares there (the first wheel spreads the band), or
     into the outer lane on its side if that patch covers no lane
     (:func:`application_shares`); every wheel arrives clean. Obviously
-    correct and slow.
+    correct and slow. A ``clean_friction_drift`` (``sc.mu_clean_drift``) is
+    applied to the frictions afterwards, as by the one-lane simulator
+    (:func:`torcreep.sim.field._apply_drift`; Eq. 8 is affine in the clean
+    friction at a given mass, lane by lane).
     """
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -398,6 +477,8 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
         summ["mu_mean"][j], summ["mu_end"][j] = np.mean(mus), mus[-1]
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
                       **out)
@@ -513,6 +594,8 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
             out["m_wheel"][kk, idx + i_lo] = w[idx]
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      math.fsum(consumed), math.fsum(carried))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
                       **out)
@@ -544,6 +627,8 @@ def _simulate_lanes_compiled(sc, lanes, keep):
                       np.zeros(nl))
     ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
                      float(acc[0]), float(acc[2]))
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
     return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
                       rail_final=rail, summary=summ, ledger=ledger,
                       lane_interactions=int(count), **out)
