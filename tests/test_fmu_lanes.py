@@ -299,9 +299,12 @@ def _lane_model(edge=0.2):
     return m, u
 
 
-@pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("_shares", 5),
+@pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("lane_shares", 5),
                                     ("polach_creep_stiffness_scaled", 2)])
 def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, name, n):
+    # the lane step's scalar twins (torcreep.physics._scalar, called through rail.scalar)
+    # and the force computation
+    where = rail.scalar if name.startswith("lane_") else rail
     m, u = _lane_model()
     ref, _ = _lane_model()
     for i in range(1, 30):
@@ -312,10 +315,10 @@ def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, na
     u[Y] = [0.01, -0.006, 0.002, 0.0]
     before = m.get_state()
     parts = m.mass_on_track
-    monkeypatch.setattr(rail, name, _Fault(getattr(rail, name), n))
+    monkeypatch.setattr(where, name, _Fault(getattr(where, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
-    assert getattr(rail, name).calls == n
+    assert getattr(where, name).calls == n
     assert m.get_state() == before  # lanes included: bit-identical
     assert m.mass_on_track == parts
     monkeypatch.undo()

@@ -107,6 +107,44 @@ def test_lane_interaction_conserves_mass(r, w, y, e, N):
     assert np.all(wo[out] >= w[out])
 
 
+
+@settings(max_examples=300, deadline=None)
+@given(r=st.lists(st.floats(0.0, 1e-4), min_size=36, max_size=36),
+       w=st.lists(st.floats(0.0, 1e-4), min_size=36, max_size=36),
+       y=st.floats(-0.05, 0.05), b=st.floats(1e-4, 2e-2), e=st.floats(0.0, 1.0),
+       N=st.integers(1, 50), width=st.sampled_from([2e-3, 1e-3, 3.7e-3]))
+def test_scalar_lane_twins_equal_the_numpy_lane_step(r, w, y, b, e, N, width):
+    # The FMU's lane step (torcreep.physics._scalar.lane_shares / lane_interaction: the
+    # twins of lanes.lane_shares_window / lane_interaction_window on Python floats)
+    # against the field simulator's numpy functions (sim.lateral._shares,
+    # lanes.lane_interaction), a second implementation of the same equations. Expected
+    # to ~1e-15 relative: numpy sums the shares pairwise and its exp differs from
+    # glibc's by an ulp on some arguments; 1e-13 leaves room for 36 lanes of round-off.
+    from torcreep.physics import _scalar
+    from torcreep.sim.lateral import _shares
+
+    edges = lane_edges(36 * width, width)
+    lo, win = _scalar.lane_shares(y, b, edges.tolist())
+    s_ref = _shares(y, b, edges)
+    s = np.zeros(36)
+    s[lo:lo + len(win)] = win
+    np.testing.assert_allclose(s, s_ref, rtol=1e-13, atol=1e-16)
+    assert np.array_equal(s > 0.0, s_ref > 0.0)  # the same lanes covered
+    ro, wo, cov, dm, mu = _scalar.lane_interaction(r, w, lo, win, float(N), 2e-4, FMA, 0.58,
+                                                   1.0, 0.8, e)
+    ro_ref, wo_ref, dm_ref, mu_ref, _ = lane_interaction(np.array(r), np.array(w), s_ref,
+                                                         float(N), 2e-4, FMA, 0.58, 1.0, 0.8, e)
+    scale = max(sum(r) + sum(w), 1e-30)
+    assert np.max(np.abs(np.array(ro) - ro_ref)) <= 1e-13 * scale
+    assert np.max(np.abs(np.array(wo) - wo_ref)) <= 1e-13 * scale
+    d = np.zeros(36)
+    d[cov] = dm
+    assert np.max(np.abs(d - dm_ref)) <= 1e-13 * scale
+    assert cov == np.flatnonzero(s_ref).tolist()
+    assert mu == pytest.approx(mu_ref, rel=1e-13)
+    assert all(type(v) is float for v in ro + wo + dm + [mu])  # Python floats: no numpy
+
+
 # --- the field simulator with lanes ----------------------------------------------------
 
 def test_fixed_position_reduces_to_report_model():

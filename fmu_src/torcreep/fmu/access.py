@@ -2,12 +2,13 @@
 
 PythonFMU 0.7's ``Fmi2Slave.set_real``/``get_real`` look every value
 reference up in a dictionary, check its type and call one Python closure per
-variable: for the 32 inputs and 52 Real outputs of a 4-wheel TorCreep that is
-most of a host cycle's cost outside the model. :class:`DirectRealAccess`
-replaces both with index maps built once from the variable table
-(:func:`torcreep.fmu.variables.variable_specs`): the whole input list in
-value-reference order (what hosts send every step) becomes the input rows
-by slices, the whole output list is the slave's flat list of the wheels'
+variable: for the 36 inputs (9 per wheel) and 60 Real outputs (14 per wheel and
+4 global ones) of a 4-wheel TorCreep that is most of a host cycle's cost outside
+the model. :class:`DirectRealAccess` replaces both with index maps built once
+from the variable table (:func:`torcreep.fmu.variables.variable_specs`): the
+whole input list in value-reference order (what hosts send every step) becomes
+the input rows by slices (one per input row, len(INPUTS) = 9 of them), the whole
+output list is the slave's flat list of the wheels'
 outputs (the rail model keeps them so) plus the global outputs, and any other
 selection goes value by value through the maps.
 Everything that is neither a wheel input nor a wheel output (parameters, the

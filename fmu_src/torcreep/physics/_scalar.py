@@ -18,7 +18,10 @@ hand-written copy. Python floats in, Python floats out.
 The results equal numpy's to the last bit except where numpy's exp and glibc's
 differ (numpy's AVX-512 exp is not correctly rounded: 1 ulp on a few % of
 arguments); the field simulator's compiled engine (numba) calls glibc's exp as
-this module does. Tested against the numpy functions in tests/test_tor.py.
+this module does. Tested against the numpy functions in tests/test_tor.py; the lane
+twins (:func:`torcreep.physics.lanes.lane_shares_window`, ``lane_interaction_window``:
+the FMU's lane step) against :func:`torcreep.sim.lateral._shares` and
+:func:`torcreep.physics.lanes.lane_interaction` in tests/test_lanes.py.
 """
 
 from __future__ import annotations
@@ -26,10 +29,10 @@ from __future__ import annotations
 import math
 import types
 
-from torcreep.physics import tor
+from torcreep.physics import lanes, tor
 
 __all__ = ["SCALAR_NP", "scalar_twins", "interaction", "consumption_factors",
-           "clean_friction_drift"]
+           "clean_friction_drift", "lane_shares", "lane_interaction"]
 
 
 def _minimum(x, y):
@@ -57,7 +60,7 @@ SCALAR_NP = types.SimpleNamespace(minimum=_minimum, maximum=_maximum, sign=_sign
                                   exp=math.exp, sqrt=math.sqrt, asarray=_asarray)
 
 
-def scalar_twins(module, names) -> types.SimpleNamespace:
+def scalar_twins(module, names, **callees) -> types.SimpleNamespace:
     """Twins of ``module``'s functions ``names`` with ``np`` bound to :data:`SCALAR_NP`.
 
     Parameters
@@ -74,9 +77,13 @@ def scalar_twins(module, names) -> types.SimpleNamespace:
         One twin per name (the dots replaced by underscores). The twins share
         one globals dictionary, a copy of the module's with ``np`` rebound and
         every plain name rebound to its twin, so a twin's callees are twins.
+    **callees
+        Further globals rebound for the twins: functions the module imports
+        from elsewhere, given as their twins (e.g. ``_interaction``).
     """
     g = dict(vars(module))
     g["np"] = SCALAR_NP
+    g.update(callees)
     out = {}
     for name in names:
         obj = module
@@ -108,3 +115,13 @@ interaction = _TOR._interaction
 consumption_factors = _TOR.ConsumptionLaw_factors
 #: :func:`torcreep.physics.tor.clean_friction_drift` on Python floats
 clean_friction_drift = _TOR.clean_friction_drift
+
+_LANES = scalar_twins(lanes, ("_G", "share_interaction", "edge_lanes", "lane_shares_window",
+                              "lane_interaction_window"), _interaction=interaction)
+
+#: :func:`torcreep.physics.lanes.lane_shares_window` on Python floats (the Hertz
+#: lane shares of one patch, ``_G`` twinned): ``(y, b, edges) -> (lo, shares)``
+lane_shares = _LANES.lane_shares_window
+#: :func:`torcreep.physics.lanes.lane_interaction_window` on Python lists, Eq. 3-9 per
+#: covered lane by the twin of :func:`~torcreep.physics.tor._interaction`
+lane_interaction = _LANES.lane_interaction_window

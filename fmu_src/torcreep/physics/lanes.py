@@ -16,10 +16,11 @@ from __future__ import annotations
 import numpy as np
 
 from torcreep._validation import check_range
-from torcreep.physics.tor import _interaction
+from torcreep.physics.tor import TINY, _interaction
 
 __all__ = ["lane_edges", "lane_centres", "hertz_lateral_line_load", "hertz_lane_shares",
-           "lane_interaction", "outer_lane", "LANE_WIDTH", "HEAD_WIDTH"]
+           "lane_interaction", "outer_lane", "share_interaction", "edge_lanes",
+           "lane_shares_window", "lane_interaction_window", "LANE_WIDTH", "HEAD_WIDTH"]
 
 #: Default lane width: 2 mm, about a fifth of the patch width 2b = 10 mm at 80 kN
 #: (R21 geometry), so that the Hertz load distribution is resolved by ~5 lanes. [m]
@@ -215,11 +216,165 @@ def lane_interaction(m_rail, m_wheel, shares, N, m0, product, mu_clean, f_p, f_c
         r_in, w_in = r_in * keep, w_in * keep
     fp = f_p if type(f_p) is float or np.ndim(f_p) == 0 else np.asarray(f_p)[cov]
     fc = f_c if type(f_c) is float or np.ndim(f_c) == 0 else np.asarray(f_c)[cov]
-    r, w, d, mu = _interaction(r_in / sc, w_in / sc, N, m0, product, mu_clean, fp, fc)
-    r_out[cov], w_out[cov], dm[cov] = r * sc, w * sc, d * sc
+    r_out[cov], w_out[cov], dm[cov], mu = share_interaction(r_in, w_in, sc, N, m0, product,
+                                                            mu_clean, fp, fc)
     mu_l[cov] = mu
     if squeezed > 0.0:
-        lo, hi = max(cov[0] - 1, 0), min(cov[-1] + 1, m_rail.size - 1)
+        lo, hi = edge_lanes(cov[0], cov[-1], m_rail.size)
         w_out[lo] += 0.5 * squeezed
         w_out[hi] += 0.5 * squeezed
     return r_out, w_out, dm, float(np.dot(sc, mu)), mu_l
+
+
+def share_interaction(r, w, s, N, m0, product, mu_clean, f_p, f_c):
+    """Eq. 3-9 of a lane (or of lanes, elementwise) read per unit of its load share.
+
+    Parameters
+    ----------
+    r, w : float or ndarray
+        Product mass of the lane on the rail and on the wheel entering it (after
+        any edge transfer). [kg]
+    s : float or ndarray
+        The lane's load share, > 0. [-]
+    N, m0, product, mu_clean, f_p, f_c
+        As :func:`lane_interaction`.
+
+    Returns
+    -------
+    (r_out, w_out, dm, mu) : tuple
+        The lane's masses leaving on rail and wheel and consumed [kg], its friction [-].
+
+    Notes
+    -----
+    The lane interacts as a whole contact with the masses r / s and w / s
+    (:func:`torcreep.physics.tor._interaction`, Eq. 3-9); the masses it
+    returns are scaled back by s (docs/model.md, "Lanes"). Elementwise, so
+    that the numpy paths call it on arrays of lanes and
+    :mod:`torcreep.physics._scalar` twins it for one lane on Python floats.
+    """
+    r, w, d, mu = _interaction(r / s, w / s, N, m0, product, mu_clean, f_p, f_c)
+    return r * s, w * s, d * s, mu
+
+
+def edge_lanes(first, last, n_lanes):
+    """Lanes that receive the product squeezed to the band's edges.
+
+    Parameters
+    ----------
+    first, last : int
+        First and last covered lane. [-]
+    n_lanes : int
+        Number of lanes. [-]
+
+    Returns
+    -------
+    (lo, hi) : tuple of int
+        The first lane outside the covered ones on either side, the outer lane
+        where the band reaches it (:func:`lane_interaction`'s edge transfer). [-]
+    """
+    return max(first - 1, 0), min(last + 1, n_lanes - 1)
+
+
+def lane_shares_window(y, b, edges):
+    """Load shares of the lanes near one patch, as :func:`torcreep.sim.lateral._shares`.
+
+    Parameters
+    ----------
+    y : float
+        Lateral position of the patch centre. [m]
+    b : float
+        Lateral semi-axis of the patch, > 0. [m]
+    edges : sequence of float
+        Equally spaced lane edges (:func:`lane_edges`), a list for the scalar twin. [m]
+
+    Returns
+    -------
+    (lo, shares) : tuple
+        The first lane of the window and the shares of the lanes ``lo``,
+        ``lo + 1``, ... (every lane outside the window carries 0: it lies at
+        least one lane width beyond the patch). ``shares`` is empty if the
+        window holds no lane. [-]
+
+    Notes
+    -----
+    s_l = G(u_{l+1}) - G(u_l), u = (edge - y) / b, G = :func:`_G`, normalised by
+    max(sum, TINY): the field simulator's ``_shares`` evaluated on the lanes the
+    patch can reach only (the others give G(1) - G(1) = 0 or G(-1) - G(-1) = 0
+    exactly). Plain Python over the window so that
+    :mod:`torcreep.physics._scalar` twins it (the sum of the shares is taken
+    in lane order: round-off differences from numpy's pairwise sum, ~1e-16).
+    """
+    n = len(edges) - 1
+    e0, width = edges[0], edges[1] - edges[0]
+    lo = max(int((y - b - e0) // width) - 1, 0)
+    hi = min(int((y + b - e0) // width) + 1, n - 1)
+    if lo > hi:
+        return 0, []
+    g = [_G((edges[l] - y) / b) for l in range(lo, hi + 2)]
+    s = [g[j + 1] - g[j] for j in range(hi - lo + 1)]
+    total = 0.0
+    for v in s:
+        total += v
+    total = np.maximum(total, TINY)
+    return lo, [v / total for v in s]
+
+
+def lane_interaction_window(m_rail, m_wheel, lo, shares, N, m0, product, mu_clean, f_p, f_c,
+                            edge_share):
+    """:func:`lane_interaction` for one contact on Python lists, covered lanes only.
+
+    Parameters
+    ----------
+    m_rail, m_wheel : list of float
+        Product mass per lane on the rail and on the wheel entering the contact
+        (read, not changed). [kg]
+    lo, shares : int, list of float
+        Load shares of the lanes ``lo``, ``lo + 1``, ... (:func:`lane_shares_window`);
+        every other lane carries 0. [-]
+    N, m0, product, mu_clean : float, float, Product, float
+        As :func:`lane_interaction`.
+    f_p, f_c : float
+        Pressure and creepage factors of the contact (Eq. 5, 6). [-]
+    edge_share : float
+        As :func:`lane_interaction`, 0 to 1. [-]
+
+    Returns
+    -------
+    (m_rail_out, m_wheel_out, covered, dm, mu) : tuple
+        New lists of the masses per lane leaving on rail and wheel [kg]; the
+        covered lanes [-] and the mass each consumed [kg] (lists); the
+        friction of the contact (load-weighted over the covered lanes,
+        ``mu_clean`` if none) [-].
+
+    Notes
+    -----
+    The same steps as :func:`lane_interaction` (the edge transfer's share
+    taken off the covered lanes, :func:`share_interaction` per covered lane,
+    the squeezed product into :func:`edge_lanes`), one lane at a time: on
+    ~6 covered lanes numpy's fixed cost per call is most of the work. The
+    FMU's rail calls its scalar twin (:mod:`torcreep.physics._scalar`).
+    """
+    r_out, w_out = list(m_rail), list(m_wheel)
+    covered = [lo + j for j, s in enumerate(shares) if s > 0.0]
+    if not covered:
+        return r_out, w_out, covered, [], mu_clean
+    keep, squeezed = 1.0, 0.0
+    if edge_share > 0.0:
+        keep = 1.0 - edge_share
+        for l in covered:
+            squeezed += m_rail[l] + m_wheel[l]
+        squeezed = squeezed * edge_share
+    dm, mu_sum = [], 0.0
+    for l in covered:
+        s = shares[l - lo]
+        r_in, w_in = (m_rail[l] * keep, m_wheel[l] * keep) if edge_share > 0.0 else (m_rail[l],
+                                                                                    m_wheel[l])
+        r_out[l], w_out[l], d, mu = share_interaction(r_in, w_in, s, N, m0, product, mu_clean,
+                                                      f_p, f_c)
+        dm.append(d)
+        mu_sum += s * mu
+    if squeezed > 0.0:
+        e_lo, e_hi = edge_lanes(covered[0], covered[-1], len(m_rail))
+        w_out[e_lo] += 0.5 * squeezed
+        w_out[e_hi] += 0.5 * squeezed
+    return r_out, w_out, covered, dm, mu_sum

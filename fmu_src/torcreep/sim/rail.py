@@ -31,7 +31,7 @@ from torcreep.physics import _scalar as scalar
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
 from torcreep.physics.damage import SHEAR_YIELD
-from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, lane_edges, lane_interaction
+from torcreep.physics.lanes import HEAD_WIDTH, LANE_WIDTH, lane_edges
 from torcreep.physics.polach import (
     PolachParameters,
     polach_contact_terms,
@@ -45,7 +45,7 @@ from torcreep.physics.tor import (
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic, simulate_field
-from torcreep.sim.lateral import Lanes, _shares, application_shares, simulate_lanes
+from torcreep.sim.lateral import Lanes, application_shares, simulate_lanes
 
 __all__ = ["RailParameters", "RailCoSimulation", "INPUTS", "OUTPUTS", "INPUT_RANGES",
            "PARAMETER_RANGES", "SEMI_AXIS_RANGE", "ADHESION_MAX", "check_parameters"]
@@ -360,25 +360,35 @@ class _LaneState:
     """The lanes of a rail (``lane_count >= 1``): product per (track point, lane), per-lane ledger.
 
     The rail model keeps its one-lane totals beside it (``rail[i]``, each wheel's
-    ``m``: the outputs); the lane arrays are the state. The per-wheel arrays and
-    the ledger arrays are replaced, never changed in place; the rows of
-    ``rail`` a step may change are saved first (:meth:`save`).
+    ``m``: the outputs); the lane arrays are the state: ``rail`` an ndarray
+    (track point, lane), each wheel's lanes and the per-lane ledger lists of
+    Python floats (what the scalar lane step, :mod:`torcreep.physics._scalar`,
+    reads and writes). The per-wheel lists and the ledger lists are replaced,
+    never changed in place; the rows of ``rail`` a step may change are saved
+    first (:meth:`save`).
     """
 
     def __init__(self, p: RailParameters, n_points: int):
         self.edges = lane_edges(p.lane_count * p.lane_width, p.lane_width)
+        self.edge_list = self.edges.tolist()
         self.n = self.edges.size - 1
         assert self.n == p.lane_count
         self.lanes = Lanes(head_width=p.lane_count * p.lane_width, lane_width=p.lane_width,
                            edge_share=p.edge_share)  # the field simulator's (same edges)
         self.edge_share = float(p.edge_share)
-        self.zeros = np.zeros(self.n)
+        self.zeros = [0.0] * self.n  # shared, never changed in place
         self.reset(n_points)
 
     def reset(self, n_points: int) -> None:
         self.rail = np.zeros((n_points, self.n))  # [kg]
         # per-lane ledger since initialisation [kg]; start: on the track after it
         self.applied = self.consumed = self.carried_off = self.start = self.zeros
+
+    def shares(self, lo: int, window: list) -> np.ndarray:
+        """The shares of all lanes, from a window of them (:func:`torcreep.physics._scalar.lane_shares`)."""
+        s = np.zeros(self.n)
+        s[lo:lo + len(window)] = window
+        return s
 
     def save(self, touched, wheels) -> tuple:
         return ([(i, self.rail[i].copy()) for i in touched], [w.lanes for w in wheels],
@@ -989,7 +999,7 @@ class RailCoSimulation:
         self.rail = [math.fsum(row) for row in L.rail.tolist()]
         for w in self.wheels:
             w.lanes = L.zeros
-        L.start = self._lane_on_track()
+        L.start = self._lane_on_track().tolist()
         self._mass_parts = _exact_partials(L.rail.ravel().tolist())
 
     def _lane_on_track(self) -> np.ndarray:
@@ -1012,59 +1022,65 @@ class RailCoSimulation:
         L, n = self._lanes, self.n_points
         wheels = [w.lanes for w in self.wheels if 0 <= w.point < n]
         return dict(on_rail=np.array([math.fsum(c) for c in L.rail.T.tolist()]),
-                    on_wheels=np.sum(wheels, axis=0) if wheels else L.zeros.copy(),
-                    applied=L.applied.copy(), consumed=L.consumed.copy(),
-                    carried_off=L.carried_off.copy(), start=L.start.copy())
+                    on_wheels=np.sum(wheels, axis=0) if wheels else np.array(L.zeros),
+                    applied=np.array(L.applied), consumed=np.array(L.consumed),
+                    carried_off=np.array(L.carried_off), start=np.array(L.start))
 
-    def _book_lanes(self, *changes) -> None:
-        """Book changes of lane masses, pairs of arrays (new, old), in the exact running sum.
+    def _book_lanes(self, *changes, lanes=None) -> None:
+        """Book changes of lane masses, pairs of lists (new, old), in the exact running sum.
 
         One exact re-summation (:func:`_exact_partials`) of the running sum's
-        partials and the changed values, whatever the number of pairs.
+        partials and the changed values, whatever the number of pairs; ``lanes``
+        (a range) limits the comparison to the lanes that may have changed.
         """
         values = []
         for new, old in changes:
-            changed = new != old
-            if changed.any():
-                values += new[changed].tolist()
-                values += (-old[changed]).tolist()
+            values += [v for l in (range(len(new)) if lanes is None else lanes)
+                       if new[l] != old[l] for v in (new[l], -old[l])]
         if values:
             self._mass_parts = _exact_partials(self._mass_parts + values)
 
     def _enter_lanes(self, k: int, i: int, cols: list, contacts: list) -> None:
         """:meth:`_enter` with lanes: the field simulator's reference lane step, one wheel.
 
-        The same calls in the same order as
+        The same steps in the same order as
         :func:`torcreep.sim.lateral.simulate_lanes_reference`: the load shares
         of the patch at ``wheel[k].y`` (its b; a lifted wheel's application is
         spread as by a 1 m patch, the field simulator's placeholder), the
-        application into the rail lanes at x_0 by those shares, then
-        :func:`torcreep.physics.lanes.lane_interaction`. An application before
-        a patch that covers no lane at all goes into the outer lane on the
-        patch's side (:func:`torcreep.sim.lateral.application_shares`, the field
-        simulator's rule), so the ledger always closes.
+        application into the rail lanes at x_0 by those shares, then the
+        interaction of the covered lanes. An application before a patch that
+        covers no lane at all goes into the outer lane on the patch's side
+        (:func:`torcreep.sim.lateral.application_shares`, the field
+        simulator's rule), so the ledger always closes. The shares and the
+        interaction run on Python floats: the scalar twins
+        (:mod:`torcreep.physics._scalar`) of
+        :func:`torcreep.physics.lanes.lane_shares_window` (the field
+        simulator's ``_shares`` on the lanes the patch reaches) and
+        :func:`~torcreep.physics.lanes.lane_interaction_window`
+        (:func:`~torcreep.physics.lanes.lane_interaction` on the covered lanes).
         """
         L, w = self._lanes, self.wheels[k]
         if i >= self.n_points:  # leaves the track, carrying its product off
             self._book_lanes((L.zeros, w.lanes))
             self.carried_off += w.m
-            L.carried_off = L.carried_off + w.lanes
+            L.carried_off = [c + m for c, m in zip(L.carried_off, w.lanes)]
             w.point, w.m, w.mu, w.m_rail, w.lanes = self.n_points, 0.0, self.p.mu_clean, 0.0, L.zeros
             return
         c = contacts[k]
         y = cols[_ROW["y"]][k]
-        s = _shares(y, c[1] if c is not None else 1.0, L.edges)
+        lo, s = scalar.lane_shares(y, c[1] if c is not None else 1.0, L.edge_list)
         if i == 0 and w.point == -1:  # passes the applicator: one axle
             self.axles += 1
             a = w.axle = self.axles
             ap = self.applicator
             if ap.fires_before(a):
                 old = L.rail[0].copy()
-                new = old + ap.band_mass * application_shares(s, y)  # the field simulator's rule
-                self._book_lanes((new, old))
+                # the field simulator's rule
+                new = old + ap.band_mass * application_shares(L.shares(lo, s), y)
+                self._book_lanes((new.tolist(), old.tolist()))
                 L.rail[0] = new
                 self.rail[0] = math.fsum(new.tolist())
-                L.applied = L.applied + (new - old)
+                L.applied = (np.array(L.applied) + (new - old)).tolist()
                 self.applied += ap.band_mass
                 self.m0 = ap.band_mass
         w.point = i
@@ -1075,26 +1091,33 @@ class RailCoSimulation:
         cx, cy = cols[2][k], cols[3][k]
         p_mean = Q / (math.pi * c[0] * c[1])  # R9
         self._calibration(p_mean, math.hypot(cx, cy))
-        f_p, f_c = map(float, self._law.factors(p_mean, cx, cy))  # Eq. 5, 6 or the power law
-        old = L.rail[i]
-        r, m_w, dm, mu, _ = lane_interaction(old, w.lanes, s, i + 1.0, self.m0, self.product,
-                                             self._mu_clean(w), f_p, f_c, L.edge_share)
-        self._book_lanes((r, old), (m_w, w.lanes))
-        L.rail[i] = r
-        total = math.fsum(r.tolist())
+        f_p, f_c = scalar.consumption_factors(self._law, p_mean, cx, cy)  # Eq. 5, 6 or power law
+        old = L.rail[i].tolist()
+        r, m_w, cov, dm, mu = scalar.lane_interaction(old, w.lanes, lo, s, i + 1.0, self.m0,
+                                                      self.product, self._mu_clean(w), f_p, f_c,
+                                                      L.edge_share)
+        if cov:
+            # the lanes that changed: the covered ones and the edge lanes beside them
+            changed = range(max(cov[0] - 1, 0), min(cov[-1] + 2, L.n))
+            self._book_lanes((r, old), (m_w, w.lanes), lanes=changed)
+            L.rail[i, changed.start:changed.stop] = r[changed.start:changed.stop]
+            consumed = list(L.consumed)
+            for l, d in zip(cov, dm):
+                consumed[l] += d
+            L.consumed = consumed
+            self.consumed += math.fsum(dm)
+        total = math.fsum(r)
         self.rail[i] = total
-        self.consumed += math.fsum(dm.tolist())
-        L.consumed = L.consumed + dm
-        w.lanes, w.m, w.mu, w.m_rail = m_w, math.fsum(m_w.tolist()), float(mu), total
+        w.lanes, w.m, w.mu, w.m_rail = m_w, math.fsum(m_w), mu, total
 
     def _lane_state_dict(self) -> dict:
         """The lane part of :meth:`get_state` (empty without lanes)."""
         L = self._lanes
         if L is None:
             return {}
-        return {"lanes": {"rail": L.rail.tolist(), "wheels": [w.lanes.tolist() for w in self.wheels],
-                          "applied": L.applied.tolist(), "consumed": L.consumed.tolist(),
-                          "carried_off": L.carried_off.tolist(), "start": L.start.tolist()}}
+        return {"lanes": {"rail": L.rail.tolist(), "wheels": [list(w.lanes) for w in self.wheels],
+                          "applied": list(L.applied), "consumed": list(L.consumed),
+                          "carried_off": list(L.carried_off), "start": list(L.start)}}
 
     def _check_lane_state(self, s: dict) -> None:
         L, lanes = self._lanes, s.get("lanes")
@@ -1114,11 +1137,11 @@ class RailCoSimulation:
         lanes = s["lanes"]
         L.rail = np.array(lanes["rail"], dtype=float).reshape(self.n_points, L.n)
         for w, a in zip(self.wheels, lanes["wheels"]):
-            w.lanes = np.array(a, dtype=float)
+            w.lanes = [float(v) for v in a]
         L.applied, L.consumed, L.carried_off, L.start = (
-            np.array(lanes[key], dtype=float) for key in ("applied", "consumed", "carried_off",
-                                                          "start"))
+            [float(v) for v in lanes[key]] for key in ("applied", "consumed", "carried_off",
+                                                       "start"))
         n = self.n_points
         self._mass_parts = _exact_partials(
             L.rail.ravel().tolist() + [v for w in self.wheels if 0 <= w.point < n
-                                       for v in w.lanes.tolist()])
+                                       for v in w.lanes])
