@@ -104,9 +104,10 @@ def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path
     # Issue 10: wheel[k].y driven through a curve (layout + wander + sway, sampled per
     # axle passage and track point as the field simulator does) gives the reference lane
     # run's friction and per-lane rail and wheel masses at every point, and its final
-    # rail, to <= 1e-9 (the same calls in the same order: measured 0, bit-identical; the
-    # tolerance leaves room for the FMU's own Hertz ellipse and factors, which equal the
-    # field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
+    # rail, to <= 1e-9 (the same steps in the same order, the FMU's on the scalar twins
+    # of the lane functions: round-off of the shares' sum and of exp, ~1e-16; the
+    # tolerance also leaves room for the FMU's own Hertz ellipse and factors, which equal
+    # the field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
     # applications; both put that product into the outer lane on its side
     # (sim.lateral.application_shares), so the field simulator's ledger closes as the
     # FMU's does and the two still agree.
