@@ -429,3 +429,26 @@ def test_huge_finite_inputs_are_accepted_not_fatal():
     u[4, 1] = 1e308  # spin: finite but beyond where the model makes sense
     assert m.check_inputs(u) == [
         "wheel[2].spin = 1e+308 1/m is outside the accepted range [-1000, 1000] 1/m"]
+
+
+def test_rail_parameters_take_their_defaults_fields_from_defaults():
+    # review D4: the fields of torcreep.defaults.Defaults a rail has are derived
+    # (sim.rail._with_defaults_fields), not repeated. Their names, defaults and place
+    # (after track_length, in Defaults' order) are the FMU's parameters and value
+    # references: the list below is RailParameters' as it was written out before.
+    import dataclasses
+
+    from torcreep.defaults import DEFAULTS
+    from torcreep.sim.rail import RailParameters
+
+    names = RailParameters.names()
+    i = names.index("track_length")
+    shared = ["wheel_radius", "rail_profile_radius", "E", "nu", "mu_clean", "polach_kA",
+              "polach_kS", "polach_A", "polach_B"]
+    assert names[i + 1:i + 1 + len(shared)] == shared
+    assert names[i + 1 + len(shared)] == "preceding_axles"
+    by_name = {f.name: f for f in dataclasses.fields(RailParameters)}
+    for name in shared:
+        assert by_name[name].default == getattr(DEFAULTS, name), name
+        assert by_name[name].type == "float", name
+    assert RailParameters(mu_clean=0.4).mu_clean == 0.4  # a normal field: settable

@@ -26,7 +26,7 @@ from operator import lt
 import numpy as np
 
 from torcreep._validation import check_range
-from torcreep.defaults import DEFAULTS
+from torcreep.defaults import DEFAULTS, Defaults
 from torcreep.physics import _scalar as scalar
 from torcreep.physics.contact import shear_modulus
 from torcreep.physics.creep import WheelRailGeometry, cached_kalker_coefficients
@@ -149,7 +149,39 @@ _PARAM_UNITS = {"dose": "kg", "track_length": "m", "wheel_radius": "m",
                 "head_width": "m", "lane_width": "m"}
 
 
+#: Fields of :class:`torcreep.defaults.Defaults` that are not parameters of a rail (a
+#: wheel's transverse radius: the FMU's tread is plain; the twin-disc rig factor; the
+#: density that turns a dose in ml into kg)
+_NOT_RAIL_DEFAULTS = ("wheel_transverse_radius", "rig_factor", "product_density")
+
+
+def _with_defaults_fields(after: str):
+    """Class decorator (under ``@dataclass``): insert the fields of :class:`Defaults` a rail has.
+
+    The fields of :class:`torcreep.defaults.Defaults` except
+    :data:`_NOT_RAIL_DEFAULTS` (the wheel-rail geometry, the steel, the clean
+    friction and Polach's parameters) go in after the field ``after``, with
+    their names, types and default values, in Defaults' order: derived, not
+    repeated. The order is the FMU's parameter order (its value references).
+    """
+    def decorate(cls):
+        derived = {f.name: f.type for f in fields(Defaults) if f.name not in _NOT_RAIL_DEFAULTS}
+        own = dict(cls.__dict__.get("__annotations__", {}))
+        assert after in own and not set(derived) & set(own), "fields clash with Defaults'"
+        ann = {}
+        for name, typ in own.items():
+            ann[name] = typ
+            if name == after:
+                ann.update(derived)
+        cls.__annotations__ = ann
+        for name in derived:
+            setattr(cls, name, getattr(DEFAULTS, name))
+        return cls
+    return decorate
+
+
 @dataclass
+@_with_defaults_fields(after="track_length")
 class RailParameters:
     """Parameters of one rail (the FMU's parameters; SI units).
 
@@ -171,6 +203,9 @@ class RailParameters:
         Track simulated behind the applicator. [m]
     wheel_radius, rail_profile_radius : float
         Wheel rolling radius (sets dx = 2 pi R) and rail head profile radius. [m]
+        These and E, nu, mu_clean, polach_* are the fields of
+        :class:`torcreep.defaults.Defaults` (with its defaults; inserted after
+        ``track_length`` by :func:`_with_defaults_fields`).
     E : float
         Young's modulus. [Pa]
     nu : float
@@ -220,15 +255,8 @@ class RailParameters:
     apply_last_axle: int = 0
     pickup_efficiency: float = 1.0
     track_length: float = 300.0
-    wheel_radius: float = DEFAULTS.wheel_radius
-    rail_profile_radius: float = DEFAULTS.rail_profile_radius
-    E: float = DEFAULTS.E
-    nu: float = DEFAULTS.nu
-    mu_clean: float = DEFAULTS.mu_clean
-    polach_kA: float = DEFAULTS.polach_kA
-    polach_kS: float = DEFAULTS.polach_kS
-    polach_A: float = DEFAULTS.polach_A
-    polach_B: float = DEFAULTS.polach_B
+    # wheel_radius, rail_profile_radius, E, nu, mu_clean, polach_kA, polach_kS, polach_A,
+    # polach_B here: torcreep.defaults.Defaults' fields (_with_defaults_fields)
     preceding_axles: int = 0
     preceding_Q: float = 80e3
     preceding_v: float = 10.0
