@@ -66,7 +66,8 @@ def build_empty(dest: Path, script: str = "torcreep_empty_slave.py") -> Path:
 
     dest.mkdir(parents=True, exist_ok=True)
     return Path(FmuBuilder.build_FMU(ROOT / "bench" / script, dest=dest,
-                                     project_files=[ROOT / "fmu_src" / "torcreep"],
+                                     project_files=[ROOT / "fmu_src" / "torcreep",
+                                                    ROOT / "bench" / "_empty_slave.py"],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True))
 
 

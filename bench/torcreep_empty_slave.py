@@ -1,15 +1,12 @@
 """An empty PythonFMU slave with TorCreep's variables: the benchmark's baseline.
 
 Its doStep does nothing; the difference to TorCreep is the cost of the model.
+PythonFMU's own get/set (bench/_empty_slave.py holds what it shares with
+bench/torcreep_empty_direct_slave.py).
 """
 
-import numpy as np
+import _empty_slave as empty
 from pythonfmu import Fmi2Slave
-
-from torcreep._pythonfmu_exit import order_exit
-from torcreep._threadstate import keep_thread_state
-from torcreep.fmu.variables import complete_model_description, register_variables, variable_specs
-from torcreep.sim.rail import INPUTS, OUTPUTS, RailParameters
 
 
 class TorCreepEmpty(Fmi2Slave):
@@ -18,19 +15,13 @@ class TorCreepEmpty(Fmi2Slave):
 
     def __init__(self, n_wheels: int = 4, **kwargs):
         super().__init__(**kwargs)
-        order_exit(self.resources)  # as TorCreep: PythonFMU's exit-order bug (_pythonfmu_exit.py)
-        self.params = RailParameters()
-        self.specs = variable_specs(n_wheels)
-        self.u = np.zeros((len(INPUTS), n_wheels))
-        self.y = tuple((0.0,) * n_wheels for _ in OUTPUTS)  # rows of tuples, as TorCreep keeps them
-        register_variables(self, self.specs)
+        empty.init_empty(self, n_wheels)
 
     def global_value(self, name):
         return 0
 
     def to_xml(self, model_options=dict()):
-        return complete_model_description(super().to_xml(model_options), self.specs)
+        return empty.model_description(super().to_xml(model_options), self)
 
     def do_step(self, current_time, step_size):
-        keep_thread_state()  # the same C-host call overhead as TorCreep (no-op under fmpy)
-        return True
+        return empty.do_step()
