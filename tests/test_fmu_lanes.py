@@ -107,9 +107,10 @@ def test_fmu_y_through_a_curve_gives_the_field_simulators_lane_profiles(fmu_path
     # Issue 10: wheel[k].y driven through a curve (layout + wander + sway, sampled per
     # axle passage and track point as the field simulator does) gives the reference lane
     # run's friction and per-lane rail and wheel masses at every point, and its final
-    # rail, to <= 1e-9 (the same calls in the same order: measured 0, bit-identical; the
-    # tolerance leaves room for the FMU's own Hertz ellipse and factors, which equal the
-    # field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
+    # rail, to <= 1e-9 (the same steps in the same order, the FMU's on the scalar twins
+    # of the lane functions: round-off of the shares' sum and of exp, ~1e-16; the
+    # tolerance also leaves room for the FMU's own Hertz ellipse and factors, which equal
+    # the field simulator's to ~1e-16). "off": the band leaves the lanes at two of the four
     # applications; both put that product into the outer lane on its side
     # (sim.lateral.application_shares), so the field simulator's ledger closes as the
     # FMU's does and the two still agree. drift: the clean_friction_drift extension over 3
@@ -290,9 +291,12 @@ def _lane_model(edge=0.2):
     return rail_model(4, lane_count=36, edge_share=edge)
 
 
-@pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("_shares", 5),
+@pytest.mark.parametrize("name,n", [("lane_interaction", 3), ("lane_shares", 5),
                                     ("polach_creep_stiffness_scaled", 2)])
 def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, name, n):
+    # the lane step's scalar twins (torcreep.physics._scalar, called through rail.scalar)
+    # and the force computation
+    where = rail.scalar if name.startswith("lane_") else rail
     m, u = _lane_model()
     ref, _ = _lane_model()
     for i in range(1, 30):
@@ -303,10 +307,10 @@ def test_fault_inside_a_lane_step_leaves_the_state_bit_identical(monkeypatch, na
     u[Y] = [0.01, -0.006, 0.002, 0.0]
     before = m.get_state()
     parts = m.mass_on_track
-    monkeypatch.setattr(rail, name, Fault(getattr(rail, name), n))
+    monkeypatch.setattr(where, name, Fault(getattr(where, name), n))
     with pytest.raises(RuntimeError, match="^injected fault$"):
         m.step(u)
-    assert getattr(rail, name).calls == n
+    assert getattr(where, name).calls == n
     assert m.get_state() == before  # lanes included: bit-identical
     assert m.mass_on_track == parts
     monkeypatch.undo()
