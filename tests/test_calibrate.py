@@ -131,7 +131,72 @@ def test_table7_product_parameters_within_three_standard_errors(fitted, name):
     truth_chi2 = sum(float(np.sum((clean - lg.measured) ** 2))
                      for lg, (_, _, clean) in zip(r.logs, logs)) / NOISE ** 2
     allowance = r.valley["allowance"] if r.valley else 0.0
+    # the allowance comes from the code under test: a fixed cap keeps a grown roughness
+    # estimate from loosening the check (31 measured for TOR-hybrid here, 40 its ceiling)
+    assert allowance <= 40.0, (name, allowance)
     assert fit_chi2 <= truth_chi2 + 9.0 + allowance, (name, fit_chi2 - truth_chi2)
+
+
+def _white_noise(r):
+    # Rice (1984), written out here: the noise of a series from its successive differences,
+    # sqrt(mean(diff^2) / 2), of the residuals model - measured
+    return math.sqrt(float(np.mean(np.diff(r) ** 2)) / 2.0)
+
+
+@pytest.mark.parametrize("name", ("FM-A", "TOR-hybrid"))
+def test_goodness_of_fit_uses_the_white_noise_and_passes_a_correct_model(fitted, name):
+    # The fit weights each log by its residual RMS, so chi-square in those weights is n - k
+    # by construction (the reported value was 0.99999999999875 in the shipped example); the
+    # reported chi-square uses each log's white noise instead, which a correct model leaves
+    # at about 1 per degree of freedom.
+    truth, logs, start, r = fitted(name)
+    chi2 = 0.0
+    for lg in r.logs:
+        res = lg.model - lg.measured
+        nz = _white_noise(res)
+        # the generator's noise is 0.01: the estimate within 10 % (its scatter for ~1300
+        # rows is sqrt(3 / 1300) / 2 = 2.4 %)
+        assert nz == pytest.approx(NOISE, rel=0.10), (name, lg.label, nz)
+        assert lg.noise == pytest.approx(nz, rel=1e-12)
+        c = float(res @ res) / nz ** 2
+        assert lg.chi2 == pytest.approx(c, rel=1e-9)
+        assert lg.dof == pytest.approx(lg.rows * (1 - r.k / r.n), rel=1e-12)
+        # white noise: chi2 / dof = 1 within about sqrt(2 / rows) + sqrt(3 / rows) = 9 %
+        # (3 sigma 0.27 would still be below the misfit flag, 1.44)
+        assert 0.8 < lg.redchi < 1.2 and not lg.misfit, (name, lg.label, lg.redchi)
+        chi2 += c
+    assert r.chi2 == pytest.approx(chi2, rel=1e-9)
+    assert r.redchi == pytest.approx(chi2 / (r.n - r.k), rel=1e-9)
+    assert 0.9 < r.redchi < 1.1 and not r.misfit
+    # AIC, BIC: lmfit's definitions with that chi-square
+    assert r.aic == pytest.approx(r.n * math.log(chi2 / r.n) + 2 * r.k, rel=1e-9)
+    assert r.bic == pytest.approx(r.n * math.log(chi2 / r.n) + r.k * math.log(r.n), rel=1e-9)
+    # the objective in the fit's weights is n - k by construction (up to the polish after
+    # the weights were set: 5247 of 5250 for TOR-hybrid here), so it cannot be the report's
+    assert r.objective == pytest.approx(r.n - r.k, rel=2e-3)
+    assert not any(note.startswith("misfit") for note in r.notes)
+
+
+def test_log_with_an_effect_the_model_lacks_is_flagged_as_a_misfit(fitted):
+    # FM-A's four conditions, condition 2 with an extra slow oscillation of the adhesion
+    # (amplitude 3 x the noise, period 1/3 of the log), which no parameter set produces:
+    # its RMSE^2 is about noise^2 (1 + 3^2 / 2), so chi-square / dof about 5.5 against
+    # its white noise (which the slow effect leaves alone: the successive differences
+    # change by (2 pi / 400 rows)^2 of it). The other three are fitted to their noise.
+    truth, logs, start, _ = fitted("FM-A")
+    bad = []
+    for i, (lb, e, clean) in enumerate(logs):
+        if i == 1:
+            e = dataclasses.replace(e, data=dict(e.data))
+            cyc = np.asarray(e.data["cycle"], float)
+            e.data["mu"] = e.data["mu"] + 3 * NOISE * np.sin(2 * np.pi * 3 * cyc / cyc.max())
+        bad.append((lb, e))
+    r = calibrate(bad, "X", starts=[start], profiles=False)
+    flagged = [lg.label for lg in r.logs if lg.misfit]
+    assert flagged == [logs[1][0]], [(lg.label, lg.redchi) for lg in r.logs]
+    assert r.logs[1].redchi > 3.0 and r.misfit
+    assert r.logs[1].noise == pytest.approx(NOISE, rel=0.10)
+    assert any(note.startswith(f"misfit: {logs[1][0]}") for note in r.notes)
 
 
 def test_tor_hybrid_valley_is_profiled_and_reported(fitted):
@@ -412,3 +477,99 @@ def test_fmu_carries_no_calibration_module(tmp_path):
     pkg = _stage_package(tmp_path)
     assert (pkg / "products" / "catalogue.py").is_file()
     assert not list(pkg.rglob("calibration*.py"))
+
+
+def test_a_lower_point_met_while_profiling_is_refitted_and_adopted(fitted):
+    # M2: _profile_intervals may meet a point of lower chi-square while it refits the
+    # others; calibrate refits from it and adopts the refit where it is lower. Unit check
+    # with the real model: from an optimum displaced by km1 x 1.5, the fitted optimum
+    # offered as the lower point is adopted; offered the displaced one, the optimum is kept.
+    from torcreep.products.calibration import _adopt_lower, _Model, _specs
+
+    truth, logs, start, r = fitted("FM-A")
+    rl = rig_logs([(lb, e) for lb, e, _ in logs], "X")
+    model = _Model(rl, r.product, _specs(rl, 5.0))
+    model.weights = 1.0 / np.array([lg.noise for lg in r.logs])
+    opt = dict(r.values)
+    off = dict(opt, km1=opt["km1"] * 1.5)
+    c_opt, c_off = model.cost(opt), model.cost(off)
+    assert c_off > c_opt + 100.0  # the displacement is far outside the noise
+    v, c, adopted, note = _adopt_lower(model, off, c_off, list(r.free),
+                                       {"values": opt, "delta": c_opt - c_off,
+                                        "parameter": "km1"})
+    assert adopted and c <= c_opt + 1.0, (c, c_opt)
+    assert v["km1"] == pytest.approx(opt["km1"], rel=0.05)
+    assert "refitted from there and adopted" in note and "km1" in note
+    v, c, adopted, note = _adopt_lower(model, opt, c_opt, list(r.free),
+                                       {"values": off, "delta": -5.0, "parameter": "km1"})
+    assert not adopted and v == opt and c == c_opt
+    assert "the optimum kept" in note
+
+
+def test_calibrate_keeps_its_optimum_when_the_lower_point_refits_no_lower(fitted, monkeypatch):
+    # The wiring, first branch: the profile errors report a lower point (a stand-in that
+    # claims one 10 below, at km1 x 1.3 of the optimum); calibrate refits from it, which
+    # returns to the optimum (no lower), keeps the optimum and says so in the report.
+    truth, logs, start, r0 = fitted("FM-A")  # before the stand-ins below
+    from torcreep.products import calibration as cal
+    from torcreep.products.calibration_report import _report
+
+    calls = []
+
+    def fake(model, values, free, cov, which, reach=3.0):
+        calls.append(dict(values))
+        if len(calls) == 1:
+            v = dict(values, km1=values["km1"] * 1.3)
+            return cov, {}, (v, model.cost(values) - 10.0, "km1")
+        return cov, {}, None
+
+    monkeypatch.setattr(cal, "_profile_intervals", fake)
+    monkeypatch.setattr(cal, "PROFILE_CORRELATION", -1.0)  # profile every parameter
+    r = calibrate([(lb, e) for lb, e, _ in logs], "X", starts=[start], search=False)
+    assert len(calls) == 1 and r.profile_lower["parameter"] == "km1"
+    note = r.notes[0]
+    assert note.startswith("the profile errors (with km1 held) met chi-square lower by 10; "
+                           "refitted from there, it ended at ")
+    assert note.endswith(": the optimum kept")
+    assert f"Note: {note}." in _report(r, [], [], dict(cal.REFERENCE_CONDITION), "")
+
+
+def test_calibrate_adopts_a_lower_point_from_the_profiles(fitted, monkeypatch):
+    # The wiring, second branch, with a real lower point: the final polish is skipped and
+    # its input displaced (km1 x 1.3), so the point profiled is not the optimum; the
+    # stand-in profile reports the undisplaced point (km1 / 1.3, its true chi-square).
+    # calibrate refits from it, adopts the refit (chi-square lower) and profiles again
+    # around it; the result is the refit.
+    truth, logs, start, r0 = fitted("FM-A")  # before the stand-ins below
+    from torcreep.products import calibration as cal
+
+    real_fit, real_post = cal._local_fit, cal._a_posteriori
+    skipped, calls = [], []
+
+    def post(model, values, cost, free, *a):
+        v, c = real_post(model, values, cost, free, *a)
+        return dict(v, km1=v["km1"] * 1.3), c
+
+    def local_fit(model, values, free, which=None, max_nfev=100):
+        if max_nfev == 50 and not skipped:  # the polish after _a_posteriori
+            skipped.append(True)
+            return dict(values), model.cost(values), None
+        return real_fit(model, values, free, which, max_nfev)
+
+    def fake(model, values, free, cov, which, reach=3.0):
+        calls.append(dict(values))
+        if len(calls) == 1:
+            v = dict(values, km1=values["km1"] / 1.3)
+            return cov, {}, (v, model.cost(v), "km1")
+        return cov, {}, None
+
+    monkeypatch.setattr(cal, "_a_posteriori", post)
+    monkeypatch.setattr(cal, "_local_fit", local_fit)
+    monkeypatch.setattr(cal, "_profile_intervals", fake)
+    monkeypatch.setattr(cal, "PROFILE_CORRELATION", -1.0)
+    r = calibrate([(lb, e) for lb, e, _ in logs], "X", starts=[start], search=False)
+    assert skipped and len(calls) == 2 and r.profile_lower is None
+    # the second profile and the result are around the refit, not the displaced point
+    assert calls[1]["km1"] == r.values["km1"] != calls[0]["km1"]
+    assert r.notes[0].startswith("the profile errors (with km1 held) met chi-square lower by ")
+    assert "refitted from there and adopted: chi-square lower by " in r.notes[0]

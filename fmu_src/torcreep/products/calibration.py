@@ -867,6 +867,13 @@ class LogFit:
         above 1 flags a condition the model does not fit. [-]
     cycle, measured, model, applied : ndarray
         For the figures.
+    chi2, dof, redchi : float
+        The log's goodness of fit with its white noise as the unit: chi2 = rows RMSE^2 /
+        noise^2, dof = rows - k rows / n (the k fitted parameters shared by the rows of
+        every log), redchi = chi2 / dof. About 1 when the model fits the log to its noise;
+        the fit's own weights (1 / residual RMS) would make it 1 by construction. [-]
+    misfit : bool
+        redchi above :data:`MISFIT_REDCHI`.
     """
 
     label: str
@@ -880,10 +887,65 @@ class LogFit:
     measured: np.ndarray
     model: np.ndarray
     applied: np.ndarray
+    chi2: float = math.nan
+    dof: float = math.nan
+    redchi: float = math.nan
+    misfit: bool = False
 
     def as_dict(self) -> dict:
         return {"label": self.label, "kind": self.kind, "condition": self.condition,
-                "rows": self.rows, "rmse": self.rmse, "bias": self.bias, "noise": self.noise}
+                "rows": self.rows, "rmse": self.rmse, "bias": self.bias, "noise": self.noise,
+                "chi2": self.chi2, "dof": self.dof, "redchi": self.redchi,
+                "misfit": self.misfit}
+
+
+#: A log (or the whole fit) is flagged as a misfit when its chi-square per degree of
+#: freedom, against its white noise (:attr:`LogFit.noise`), exceeds this: RMSE above 1.2
+#: x the noise, the recovery criterion of tests/test_calibrate.py. For white noise the
+#: ratio scatters by about sqrt(3 / rows) (the successive-difference estimate) plus
+#: sqrt(2 / rows): 7 % at 1000 rows, so 1.44 is far outside it. [-]
+MISFIT_REDCHI = 1.2 ** 2
+
+
+def white_noise_fit(logs, k: int) -> dict:
+    """Goodness of fit with each log's white noise as the unit (not the fit's weights).
+
+    Parameters
+    ----------
+    logs : list of LogFit
+        rows, rmse and noise of each log. [-]
+    k : int
+        Fitted parameters, shared by the rows of every log. [-]
+
+    Returns
+    -------
+    dict
+        ``chi2`` = sum over logs of rows RMSE^2 / noise^2, ``dof`` = n - k, ``redchi`` =
+        chi2 / dof, ``aic`` = n ln(chi2 / n) + 2k, ``bic`` = n ln(chi2 / n) + k ln n,
+        ``misfit`` (redchi above :data:`MISFIT_REDCHI`) and ``per_log``: (chi2, dof,
+        redchi) of each.
+
+    Notes
+    -----
+    The noise is sqrt(mean(diff(r)^2) / 2) of each log's residuals r (Rice 1984): a misfit
+    that varies slowly over the rows does not enter it, so chi2 / dof measures the misfit,
+    where the fit's weights (each log's residual RMS) give n - k by construction. AIC and
+    BIC are lmfit's definitions with this chi-square.
+    """
+    n = sum(lg.rows for lg in logs)
+    per, chi2 = [], 0.0
+    for lg in logs:
+        nz = lg.noise if lg.noise > 0 and math.isfinite(lg.noise) else math.nan
+        c = lg.rows * lg.rmse ** 2 / nz ** 2 if nz == nz else math.nan
+        dof = max(lg.rows - k * lg.rows / max(n, 1), 1.0)
+        per.append((c, dof, c / dof))
+        chi2 += c
+    dof = max(n - k, 1)
+    pos = max(chi2, 1e-300) if math.isfinite(chi2) else math.nan
+    aic = n * math.log(pos / n) + 2 * k if n and pos == pos else math.nan
+    bic = n * math.log(pos / n) + k * math.log(n) if n and pos == pos else math.nan
+    return {"chi2": chi2, "dof": dof, "redchi": chi2 / dof, "aic": aic, "bic": bic,
+            "misfit": bool(chi2 / dof > MISFIT_REDCHI), "per_log": per}
 
 
 @dataclass
@@ -915,8 +977,16 @@ class CalibrationResult:
     n, k : int
         Rows and fitted parameters.
     chi2, redchi, aic, bic : float
-        Weighted chi-square (in units of each log's noise), chi2 / (n - k), and
-        n ln(chi2 / n) + 2k, n ln(chi2 / n) + k ln n (lmfit's definitions).
+        Goodness of fit with each log's white noise (:attr:`LogFit.noise`) as the unit
+        (:func:`white_noise_fit`): chi-square, chi2 / (n - k), and n ln(chi2 / n) + 2k,
+        n ln(chi2 / n) + k ln n (lmfit's definitions). About 1 for redchi when the model
+        fits every log to its noise.
+    misfit : bool
+        redchi above :data:`MISFIT_REDCHI` (each log's flag is :attr:`LogFit.misfit`).
+    objective : float
+        The fit's objective at the optimum: chi-square with the fit's weights (each log's
+        residual RMS, so about n - k by construction). The starts' and the valley's
+        chi-squares are in this unit; they compare points, they do not measure the fit.
     f_i : dict
         The Eq. 7 selection: tried, accepted, delta_bic.
     starts : list of dict
@@ -934,6 +1004,10 @@ class CalibrationResult:
         far), ``widened`` (parameter -> factor on its error to span them), ``extent`` and
         ``needs`` (the log that would pin km, where the valley is flat within the
         threshold a step away).
+    profile_lower : dict or None
+        A point the profile-likelihood errors met with the objective lower by more than 1
+        (``values``, ``delta`` in the fit's weights, ``parameter`` held), or None.
+        :func:`calibrate` refits from it and adopts the refit when lower (the notes say).
     """
 
     product: Product
@@ -958,6 +1032,9 @@ class CalibrationResult:
     specs: dict
     covariance: np.ndarray | None = None
     valley: dict | None = None
+    misfit: bool = False
+    objective: float = math.nan
+    profile_lower: dict | None = None
 
     @property
     def unidentifiable(self) -> list:
@@ -978,7 +1055,9 @@ class CalibrationResult:
             "flags": self.flags,
             "bounds": {k: list(v) for k, v in self.bounds.items()},
             "n": self.n, "k": self.k, "chi2": self.chi2, "redchi": self.redchi,
-            "aic": self.aic, "bic": self.bic, "f_i": self.f_i, "starts": self.starts,
+            "aic": self.aic, "bic": self.bic, "misfit": self.misfit,
+            "chi2_unit": "each log's white noise (successive differences of its residuals)",
+            "objective": self.objective, "f_i": self.f_i, "starts": self.starts,
             "notes": self.notes, "logs": [lg.as_dict() for lg in self.logs],
             "valley": self.valley,
         }
@@ -1447,18 +1526,74 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
             values, cost, _ = _local_fit(model, profile["better"], free, None, max_nfev=50)
             say(f"valley profile: a lower minimum at km = {values['km']:.4g} kg, adopted")
 
-    # starts: each one's optimum against the final one (same weights)
-    chi2, aic, bic = _stats(model, values, free)
-    starts_report = []
-    for f in fits:
-        c = model.cost(f["values"])
-        starts_report.append({"label": f["label"], "model": f["model"], "chi2": c,
-                              "reached": bool(f["model"] == chosen
-                                              and c <= chi2 * (1 + 1e-3) + 1.0),
-                              "values": {k: float(f["values"][k])
-                                         for k in mfree_of[f["model"]]}})
-    return _result(model, values, free, fixed_info, specs, f_i, starts_report, (chi2, aic, bic),
-                   profiles, profile)
+    adopted = []
+    for attempt in range(2):
+        # starts: each one's optimum against the final one (same weights)
+        chi2, aic, bic = _stats(model, values, free)
+        starts_report = []
+        for f in fits:
+            c = model.cost(f["values"])
+            starts_report.append({"label": f["label"], "model": f["model"], "chi2": c,
+                                  "reached": bool(f["model"] == chosen
+                                                  and c <= chi2 * (1 + 1e-3) + 1.0),
+                                  "values": {k: float(f["values"][k])
+                                             for k in mfree_of[f["model"]]}})
+        result = _result(model, values, free, fixed_info, specs, f_i, starts_report,
+                         (chi2, aic, bic), profiles, profile, extra_notes=adopted)
+        low = result.profile_lower
+        if low is None:
+            return result
+        if attempt == 1:  # once is enough: say so rather than chase it
+            result.notes.append(f"the profile errors met a point lower again by "
+                                f"{-low['delta']:.3g} in chi-square (with {low['parameter']} "
+                                "held); not refitted a second time")
+            return result
+        say("profile errors: a lower point, refitted")
+        values, cost, better, note = _adopt_lower(model, values, cost, free, low)
+        adopted.append(note)
+        if not better:
+            result.notes.insert(0, note)
+            return result
+        say(note)
+        if profile is not None:  # the valley was profiled around the old optimum
+            profile = _valley_profile(model, values, free,
+                                      allow=2.0 * _roughness(model, values, free))
+    return result
+
+
+def _adopt_lower(model: _Model, values: dict, cost: float, free: list, low: dict):
+    """Refit from a lower point the profile errors met; adopt the refit where it is lower.
+
+    Parameters
+    ----------
+    model : _Model
+        At the fit's weights.
+    values : dict
+        The optimum so far, of objective ``cost``. [SI]
+    cost : float
+        Its objective (chi-square with the fit's weights). [-]
+    free : list of str
+    low : dict
+        :attr:`CalibrationResult.profile_lower`: ``values``, ``delta``, ``parameter``.
+
+    Returns
+    -------
+    (values, cost, adopted, note)
+        The refit and its objective where adopted (else ``values``, ``cost``), whether,
+        and a sentence for the report.
+    """
+    v, c, _ = _local_fit(model, _clip_values(model, low["values"], free), free, None,
+                         max_nfev=50)
+    where = (f"the profile errors (with {low['parameter']} held) met chi-square lower by "
+             f"{-low['delta']:.3g}")
+    if c < cost - 1e-9 * max(abs(cost), 1.0):
+        moved = ", ".join(f"{k} {values[k]:.4g} -> {v[k]:.4g}" for k in free
+                          if abs(v[k] - values[k]) > 1e-3 * max(abs(values[k]), 1e-300))
+        return v, c, True, (f"{where}; refitted from there and adopted: chi-square lower by "
+                            f"{cost - c:.3g}" + (f" ({moved})" if moved else "")
+                            + "; the errors are those around it")
+    return values, cost, False, (f"{where}; refitted from there, it ended at "
+                                 f"{c - cost:+.3g}: the optimum kept")
 
 
 #: Eq. 7 is tried only where the fit without it leaves more residual variance over the noise
@@ -1550,11 +1685,11 @@ def _a_posteriori(model: _Model, values: dict, cost: float, free: list, fixed_in
 
 def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: dict, f_i: dict,
             starts_report: list, stats: tuple, profiles: bool = True,
-            profile: dict | None = None) -> CalibrationResult:
-    chi2, aic, bic = stats
+            profile: dict | None = None, extra_notes=()) -> CalibrationResult:
+    objective = stats[0]
     cov, J = _covariance(model, values, free)
     rough, inflation = 0.0, 1.0
-    widened, intervals = {}, {}
+    widened, intervals, lower = {}, {}, None
     staircase = values.get("ki1", 0.0) > 0
     if staircase and np.all(np.isfinite(cov)):
         cov, rough = _envelope_covariance(model, values, free, J, cov)
@@ -1564,7 +1699,10 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
         np.fill_diagonal(corr, 0.0)
         which = [k for i, k in enumerate(free) if np.nanmax(np.abs(corr[i])) > PROFILE_CORRELATION]
         if profiles and which:
-            cov, intervals, _ = _profile_intervals(model, values, free, cov, which)
+            cov, intervals, better = _profile_intervals(model, values, free, cov, which)
+            if better is not None:
+                lower = {"values": dict(better[0]), "delta": float(better[1] - objective),
+                         "parameter": better[2]}
         cov, widened = _widen_flat_sides(model, values, free, cov)
     if rough > 0:
         inflation = max(1.0, ROUGHNESS_INFLATION * rough)
@@ -1643,13 +1781,27 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
                                float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), nz,
                                lg.exp.data["cycle"], lg.y, pr, lg.exp.data["applied_mass"]))
     n = sum(lg.y.size for lg in model.logs)
+    gof = white_noise_fit(log_fits, len(free))
+    for lf, (c, dof, rc) in zip(log_fits, gof["per_log"]):
+        lf.chi2, lf.dof, lf.redchi = c, dof, rc
+        lf.misfit = bool(rc > MISFIT_REDCHI)
+        if lf.misfit:
+            notes.append(f"misfit: {lf.label} has chi-square / dof {rc:.3g} against its white "
+                         f"noise (RMSE {lf.rmse / lf.noise:.3g} x the noise; flagged above "
+                         f"{MISFIT_REDCHI:.3g}): the model does not fit that condition")
+    if gof["misfit"] and not any(lf.misfit for lf in log_fits):
+        notes.append(f"misfit: chi-square / dof {gof['redchi']:.3g} against the logs' white "
+                     f"noise (flagged above {MISFIT_REDCHI:.3g})")
+    chi2, aic, bic = gof["chi2"], gof["aic"], gof["bic"]
     return CalibrationResult(
         product=model.product(values), values={k: float(values[k]) for k in FIT_PARAMETERS},
         free=list(free), fixed=fixed_info, stderr=se_si, stderr_scaled=se_scaled,
         correlation=corr, flags=flags,
         bounds={k: (specs[k].lower, specs[k].upper) for k in FIT_PARAMETERS}, logs=log_fits,
-        n=n, k=len(free), chi2=chi2, redchi=chi2 / max(n - len(free), 1), aic=aic, bic=bic,
-        f_i=f_i, starts=starts_report, notes=notes, specs=specs, covariance=cov, valley=valley)
+        n=n, k=len(free), chi2=chi2, redchi=gof["redchi"], aic=aic, bic=bic,
+        f_i=f_i, starts=starts_report, notes=list(extra_notes) + notes, specs=specs,
+        covariance=cov, valley=valley, misfit=gof["misfit"], objective=objective,
+        profile_lower=lower)
 
 
 def _valley_summary(model: _Model, profile: dict, ext: dict, free: list, spanned: dict) -> dict:
@@ -1936,7 +2088,8 @@ def _profile_intervals(model: _Model, values: dict, free: list, cov, which, reac
     -------
     (cov, intervals, better)
         The covariance; per parameter (error below, error above) in the fitted scale; and
-        a point of lower chi-square met on the way (or None).
+        a point of chi-square lower by more than one s^2 met on the way, as (values,
+        chi-square, the parameter held), or None.
     """
     n = sum(lg.y.size for lg in model.logs)
     c0 = model.cost(values)
@@ -1968,7 +2121,7 @@ def _profile_intervals(model: _Model, values: dict, free: list, cov, which, reac
                     model.fast = False
                 rise = (hc - c0) / s2
                 if rise < -1.0 and (better is None or hc < better[1]):
-                    better = (hv, hc)
+                    better = (hv, hc, k)
                 if rise >= reach * reach or x in (lo[i], hi[i]):
                     if rise >= reach * reach:
                         r0, r1 = math.sqrt(max(prev[1], 0.0)), math.sqrt(rise)
@@ -2047,7 +2200,11 @@ def catalogue_entry(result: CalibrationResult, source: str = "") -> dict:
         "rig_factor": float(result.values["rig_factor"]),
         "rig_factor_stderr": float(result.stderr.get("rig_factor", 0.0)),
         "logs": [lg.label for lg in result.logs], "rows": result.n, "chi2": result.chi2,
-        "reduced_chi2": result.redchi, "aic": result.aic, "bic": result.bic}
+        "reduced_chi2": result.redchi, "aic": result.aic, "bic": result.bic,
+        "chi2_unit": "each log's white noise (successive differences of its residuals)",
+        "misfit": result.misfit,
+        "misfit_logs": [lg.label for lg in result.logs if lg.misfit],
+        "log_reduced_chi2": {lg.label: float(lg.redchi) for lg in result.logs}}
     if result.valley is not None:
         vl = result.valley
         table["calibration"]["valley"] = {

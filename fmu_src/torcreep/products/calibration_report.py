@@ -14,6 +14,7 @@ import tomli_w
 from torcreep._files import atomic_output
 from torcreep.products.calibration import (
     BIC_THRESHOLD,
+    MISFIT_REDCHI,
     PARAMETERS,
     REFERENCE_CONDITION,
     CalibrationResult,
@@ -267,15 +268,18 @@ def _report(result: CalibrationResult, figures: list, bench_rows, condition, sou
                          + (f" Would be identified by: {f.needs}." if f.needs else ""))
         lines.append("")
     lines += ["## Fit statistics", "",
-              "| rows n | fitted k | chi-square | reduced chi-square | AIC | BIC |",
-              "|---|---|---|---|---|---|",
+              "| rows n | fitted k | chi-square | reduced chi-square | AIC | BIC | misfit |",
+              "|---|---|---|---|---|---|---|",
               f"| {result.n} | {result.k} | {result.chi2:.1f} | {result.redchi:.4f} | "
-              f"{result.aic:.1f} | {result.bic:.1f} |", "",
-              "Chi-square is in units of each log's own noise (its residual RMS, the degrees of "
-              "freedom shared by rows), so the reduced chi-square is about 1 by construction; "
-              "the per-condition table compares each log's RMSE with its white noise "
-              "(successive differences of the residuals, which a slow misfit leaves alone).",
-              ""]
+              f"{result.aic:.1f} | {result.bic:.1f} | {'yes' if result.misfit else 'no'} |", "",
+              "Chi-square is in units of each log's white noise, estimated from successive "
+              "differences of its residuals (Rice 1984), which a misfit that varies slowly over "
+              "the rows leaves alone; AIC and BIC use the same chi-square. So the reduced "
+              "chi-square is about 1 when the model fits every log to its noise, and a misfit "
+              f"raises it: flagged above {MISFIT_REDCHI:.3g} (RMSE 1.2 x the noise), for the fit "
+              "and for each log below. (The fit itself weights each log by its residual RMS; "
+              "in those weights chi-square is n − k by construction. The starts and the valley "
+              "profile compare points in those weights.)", ""]
     fi = result.f_i
     if fi.get("tried") or fi.get("excess_variance") is not None:
         if fi.get("delta_bic") is not None:
@@ -291,13 +295,15 @@ def _report(result: CalibrationResult, figures: list, bench_rows, condition, sou
     for note in result.notes:
         lines += [f"Note: {note}.", ""]
     lines += ["## Per-condition residuals", "",
-              "| log | condition | rows | RMSE | bias (model − measured) | noise | RMSE / noise |",
-              "|---|---|---|---|---|---|---|"]
+              "| log | condition | rows | RMSE | bias (model − measured) | noise | RMSE / noise "
+              "| chi-square / dof | misfit |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for lg in result.logs:
         lines.append(f"| {lg.label} | {lg.condition} | {lg.rows} | {lg.rmse:.5f} | "
-                     f"{lg.bias:+.5f} | {lg.noise:.5f} | {lg.rmse / max(lg.noise, 1e-12):.3f} |")
+                     f"{lg.bias:+.5f} | {lg.noise:.5f} | {lg.rmse / max(lg.noise, 1e-12):.3f} | "
+                     f"{_fmt(lg.redchi)} | {'yes' if lg.misfit else 'no'} |")
     lines += ["", f"Largest RMSE over noise: {worst.label}.", "", "## Starts", "",
-              "| start | model | chi-square at its optimum | reached the optimum |",
+              "| start | model | chi-square at its optimum (fit's weights) | reached the optimum |",
               "|---|---|---|---|"]
     for st in result.starts:
         lines.append(f"| {st['label']} | {st['model']} | {st['chi2']:.1f} | "
