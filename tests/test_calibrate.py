@@ -161,8 +161,8 @@ def test_goodness_of_fit_uses_the_white_noise_and_passes_a_correct_model(fitted,
         c = float(res @ res) / nz ** 2
         assert lg.chi2 == pytest.approx(c, rel=1e-9)
         assert lg.dof == pytest.approx(lg.rows * (1 - r.k / r.n), rel=1e-12)
-        # white noise: chi2 / dof = 1 within about sqrt(2 / rows) + sqrt(3 / rows) = 9 %
-        # (3 sigma 0.27 would still be below the misfit flag, 1.44)
+        # white noise: chi2 / dof = 1 within about sqrt(5 / rows) = 6 % for ~1300 rows (the
+        # scatter of RMS^2 over the successive-difference estimate); 0.2 is over 3 sigma
         assert 0.8 < lg.redchi < 1.2 and not lg.misfit, (name, lg.label, lg.redchi)
         chi2 += c
     assert r.chi2 == pytest.approx(chi2, rel=1e-9)

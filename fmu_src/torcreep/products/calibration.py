@@ -902,8 +902,8 @@ class LogFit:
 #: A log (or the whole fit) is flagged as a misfit when its chi-square per degree of
 #: freedom, against its white noise (:attr:`LogFit.noise`), exceeds this: RMSE above 1.2
 #: x the noise, the recovery criterion of tests/test_calibrate.py. For white noise the
-#: ratio scatters by about sqrt(3 / rows) (the successive-difference estimate) plus
-#: sqrt(2 / rows): 7 % at 1000 rows, so 1.44 is far outside it. [-]
+#: ratio scatters by about sqrt(5 / rows) (as for :data:`EXCESS_VARIANCE`): 7 % at 1000
+#: rows, so 1.44 is far outside it. [-]
 MISFIT_REDCHI = 1.2 ** 2
 
 
