@@ -49,7 +49,8 @@ def _cmd(args) -> int:
     result = calibrate_plan(plan, progress=say)
     written = write_calibration(result, Path(args.out), source=str(args.tests))
     print(f"{result.product.name}: {len(result.logs)} logs, {result.n} rows, "
-          f"reduced chi-square {result.redchi:.3f}, BIC {result.bic:.1f}")
+          f"reduced chi-square {result.redchi:.3f} (against each log's white noise"
+          f"{'; MISFIT, see report.md' if result.misfit else ''}), BIC {result.bic:.1f}")
     for k in result.free:
         flags = "; ".join(result.flags.get(k, []))
         print(f"  {k:10s} = {result.values[k]:.5g} +- {result.stderr[k]:.2g}"
