@@ -60,11 +60,16 @@ def test_every_subcommand_is_listed():
 def test_field_help_lists_the_builtin_studies_without_loading_them():
     import subprocess
     import sys
+    from pathlib import Path
 
-    from torcreep.cli.field import _builtin_scenario_names
-    from torcreep.studies.scenario import builtin_scenarios
+    import torcreep.studies as studies
+    from torcreep.studies import _names, scenario
 
-    assert _builtin_scenario_names() == list(builtin_scenarios())
+    # one listing (review L6): the study module re-exports the stdlib-only one the CLI uses,
+    # and it names every shipped TOML file (read here from the folder directly)
+    assert scenario.builtin_scenarios is _names.builtin_scenarios
+    shipped = sorted(Path(studies.__file__).parent.joinpath("scenarios").glob("*.toml"))
+    assert scenario.builtin_scenarios() == {f.stem: f for f in shipped}
     code = ("import sys; from torcreep.cli import build_parser; build_parser(only='field'); "
             "print('numpy' in sys.modules, 'torcreep.studies.scenario' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -6,20 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
+from torcreep.studies._names import builtin_scenarios
+
 __all__ = ["add_field_parser"]
-
-
-def _builtin_scenario_names() -> list:
-    """The built-in studies' names, as :func:`torcreep.studies.scenario.builtin_scenarios`.
-
-    Listed here without importing the study modules (numpy and the model), so
-    that ``torcreep field --help`` stays quick.
-    """
-    from importlib import resources
-
-    base = resources.files("torcreep").joinpath("studies/scenarios")
-    return [f.name[:-len(".toml")] for f in sorted(base.iterdir(), key=lambda f: f.name)
-            if f.name.endswith(".toml")]
 
 HELP = """\
 Simulate wheels rolling over the rail behind a wayside top-of-rail applicator.
@@ -94,7 +83,7 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("study")
     g.add_argument("--scenario", metavar="FILE", help="a scenario TOML file or a built-in study "
-                   f"({', '.join(_builtin_scenario_names())}); options below override it")
+                   f"({', '.join(builtin_scenarios())}); options below override it")
     g.add_argument("--out", metavar="DIR", required=True,
                    help="output folder: new, empty or one torcreep wrote before (its files from "
                         "the earlier run are replaced or removed)")

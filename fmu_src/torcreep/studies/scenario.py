@@ -44,7 +44,6 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 from torcreep._validation import read_toml
@@ -54,6 +53,7 @@ from torcreep.physics.polach import PolachParameters
 from torcreep.products.catalogue import get_product
 from torcreep.sim.extensions import Extensions, apply_to_scenario
 from torcreep.sim.field import Applicator, FieldScenario, Traffic
+from torcreep.studies._names import builtin_scenarios
 
 __all__ = ["parse_mass", "Study", "load_study", "study_from_dict", "study_to_dict",
            "builtin_scenarios", "describe_pattern", "DEFAULTS"]
@@ -552,10 +552,3 @@ def study_to_dict(study: Study) -> dict:
             math.isinf(d["geometry"]["wheel_transverse_radius"]):
         d["geometry"]["wheel_transverse_radius"] = "inf"
     return d
-
-
-def builtin_scenarios() -> dict:
-    """Name to path of the scenarios shipped with torcreep (the report's Figures 47-52)."""
-    base = resources.files("torcreep").joinpath("studies/scenarios")
-    return {Path(str(f)).stem: Path(str(f)) for f in sorted(base.iterdir(), key=lambda f: f.name)
-            if f.name.endswith(".toml")}
