@@ -56,17 +56,20 @@ class InputError(ValueError):
     """A value typed on a page that cannot be used (the message names the field)."""
 
 
-def _blank(value) -> bool:
+# blank, quantity, whole, passes_list, num_input, graph, messages and warn_list are shared
+# with the Curves page (torcreep.viz.explore_curves), so they are public
+
+def blank(value) -> bool:
     return value is None or (isinstance(value, str) and not value.strip())
 
 
-def _quantity(value, kind, name, *, scale=1.0, lo=None, hi=None, lo_open=False, unit="",
-              percent_hint=False, bare_unit=""):
+def quantity(value, kind, name, *, scale=1.0, lo=None, hi=None, lo_open=False, unit="",
+             percent_hint=False, bare_unit=""):
     """A field's value in SI: a bare number times ``scale`` (the label's unit), or text with a unit."""
     from torcreep._units import _NUMBER, to_si
     from torcreep._validation import _range_text
 
-    if _blank(value):
+    if blank(value):
         raise InputError(f"{name} is empty")
     bare = isinstance(value, (int, float)) or bool(_NUMBER.match(str(value)))
     v = float(value) * scale if bare else to_si(value, kind, name)
@@ -86,9 +89,9 @@ def _quantity(value, kind, name, *, scale=1.0, lo=None, hi=None, lo_open=False, 
     return v
 
 
-def _whole(value, name, lo):
+def whole(value, name, lo):
     """A whole number >= lo from a text field."""
-    if _blank(value):
+    if blank(value):
         raise InputError(f"{name} is empty")
     try:
         f = float(str(value).strip())
@@ -99,7 +102,7 @@ def _whole(value, name, lo):
     return int(f)
 
 
-def _passes_list(text, name="passes shown"):
+def passes_list(text, name="passes shown"):
     try:
         return [int(t) for t in str(text or "").replace(" ", "").split(",") if t]
     except ValueError:
@@ -138,7 +141,7 @@ def _study(values: dict):
     for field_, (key, _label) in TRACK_KEYS.items():
         section, _, k = key.partition(".")
         value = values.get(field_)
-        if _blank(value):
+        if blank(value):
             raise InputError(f"{TRACK_KEYS[field_][1]} is empty")
         doc.setdefault(section, {})[k] = value
     names = {key: label for key, label in TRACK_KEYS.values()}
@@ -154,7 +157,7 @@ def track_figures(values: dict, show_pass: int, keep_text: str):
 
     study = _study(values)
     P = study.scenario.traffic.n_passes
-    keep = sorted(set(_passes_list(keep_text)) | {P})
+    keep = sorted(set(passes_list(keep_text)) | {P})
     keep = [k for k in keep if 1 <= k <= P]
     show = min(max(int(show_pass or P), 1), P)
     r = simulate_field(study.scenario, keep=sorted(set(keep) | {show}), summaries=False)
@@ -191,7 +194,7 @@ def _patterns(text: str, density: float):
     out = []
     for item in [t for t in (text or "").split(",") if t.strip()]:
         dose, _, every = item.strip().partition("/")
-        n = _whole(every or 1, f"pattern {item.strip()!r}: every", 1)
+        n = whole(every or 1, f"pattern {item.strip()!r}: every", 1)
         m = parse_mass(dose.strip(), f"pattern {item.strip()!r}: dose", density=density)
         if not m > 0:
             raise InputError(f"pattern {item.strip()!r}: dose = {dose.strip()} is outside the "
@@ -212,7 +215,7 @@ def compare_figure(values: dict, products, patterns_text: str, show_pass: int):
     study = _study(values)
     sc = study.scenario
     P = sc.traffic.n_passes
-    show = _whole(show_pass if not _blank(show_pass) else P, "pass", 1)
+    show = whole(show_pass if not blank(show_pass) else P, "pass", 1)
     if show > P:
         raise InputError(f"pass = {show} is outside the accepted range [1, {P}] (the Track "
                          "page's passes)")
@@ -246,18 +249,18 @@ def twin_disc_figure(product, dose_text, interval, apps, dry, p0_mpa, creepage, 
     from torcreep.studies.scenario import parse_mass
 
     prod = get_product(product)
-    if _blank(dose_text):
+    if blank(dose_text):
         raise InputError("dose is empty")
     dose = parse_mass(dose_text, "dose", density=prod.density)
     if not dose > 0:
         raise InputError(f"dose = {dose_text} is outside the accepted range > 0 kg")
-    interval = _whole(interval, "every [cycles]", 1)
-    apps = _whole(apps, "applications", 1)
-    dry = _whole(dry, "dry cycles first", 0)
-    p0 = _quantity(p0_mpa, "pressure", "p0", scale=1e6, lo=0.0, hi=1e10, lo_open=True,
-                   bare_unit="MPa")
-    cx = _quantity(creepage, "ratio", "creepage", lo=-1.0, hi=1.0, percent_hint=True)
-    rig = _quantity(rig_factor, "ratio", "rig factor on mass", lo=0.0, lo_open=True)
+    interval = whole(interval, "every [cycles]", 1)
+    apps = whole(apps, "applications", 1)
+    dry = whole(dry, "dry cycles first", 0)
+    p0 = quantity(p0_mpa, "pressure", "p0", scale=1e6, lo=0.0, hi=1e10, lo_open=True,
+                  bare_unit="MPa")
+    cx = quantity(creepage, "ratio", "creepage", lo=-1.0, hi=1.0, percent_hint=True)
+    rig = quantity(rig_factor, "ratio", "rig factor on mass", lo=0.0, lo_open=True)
     n = dry + interval * apps + 3 * interval
     applied = np.zeros(n)
     applied[dry + interval * np.arange(apps)] = dose
@@ -287,12 +290,12 @@ def creep_figure(product, mass_g, load, speed, mu_clean, kA, kS, A, B):
     from torcreep.products.catalogue import get_product
 
     p = get_product(product)
-    mass = _quantity(mass_g, "mass", "product mass", scale=1e-3, lo=0.0, bare_unit="g")
-    Q = _quantity(load, "force", "load", lo=0.0, lo_open=True, unit="N")
-    v = _quantity(speed, "speed", "speed", lo=0.0, unit="m/s")
-    params = PolachParameters(*(_quantity(val, "ratio", name) for val, name in
+    mass = quantity(mass_g, "mass", "product mass", scale=1e-3, lo=0.0, bare_unit="g")
+    Q = quantity(load, "force", "load", lo=0.0, lo_open=True, unit="N")
+    v = quantity(speed, "speed", "speed", lo=0.0, unit="m/s")
+    params = PolachParameters(*(quantity(val, "ratio", name) for val, name in
                                 ((mu_clean, "mu_clean"), (kA, "kA"), (kS, "kS"), (A, "A"))),
-                              _quantity(B, "ratio", "B", lo=0.0, unit="s/m"))
+                              quantity(B, "ratio", "B", lo=0.0, unit="s/m"))
     a, b = WheelRailGeometry().semi_axes(Q)
     s = np.linspace(0.0, 0.06, 121)
     mu = tor_friction_coefficient(capped_mass(mass, p.kx), params.mu0, p.mu_TOR, p.km)
@@ -357,7 +360,7 @@ TRACK_DEFAULTS = dict(product="FM-A", dose="0.2g", every=1, first=1, last=0, pic
 _TRACK_FIELDS = list(TRACK_DEFAULTS)
 
 
-def _num_input(id_, value, label, width: int | None = None, **kw):
+def num_input(id_, value, label, width: int | None = None, **kw):
     """A labelled text input wide enough for its value (units may be typed: "80kN", "5%")."""
     from dash import dcc, html
 
@@ -367,7 +370,7 @@ def _num_input(id_, value, label, width: int | None = None, **kw):
                       style={"display": "inline-block", "margin": "4px 10px 4px 0"})
 
 
-def _graph(id_):
+def graph(id_):
     from dash import dcc, html
 
     return html.Div([dcc.Graph(id=id_, config={"displaylogo": False,
@@ -375,17 +378,17 @@ def _graph(id_):
                      html.Button("CSV", id=f"{id_}-csv"), dcc.Download(id=f"{id_}-dl")])
 
 
-def _messages(prefix):
+def messages(prefix):
     from dash import html
 
     return [html.Div(id=f"{prefix}-error", role="alert", style={"color": "#b00", "min-height": "1.4em"}),
             html.Div(id=f"{prefix}-warn", role="status", style={"color": "#8a5a00"})]
 
 
-def _warn_list(messages):
+def warn_list(texts):
     from dash import html
 
-    return [html.Div(f"Warning: {m}") for m in messages]
+    return [html.Div(f"Warning: {m}") for m in texts]
 
 
 def create_app():
@@ -403,54 +406,54 @@ def create_app():
             html.Label(["product ", dcc.Dropdown(products, d["product"], id="t-product",
                                                  clearable=False, style={"width": "180px"})],
                        style={"display": "inline-block", "margin-right": "10px"}),
-            _num_input("t-dose", d["dose"], "dose (0.2g, 200mg, 3ml) ", width=8),
-            _num_input("t-every", d["every"], "every n-th axle "),
-            _num_input("t-first", d["first"], "first pass "),
-            _num_input("t-last", d["last"], "last pass (0: none) "),
-            _num_input("t-pickup", d["pickup"], "pick-up efficiency [-] (or 90%) "),
-            _num_input("t-passes", d["passes"], "passes ", width=7),
-            _num_input("t-load", d["load"], "load [N] (or 80kN) ", width=8),
-            _num_input("t-speed", d["speed"], "speed [m/s] (or 36km/h) ", width=8),
-            _num_input("t-creepage", d["creepage"], "creepage [-] (or 5%) "),
-            _num_input("t-length", d["length"], "track [m] (or 1.5km) ", width=7),
-            _num_input("t-keep", "1,10,50,100", "passes shown ", width=14),
+            num_input("t-dose", d["dose"], "dose (0.2g, 200mg, 3ml) ", width=8),
+            num_input("t-every", d["every"], "every n-th axle "),
+            num_input("t-first", d["first"], "first pass "),
+            num_input("t-last", d["last"], "last pass (0: none) "),
+            num_input("t-pickup", d["pickup"], "pick-up efficiency [-] (or 90%) "),
+            num_input("t-passes", d["passes"], "passes ", width=7),
+            num_input("t-load", d["load"], "load [N] (or 80kN) ", width=8),
+            num_input("t-speed", d["speed"], "speed [m/s] (or 36km/h) ", width=8),
+            num_input("t-creepage", d["creepage"], "creepage [-] (or 5%) "),
+            num_input("t-length", d["length"], "track [m] (or 1.5km) ", width=7),
+            num_input("t-keep", "1,10,50,100", "passes shown ", width=14),
         ]),
-        *_messages("t"),
+        *messages("t"),
         html.Label(["pass shown in a) and b): ", dcc.Slider(1, 100, 1, value=100, id="t-pass",
                                                             marks=None, tooltip={"always_visible": False})]),
-        _graph("t-track-graph"), _graph("t-passes-graph"),
+        graph("t-track-graph"), graph("t-passes-graph"),
         html.Div([html.Button("Save scenario (TOML)", id="t-save"), dcc.Download(id="t-save-dl"),
                   dcc.Upload(html.Button("Load scenario (TOML)"), id="t-load-toml")]),
     ])
     compare = html.Div([
         dcc.Checklist(products, ["FM-A", "FM-B", "TOR-oil"], id="c-products", inline=True),
-        _num_input("c-patterns", "0.05g/1, 0.2g/4", "patterns (dose/every) ", width=30),
-        _num_input("c-pass", 100, "pass ", width=7),
-        *_messages("c"),
-        html.P("Uses the Track page's traffic and track."), _graph("c-graph")])
+        num_input("c-patterns", "0.05g/1, 0.2g/4", "patterns (dose/every) ", width=30),
+        num_input("c-pass", 100, "pass ", width=7),
+        *messages("c"),
+        html.P("Uses the Track page's traffic and track."), graph("c-graph")])
     twin = html.Div([
         html.Label(["product ", dcc.Dropdown(products, "FM-A", id="d-product", clearable=False,
                                              style={"width": "180px"})]),
-        _num_input("d-dose", "0.05g", "dose (0.05g, 50mg) ", width=8),
-        _num_input("d-interval", 3000, "every [cycles] ", width=8),
-        _num_input("d-apps", 5, "applications "),
-        _num_input("d-dry", 1000, "dry cycles first ", width=8),
-        _num_input("d-p0", 1500, "p0 [MPa] (or 1.5GPa) ", width=8),
-        _num_input("d-creepage", 0.01, "creepage [-] (or 1%) "),
-        _num_input("d-rig", 5, "rig factor on mass [-] "),
-        *_messages("d"), _graph("d-graph")])
+        num_input("d-dose", "0.05g", "dose (0.05g, 50mg) ", width=8),
+        num_input("d-interval", 3000, "every [cycles] ", width=8),
+        num_input("d-apps", 5, "applications "),
+        num_input("d-dry", 1000, "dry cycles first ", width=8),
+        num_input("d-p0", 1500, "p0 [MPa] (or 1.5GPa) ", width=8),
+        num_input("d-creepage", 0.01, "creepage [-] (or 1%) "),
+        num_input("d-rig", 5, "rig factor on mass [-] "),
+        *messages("d"), graph("d-graph")])
     creep = html.Div([
         html.Label(["product ", dcc.Dropdown(products, "FM-A", id="k-product", clearable=False,
                                              style={"width": "180px"})]),
-        _num_input("k-mass", 0.1, "product mass [g] (or 100mg) "),
-        _num_input("k-load", 80000, "load [N] (or 80kN) ", width=8),
-        _num_input("k-speed", 10, "speed [m/s] (or 36km/h) ", width=8),
-        _num_input("k-mu", 0.58, "mu_clean [-] "),
-        _num_input("k-kA", 0.85, "kA [-] "),
-        _num_input("k-kS", 0.85, "kS [-] "),
-        _num_input("k-A", 1.0, "A [-] "),
-        _num_input("k-B", 1.0, "B [s/m] "),
-        *_messages("k"), _graph("k-graph")])
+        num_input("k-mass", 0.1, "product mass [g] (or 100mg) "),
+        num_input("k-load", 80000, "load [N] (or 80kN) ", width=8),
+        num_input("k-speed", 10, "speed [m/s] (or 36km/h) ", width=8),
+        num_input("k-mu", 0.58, "mu_clean [-] "),
+        num_input("k-kA", 0.85, "kA [-] "),
+        num_input("k-kS", 0.85, "kS [-] "),
+        num_input("k-A", 1.0, "A [-] "),
+        num_input("k-B", 1.0, "B [s/m] "),
+        *messages("k"), graph("k-graph")])
     measured = html.Div([
         html.P("Upload a measured CSV and its TOML (docs/measured.md), then run the diagnosis."),
         dcc.Upload(html.Button("Measurements (CSV)"), id="m-csv"), html.Span(id="m-csv-name"),
@@ -458,7 +461,7 @@ def create_app():
         html.Button("Run diagnosis", id="m-run"),
         dcc.Store(id="m-files"),
         dcc.Loading(html.Div([html.H3(id="m-cause"),
-                              *_messages("m"),
+                              *messages("m"),
                               html.Div([html.Button(f"Download {name}", id=f"m-dl-{i}")
                                         for i, name in enumerate(DIAGNOSIS_FILES)],
                                        id="m-downloads", style={"display": "none"}),
@@ -488,7 +491,7 @@ def create_app():
             (f1, f2, study), warns = collect_warnings(track_figures, values, args[-2], args[-1])
         except Exception as exc:  # a message on the page, never a traceback
             return no_update, no_update, friendly(exc), [], no_update
-        return f1, f2, "", _warn_list(warns), study.scenario.traffic.n_passes
+        return f1, f2, "", warn_list(warns), study.scenario.traffic.n_passes
 
     @app.callback(Output("c-graph", "figure"), Output("c-error", "children"),
                   Output("c-warn", "children"),
@@ -500,7 +503,7 @@ def create_app():
                                           patterns, show)
         except Exception as exc:
             return no_update, friendly(exc), []
-        return fig, "", _warn_list(warns)
+        return fig, "", warn_list(warns)
 
     @app.callback(Output("d-graph", "figure"), Output("d-error", "children"),
                   Output("d-warn", "children"),
@@ -511,7 +514,7 @@ def create_app():
             fig, warns = collect_warnings(twin_disc_figure, *args)
         except Exception as exc:
             return no_update, friendly(exc), []
-        return fig, "", _warn_list(warns)
+        return fig, "", warn_list(warns)
 
     @app.callback(Output("k-graph", "figure"), Output("k-error", "children"),
                   Output("k-warn", "children"),
@@ -522,7 +525,7 @@ def create_app():
             fig, warns = collect_warnings(creep_figure, *args)
         except Exception as exc:
             return no_update, friendly(exc, "Cannot compute"), []
-        return fig, "", _warn_list(warns)
+        return fig, "", warn_list(warns)
 
     for gid in ("t-track-graph", "t-passes-graph", "c-graph", "d-graph", "k-graph"):
         @app.callback(Output(f"{gid}-dl", "data"), Input(f"{gid}-csv", "n_clicks"),
@@ -595,7 +598,7 @@ def create_app():
                            if not line.startswith("!["))
         imgs = [html.Img(src="data:image/png;base64," + b64, style={"max-width": "48%", "margin": "4px"})
                 for b64 in pngs]
-        return (f"Cause: {cause}", report, imgs, "", _warn_list(warns), files,
+        return (f"Cause: {cause}", report, imgs, "", warn_list(warns), files,
                 {"display": "block", "margin": "6px 0"})
 
     register_curve_callbacks(app)  # the Curves page (lanes, layout, wander, edge share)

@@ -21,12 +21,12 @@ import numpy as np
 
 from torcreep.viz.explore import (
     InputError,
-    _blank,
-    _passes_list,
-    _quantity,
-    _whole,
+    blank,
     collect_warnings,
     friendly,
+    passes_list,
+    quantity,
+    whole,
 )
 
 __all__ = ["CURVE_DEFAULTS", "MAX_CONTACTS", "parse_segments", "segments_text", "curve_study",
@@ -55,8 +55,8 @@ SEGMENTS_HELP = ("one segment per line: kind length [R radius] [left|right] [y_h
 
 def _length(text, name, *, mm=False, lo=0.0, lo_open=True):
     """A length from a token: bare number in m (or mm for lateral positions), or with a unit."""
-    return _quantity(text, "length", name, scale=1e-3 if mm else 1.0, lo=lo, lo_open=lo_open,
-                     bare_unit="mm" if mm else "m")
+    return quantity(text, "length", name, scale=1e-3 if mm else 1.0, lo=lo, lo_open=lo_open,
+                    bare_unit="mm" if mm else "m")
 
 
 def parse_segments(text: str) -> list[dict]:
@@ -193,16 +193,16 @@ def curve_study(values: dict):
 
     labels = {"every": "every n-th axle", "length": "track length"}
     for key in ("product", "dose", "every", "passes", "load", "speed", "creepage", "length"):
-        if _blank(values.get(key)):
+        if blank(values.get(key)):
             raise InputError(f"{labels.get(key, key)} is empty")
     segments = parse_segments(values.get("segments"))
     kind = values.get("wander_kind") or "normal"
     if kind not in WANDER_KINDS:
         raise InputError(f"wander kind = {kind!r} is not one of {', '.join(WANDER_KINDS)}")
-    wander = _quantity(values.get("wander"), "length", "wander", scale=1e-3, lo=0.0, hi=0.036,
-                       bare_unit="mm")
-    seed = _whole(values.get("seed"), "seed", 0)
-    edge = _quantity(values.get("edge"), "ratio", "edge share", lo=0.0, hi=1.0, percent_hint=True)
+    wander = quantity(values.get("wander"), "length", "wander", scale=1e-3, lo=0.0, hi=0.036,
+                      bare_unit="mm")
+    seed = whole(values.get("seed"), "seed", 0)
+    edge = quantity(values.get("edge"), "ratio", "edge share", lo=0.0, hi=1.0, percent_hint=True)
     doc = {"product": {"name": values["product"]},
            "application": {"dose": values["dose"], "every": values["every"]},
            "traffic": {"passes": values["passes"], "load": values["load"],
@@ -212,7 +212,7 @@ def curve_study(values: dict):
            "lanes": {"edge_share": edge}}
     study = study_from_dict(doc, where="", names=_NAMES)
     # the passes shown become the saved scenario's kept passes (those within the passes)
-    keep = [k for k in _passes_list(values.get("keep")) if 1 <= k <= study.scenario.traffic.n_passes]
+    keep = [k for k in passes_list(values.get("keep")) if 1 <= k <= study.scenario.traffic.n_passes]
     if keep:
         study = study_from_dict(doc | {"output": {"keep": keep}}, where="", names=_NAMES)
     return study
@@ -239,7 +239,7 @@ def curve_runs(values: dict, show_pass, keep_text):
         raise InputError(f"passes x track points = {P} x {n} = {P * n:,} is above this page's "
                          f"limit of {MAX_CONTACTS:,} per rail; fewer passes or a shorter track, or "
                          "save the scenario and run torcreep field --scenario FILE")
-    keep = [k for k in _passes_list(keep_text) if 1 <= k <= P] or [P]
+    keep = [k for k in passes_list(keep_text) if 1 <= k <= P] or [P]
     show = min(max(int(show_pass or keep[-1]), 1), P)
     keep = sorted(set(keep) | {show})
     # every pass kept where that is small: moving the pass slider is then a cache hit
@@ -356,7 +356,7 @@ def curve_tab(products):
     from dash import dcc, html
 
     from torcreep.sim.lateral import WANDER_KINDS
-    from torcreep.viz.explore import _graph, _messages, _num_input
+    from torcreep.viz.explore import graph, messages, num_input
 
     d = curve_defaults()
     shipped = ["custom"] + list(shipped_layouts())
@@ -382,22 +382,22 @@ def curve_tab(products):
             html.Label(["wander ", dcc.Dropdown(list(WANDER_KINDS), d["wander_kind"],
                                                 id="cv-wander_kind", clearable=False,
                                                 style={"width": "120px"})], style=inline),
-            _num_input("cv-wander", d["wander"], "spread (std) [mm] "),
-            _num_input("cv-seed", d["seed"], "seed "),
+            num_input("cv-wander", d["wander"], "spread (std) [mm] "),
+            num_input("cv-seed", d["seed"], "seed "),
             html.Label(["product ", dcc.Dropdown(products, d["product"], id="cv-product",
                                                  clearable=False, style={"width": "180px"})],
                        style=inline),
-            _num_input("cv-edge", d["edge"], "edge share [-] (or 4%) "),
-            _num_input("cv-dose", d["dose"], "dose (0.48g, 480mg) ", width=8),
-            _num_input("cv-every", d["every"], "every n-th axle "),
-            _num_input("cv-passes", d["passes"], "passes ", width=7),
-            _num_input("cv-load", d["load"], "load [N] (or 80kN) ", width=8),
-            _num_input("cv-speed", d["speed"], "speed [m/s] (or 36km/h) ", width=8),
-            _num_input("cv-creepage", d["creepage"], "creepage [-] (or 0.5%) "),
-            _num_input("cv-length", d["length"], "track [m] (or 2km) ", width=7),
-            _num_input("cv-keep", d["keep"], "passes shown ", width=14),
+            num_input("cv-edge", d["edge"], "edge share [-] (or 4%) "),
+            num_input("cv-dose", d["dose"], "dose (0.48g, 480mg) ", width=8),
+            num_input("cv-every", d["every"], "every n-th axle "),
+            num_input("cv-passes", d["passes"], "passes ", width=7),
+            num_input("cv-load", d["load"], "load [N] (or 80kN) ", width=8),
+            num_input("cv-speed", d["speed"], "speed [m/s] (or 36km/h) ", width=8),
+            num_input("cv-creepage", d["creepage"], "creepage [-] (or 0.5%) "),
+            num_input("cv-length", d["length"], "track [m] (or 2km) ", width=7),
+            num_input("cv-keep", d["keep"], "passes shown ", width=14),
         ]),
-        *_messages("cv"),
+        *messages("cv"),
         html.Div(id="cv-status", style={"color": "#555", "font-size": "small"}),
         html.Div([
             html.Label(["pass shown in a) and c): ",
@@ -407,8 +407,8 @@ def curve_tab(products):
             html.Label([" heat map of the ", dcc.RadioItems(["left", "right"], "left",
                                                             id="cv-map-rail", inline=True),
                         " rail"], style={"display": "inline-block"})]),
-        dcc.Loading(html.Div([_graph("cv-map-graph"), _graph("cv-track-graph"),
-                              _graph("cv-damage-graph")]),
+        dcc.Loading(html.Div([graph("cv-map-graph"), graph("cv-track-graph"),
+                              graph("cv-damage-graph")]),
                     type="circle", overlay_style={"visibility": "visible", "opacity": 0.5}),
     ])
 
@@ -432,7 +432,7 @@ def register_curve_callbacks(app):
     """The Curves page's callbacks."""
     from dash import Input, Output, State, no_update
 
-    from torcreep.viz.explore import _warn_list, figure_csv
+    from torcreep.viz.explore import figure_csv, warn_list
 
     inputs = [Input(f"cv-{k}", "value") for k in CURVE_FIELDS if k != "segments"]
 
@@ -459,7 +459,7 @@ def register_curve_callbacks(app):
         if P * study.scenario.n_points > SLOW_CONTACTS:
             notes.append(f"a long run ({P * study.scenario.n_points:,} contacts per rail): "
                          "each change recomputes both rails")
-        return f1, f2, f3, "", _warn_list(notes), status, P, starts
+        return f1, f2, f3, "", warn_list(notes), status, P, starts
 
     @app.callback(*[Output(f"cv-{k}", "value") for k in CURVE_FIELDS],
                   Output("cv-layout-rev", "data"),
