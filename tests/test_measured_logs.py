@@ -204,3 +204,22 @@ def test_cli_prints_warnings_and_passes_the_options(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "## Rows left out" in report and "- row 52: mu missing; left out of the fit" in report
     assert "5 contiguous blocks of cycles" in report and "loss `huber`" in report
+
+
+def test_reading_a_survey_with_lanes_does_not_load_the_predictor(tmp_path):
+    # the reader checks a survey's [track]/[lanes] itself (survey_lanes lives in measured,
+    # on sim.lateral): reading the meta does not import the field predictor (review L2)
+    import subprocess
+    import sys
+
+    toml = tmp_path / "s.toml"
+    toml.write_text('kind = "field"\nproduct = "FM-A"\n[lanes]\nedge_share = 0.1\n'
+                    '[track]\nwander = 0.005\n')
+    code = ("import sys; from torcreep.diagnosis.measured import read_meta, survey_lanes; "
+            f"m = read_meta({str(toml)!r}); ln = survey_lanes(m); "
+            "print(ln.edge_share, ln.layout.wander, 'torcreep.diagnosis.field' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["0.1", "0.005", "False"]  # the values written above
+    toml.write_text('kind = "field"\nproduct = "FM-A"\n[lanes]\nedge_shar = 0.1\n')
+    with pytest.raises(ValueError, match=r"s\.toml: unknown key 'lanes\.edge_shar'"):
+        read_meta(toml)  # still refused while reading, naming the file

@@ -12,10 +12,11 @@ mu' = mu_TOR + (mu_clean' - mu_TOR)(mu - mu_TOR)/(mu_clean - mu_TOR) exactly.
 
 A survey that names a lateral layout (meta ``layout`` = a TOML file as for
 ``torcreep field --layout``, or ``[track]`` segments and ``[lanes]`` in the
-meta file; :func:`survey_lanes`) is simulated with lanes across the rail head
-(:func:`torcreep.sim.lateral.simulate_lanes`: the compiled engine where numba
-is installed, else numpy), its baseline at the layout's edge share (default 0,
-the report's model with lanes). Position-dependent candidates
+meta file; :func:`torcreep.diagnosis.measured.survey_lanes`) is simulated
+with lanes across the rail head (:func:`torcreep.sim.lateral.simulate_lanes`:
+the compiled engine where numba is installed, else numpy), its baseline at
+the layout's edge share (default 0, the report's model with lanes).
+Position-dependent candidates
 (:func:`torcreep.diagnosis.candidates.register_position_candidate`; built in:
 ``edge_transfer``, the lane simulation at a fitted edge share) act on the
 friction per row before the friction-level extensions.
@@ -36,7 +37,7 @@ from torcreep.diagnosis.candidates import (
     measured_from_true,
     registered_position_candidates,
 )
-from torcreep.diagnosis.measured import Experiment
+from torcreep.diagnosis.measured import Experiment, survey_lanes
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters
 from torcreep.physics.tor import clean_friction_drift, rescale_friction
@@ -49,47 +50,6 @@ __all__ = ["FieldPredictor", "LATERAL_WANDER", "survey_lanes", "LANE_KEYS"]
 
 #: Keys of a survey's ``[lanes]`` table (torcreep.sim.lateral.Lanes).
 LANE_KEYS = _LANE_KEYS
-
-
-def survey_lanes(meta: dict, where: str = "meta"):
-    """The lateral model a survey's meta names, or None (the report's one-lane model).
-
-    Parameters
-    ----------
-    meta : dict
-        The survey's meta values: ``layout`` (a TOML file with a ``[track]``
-        table or its keys at the top, and optionally ``[lanes]``: the format
-        of ``torcreep field --layout``; in a meta file absolute or relative to
-        the meta file, which :func:`torcreep.diagnosis.measured.read_meta`
-        resolves before calling this; a path given here directly is opened as
-        it is), or ``track`` (rail, wander [m], seed, segments) and
-        ``lanes`` (head_width [m], lane_width [m], edge_share [-]) tables.
-        A ``[lanes]`` table given beside a layout file wins over the file's.
-    where : str
-        The file named in messages.
-
-    Returns
-    -------
-    torcreep.sim.lateral.Lanes or None
-    """
-    from torcreep._validation import read_toml
-    from torcreep.sim.lateral import Lanes
-
-    track, lanes = meta.get("track"), meta.get("lanes")
-    if meta.get("layout"):
-        if track is not None:
-            raise ValueError(f"{where}: give the layout as a file (layout) or as a [track] "
-                             "table, not both")
-        doc = read_toml(meta["layout"], "layout")
-        where = str(meta["layout"])
-        track = doc.get("track", {k: v for k, v in doc.items() if k != "lanes"})
-        if lanes is None:
-            lanes = doc.get("lanes")
-    if track is None and lanes is None:
-        return None
-    track = dict(track or {})
-    track.pop("length", None)  # the survey's track length is its own (track_length)
-    return Lanes.from_table(lanes, where, track)
 
 
 class FieldPredictor:

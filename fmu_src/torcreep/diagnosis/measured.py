@@ -47,7 +47,7 @@ from torcreep._validation import read_toml
 from torcreep.defaults import DEFAULTS
 
 __all__ = ["KINDS", "META_DEFAULTS", "Experiment", "load_experiment", "read_meta",
-           "read_applications", "INDEX_ALTERNATIVES", "UNITS", "MISSING_TOKENS"]
+           "survey_lanes", "read_applications", "INDEX_ALTERNATIVES", "UNITS", "MISSING_TOKENS"]
 
 KINDS = {
     "twin-disc": ("cycle", "mu", "creepage", "p0", "speed", "applied_mass"),
@@ -211,14 +211,51 @@ def read_meta(path) -> dict:
                 isinstance(meta[key], bool):
             raise ValueError(f"{path}: {key} = {meta[key]!r} is not a number")
     if meta["layout"] or meta["track"] is not None or meta["lanes"] is not None:
-        from torcreep.diagnosis.field import survey_lanes
-
         if meta["layout"]:
             if not isinstance(meta["layout"], str):
                 raise ValueError(f"{path}: layout = {meta['layout']!r} is not a file name")
             meta["layout"] = str((path.parent / meta["layout"]).resolve())
         survey_lanes(meta, where=str(path))  # a bad layout is refused here, naming the file
     return meta
+
+
+def survey_lanes(meta: dict, where: str = "meta"):
+    """The lateral model a survey's meta names, or None (the report's one-lane model).
+
+    Parameters
+    ----------
+    meta : dict
+        The survey's meta values: ``layout`` (a TOML file with a ``[track]``
+        table or its keys at the top, and optionally ``[lanes]``: the format
+        of ``torcreep field --layout``; in a meta file absolute or relative to
+        the meta file, which :func:`read_meta` resolves before calling this; a
+        path given here directly is opened as it is), or ``track`` (rail, wander [m], seed, segments) and
+        ``lanes`` (head_width [m], lane_width [m], edge_share [-]) tables.
+        A ``[lanes]`` table given beside a layout file wins over the file's.
+    where : str
+        The file named in messages.
+
+    Returns
+    -------
+    torcreep.sim.lateral.Lanes or None
+    """
+    from torcreep.sim.lateral import Lanes
+
+    track, lanes = meta.get("track"), meta.get("lanes")
+    if meta.get("layout"):
+        if track is not None:
+            raise ValueError(f"{where}: give the layout as a file (layout) or as a [track] "
+                             "table, not both")
+        doc = read_toml(meta["layout"], "layout")
+        where = str(meta["layout"])
+        track = doc.get("track", {k: v for k, v in doc.items() if k != "lanes"})
+        if lanes is None:
+            lanes = doc.get("lanes")
+    if track is None and lanes is None:
+        return None
+    track = dict(track or {})
+    track.pop("length", None)  # the survey's track length is its own (track_length)
+    return Lanes.from_table(lanes, where, track)
 
 
 # --- reading a table ----------------------------------------------------------------------
