@@ -59,7 +59,15 @@ _NEGATIVE = re.compile(r"^-(\d|\.\d)")
 
 
 def _value_options(parser: argparse.ArgumentParser) -> set[str]:
-    """Option strings, over all subcommands, that take one value."""
+    """Option strings, over all subcommands, that take one value.
+
+    Reads ``parser._actions``: argparse has no public way to list a parser's
+    arguments (python/cpython#144932 asks for one). Keeping our own list
+    instead would mean wrapping every ``add_argument``, also on argument groups,
+    which do not call the parser's; an option missed there would silently be
+    read as an option again. ``_actions`` has been stable since Python 3.2 and
+    is what completion tools such as argcomplete read.
+    """
     out = set()
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
