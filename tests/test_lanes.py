@@ -42,6 +42,15 @@ def quiet(fn, *a, **kw):
 
 # --- the Hertz lateral load distribution ----------------------------------------------
 
+def _lane_engines():
+    """The three lane engines by name (the compiled one when numba is installed)."""
+    sims = {"reference": simulate_lanes_reference,
+            "numpy": functools.partial(simulate_lanes, engine="numpy")}
+    if importlib.util.find_spec("numba"):
+        sims["compiled"] = functools.partial(simulate_lanes, engine="compiled")
+    return sims
+
+
 def test_line_load_integrates_to_one():
     # q(y)/Q = 3/(4b)(1 - (y/b)^2): its integral over [-b, b] is 3/(4b) * 4b/3 = 1;
     # trapezoid on 20001 points, error ~ b^3 q''/12 / n^2 ~ 1e-9
@@ -153,10 +162,7 @@ def test_fixed_position_reduces_to_report_model():
     # friction and the summed masses equal simulate_field to round-off (bound 1e-12)
     sc = scenario(P=20, length=100.0)
     ref = quiet(simulate_field, sc, keep="all", engine="diagonal")
-    sims = [functools.partial(simulate_lanes, engine="numpy"), simulate_lanes_reference]
-    if importlib.util.find_spec("numba"):
-        sims.append(functools.partial(simulate_lanes, engine="compiled"))
-    for sim in sims:
+    for sim in _lane_engines().values():
         res = quiet(sim, sc, Lanes(), keep="all")
         assert np.max(np.abs(res.mu - ref.mu)) <= 1e-12
         assert np.max(np.abs(res.m_rail.sum(-1) - ref.m_rail)) <= 1e-12 * 2e-4
@@ -231,14 +237,6 @@ def test_bad_segment_is_rejected():
 
 
 # --- an application before a patch off every lane (docs/model.md 8, the FMU rail's rule) ---
-
-def _lane_engines():
-    sims = {"reference": simulate_lanes_reference,
-            "numpy": functools.partial(simulate_lanes, engine="numpy")}
-    if importlib.util.find_spec("numba"):
-        sims["compiled"] = functools.partial(simulate_lanes, engine="compiled")
-    return sims
-
 
 @pytest.mark.parametrize("y, lane", [(-0.05, 0), (0.05, 35)])
 def test_band_off_the_lanes_puts_the_application_on_the_outer_lane(y, lane):
@@ -328,10 +326,7 @@ def test_drift_with_lanes_at_a_fixed_position_equals_the_one_lane_drift():
                   engine="diagonal")
     assert np.max(np.abs(ref.mu - plain.mu)) > 0.01  # the drift really acts
     dref = quiet(damage_summary, sc, ref)
-    sims = [functools.partial(simulate_lanes, engine="numpy"), simulate_lanes_reference]
-    if importlib.util.find_spec("numba"):
-        sims.append(functools.partial(simulate_lanes, engine="compiled"))
-    for sim in sims:
+    for sim in _lane_engines().values():
         res = quiet(sim, sc, Lanes(), keep="all")
         assert np.max(np.abs(res.mu - ref.mu)) <= 1e-12
         for key in ("mu_mean", "mu_end"):
