@@ -110,10 +110,13 @@ class TorCreep(DirectRealAccess, Fmi2Slave):
             self.log("internal error, step discarded (state unchanged): " + traceback.format_exc(),
                      Fmi2Status.error)
             return False
-        self._take_outputs()  # new tuples after a committed step
-        for text in problems:
-            self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
-        self._flush()
+        model = self.model
+        self.yf = model.out_flat  # _take_outputs: a new list after a committed step
+        if problems:
+            for text in problems:
+                self.log(f"t = {current_time:g} s: {text}; step discarded", Fmi2Status.discard)
+        if model.messages:
+            self._flush()
         return not problems
 
     def _flush(self):

@@ -85,6 +85,7 @@ OUTPUTS = (
      "and Andersson 2002; > 0: surface RCF predicted); 0 for a lifted wheel"),
 )
 _ROW = {name: r for r, (name, _, _) in enumerate(INPUTS)}
+_X, _A, _B = _ROW["x"], _ROW["a"], _ROW["b"]
 
 #: Accepted per-wheel inputs (lo, hi); both inclusive, every value finite. The limits
 #: lie where the model stops making physical sense, far outside any wheel-rail contact:
@@ -343,6 +344,10 @@ def check_parameters(p: RailParameters) -> None:
 _UNPLACED = -2
 _NAN_STIFFNESS = (math.nan,) * 8
 _MAX = sys.float_info.max
+#: The input screen's bounds (check_inputs): Q, v, spin, y upper bounds, the host's
+#: semi-axes' range, the largest position
+_SCREEN = (INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1],
+           INPUT_RANGES["y"][1]) + SEMI_AXIS_RANGE + (_MAX,)
 #: Terms the running mass sum may hold before it is folded to its partials (_book)
 _MASS_TERMS = 32
 
@@ -642,13 +647,12 @@ class RailCoSimulation:
         rows = _rows(u) if cols is None else cols
         # fast screen, one pass of comparisons per wheel (a nan fails every comparison,
         # an infinity its bound; x between its floor and the largest double)
-        q_hi, v_hi, s_hi = INPUT_RANGES["Q"][1], INPUT_RANGES["v"][1], INPUT_RANGES["spin"][1]
-        y_hi = INPUT_RANGES["y"][1]
-        ab_lo, ab_hi = SEMI_AXIS_RANGE
-        for Q, v, cx, cy, spin, x, a, b, y, x_lo in zip(*rows, self._fast_lists()[0]):
+        q_hi, v_hi, s_hi, y_hi, ab_lo, ab_hi, x_hi = _SCREEN
+        fast = self._fast or self._fast_lists()
+        for Q, v, cx, cy, spin, x, a, b, y, x_lo in zip(*rows, fast[0]):
             if not (Q >= 0.0 and Q <= q_hi and v >= 0.0 and v <= v_hi and cx >= -1.0
                     and cx <= 1.0 and cy >= -1.0 and cy <= 1.0 and spin >= -s_hi
-                    and spin <= s_hi and x >= x_lo and x <= _MAX and y >= -y_hi and y <= y_hi
+                    and spin <= s_hi and x >= x_lo and x <= x_hi and y >= -y_hi and y <= y_hi
                     and ((a == 0.0 and b == 0.0)
                          or (a >= ab_lo and a <= ab_hi and b >= ab_lo and b <= ab_hi))):
                 break
@@ -702,7 +706,7 @@ class RailCoSimulation:
         The host's semi-axes where given, else Hertz: a = ca Q^(1/3), b = cb
         Q^(1/3) exactly as :meth:`torcreep.creep.WheelRailGeometry.semi_axes`.
         """
-        Qs, As, Bs = cols[0], cols[_ROW["a"]], cols[_ROW["b"]]
+        Qs, As, Bs = cols[0], cols[_A], cols[_B]
         last = self._last_contacts
         if last is not None and last[0] == Qs and last[1] == As and last[2] == Bs:
             return last[3]  # the same loads and ellipses as the last call (tuples: shared)
@@ -760,11 +764,11 @@ class RailCoSimulation:
 
     def _events(self, xs: list) -> list:
         """The points the wheels enter on their way to ``xs``, in crossing order."""
-        if all(map(lt, xs, self._fast_lists()[1])):
+        thresholds = (self._fast or self._fast_lists())[1]
+        if all(map(lt, xs, thresholds)):
             return []  # every wheel stays at its point (the common step)
         events = []
         n = self.n_points
-        thresholds = self._fast[1]
         for k, w in enumerate(self.wheels):
             x1 = xs[k]
             if x1 < thresholds[k]:
@@ -791,11 +795,12 @@ class RailCoSimulation:
         the inputs, rows as :data:`INPUTS` and one column per wheel: a numpy
         array or a list of row lists of Python floats (read, never changed).
         """
-        cols = _rows(u)
+        cols = u if type(u) is list else _rows(u)
         problems = self.check_inputs(u, cols)
         if problems:
             return problems
-        events = self._events(cols[_ROW["x"]])
+        xs = cols[_X]
+        events = self._events(xs)
         saved = self._save(events) if events else None
         try:
             contacts = self._contacts(u, cols)
@@ -810,7 +815,6 @@ class RailCoSimulation:
             if saved is not None:
                 self._restore(saved)
             return problems
-        xs = cols[_ROW["x"]]
         for w, x in zip(self.wheels, xs):  # commit
             w.x = x
         self._fast = None if events or self._fast is None else (list(xs), self._fast[1])
@@ -929,7 +933,8 @@ class RailCoSimulation:
         n, G = self.n_points, self._G
         no_drift = self.ext.drift == 0.0
         polach, mu_c = self.polach, self.p.mu_clean
-        stiffness, hypot, isfinite, inf = polach_creep_stiffness_scaled, math.hypot, math.isfinite, math.inf
+        stiffness, hypot, isfinite = polach_creep_stiffness_scaled, math.hypot, math.isfinite
+        adh_max = ADHESION_MAX
         for k, w, c, Q, v, cx, cy, spin in zip(range(self.n_wheels), self.wheels, contacts,
                                                *cols[:5]):
             if not no_drift:
@@ -954,37 +959,52 @@ class RailCoSimulation:
                 tg = abs(Fx * cx) + abs(Fy * cy)
                 fi = adh - fi0
                 values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
-                # adhesion <= bound also rejects a non-finite force (hypot of inf or nan)
-                if (adh <= ADHESION_MAX and mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0
-                        and m_rail < inf and m_wheel >= 0.0 and m_wheel < inf
-                        and isfinite(kxx + kxy + kyx + kyy + kxs + kys + tg + fi)):
+                # The screen: adhesion <= bound also rejects a non-finite force (hypot of
+                # inf or nan); a sum is finite only if every term is (nan propagates, inf
+                # stays inf or meets -inf: nan), so one isfinite covers the masses' upper
+                # bound and every unbounded output; Tgamma >= 0 (sum of abs) and FI_surf <=
+                # adhesion (fi0 > 0) hold by construction once finite. A finite sum that
+                # overflows is only a suspicion: the exact check decides (_output_problem).
+                if (adh <= adh_max and mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0
+                        and m_wheel >= 0.0 and isfinite(m_rail + m_wheel + kxx + kxy + kyx
+                                                        + kyy + kxs + kys + tg + fi)):
                     out += values
                     continue
             else:
                 values = (0.0, 0.0, mu, 0.0, m_rail, m_wheel) + (0.0,) * 8
-                if (mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0 and m_rail < inf
-                        and m_wheel >= 0.0 and m_wheel < inf):
+                if (mu >= 0.0 and mu <= 2.0 and m_rail >= 0.0 and m_wheel >= 0.0
+                        and isfinite(m_rail + m_wheel)):
                     out += values
                     continue
             out += values
-            problems.append(self._output_problem(k, values, cols))
-        if ledger and not (self.applied >= 0.0 and self.applied < inf and self.consumed >= 0.0
-                           and self.consumed < inf and self.carried_off >= 0.0
-                           and self.carried_off < inf and self.mass_on_track >= 0.0
-                           and self.mass_on_track < inf):
+            problem = self._output_problem(k, values, cols)
+            if problem is not None:
+                problems.append(problem)
+        if ledger:  # four values >= 0 whose sum is finite: each is finite (as above)
+            applied, consumed, carried_off, on_track = (self.applied, self.consumed,
+                                                        self.carried_off, self.mass_on_track)
+            ledger = not (applied >= 0.0 and consumed >= 0.0 and carried_off >= 0.0
+                          and on_track >= 0.0
+                          and (isfinite(applied + consumed + carried_off + on_track)
+                               or max(applied, consumed, carried_off, on_track) <= _MAX))
+        if ledger:
             problems.append(f"the ledger left its bounds (applied {self.applied!r}, consumed "
                             f"{self.consumed!r}, carried off {self.carried_off!r}, on track "
                             f"{self.mass_on_track!r} kg) at this step's inputs")
         return out, problems
 
-    def _output_problem(self, k: int, values, cols: list) -> str:
+    def _output_problem(self, k: int, values, cols: list) -> str | None:
+        """The problem of wheel ``k``'s outputs ``values``, None if all are inside their bounds."""
         bounds = {"adhesion": (0.0, ADHESION_MAX), "mu": (0.0, 2.0),
-                  "m_rail": (0.0, math.inf), "m_wheel": (0.0, math.inf)}
+                  "m_rail": (0.0, math.inf), "m_wheel": (0.0, math.inf),
+                  "Tgamma": (0.0, math.inf), "FI_surf": (-math.inf, ADHESION_MAX)}
         bad = []
         for (name, _, _), value in zip(OUTPUTS, values):
             lo, hi = bounds.get(name, (-math.inf, math.inf))
             if not (math.isfinite(value) and lo <= value <= hi):
                 bad.append(f"wheel[{k + 1}].{name} = {value!r}")
+        if not bad:  # the screen's suspicion (a finite sum that overflowed) cleared
+            return None
         inputs = ", ".join(f"wheel[{k + 1}].{name} = {cols[r][k]!r}" + (f" {unit}" if unit != "1"
                                                                            else "")
                            for r, (name, unit, _) in enumerate(INPUTS) if name != "x")
