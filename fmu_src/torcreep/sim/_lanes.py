@@ -69,7 +69,8 @@ def _vector(context, builder, ty, value, lt):
                                                     [0] * lt.width))
 
 
-def _binary(op, emit):
+def _elementwise(emit):
+    """An intrinsic applying ``emit(builder, va, vb)`` to two operands, one at least :class:`Lanes`."""
     @intrinsic
     def impl(typingctx, a, b):
         lt = _lanes_of(a, b)
@@ -80,6 +81,11 @@ def _binary(op, emit):
             va, vb = (_vector(context, builder, t, v, lt) for t, v in zip(sig.args, args))
             return emit(builder, va, vb)
         return lt(a, b), codegen
+    return impl
+
+
+def _binary(op, emit):
+    impl = _elementwise(emit)
 
     @overload(op)
     def _ov(a, b):
@@ -126,17 +132,7 @@ def sign(a):
 
 
 def _select_by(pred):
-    @intrinsic
-    def impl(typingctx, a, b):
-        lt = _lanes_of(a, b)
-        if lt is None:
-            return None
-
-        def codegen(context, builder, sig, args):
-            va, vb = (_vector(context, builder, t, v, lt) for t, v in zip(sig.args, args))
-            return builder.select(builder.fcmp_ordered(pred, va, vb), va, vb)
-        return lt(a, b), codegen
-    return impl
+    return _elementwise(lambda b, x, y: b.select(b.fcmp_ordered(pred, x, y), x, y))
 
 
 _min = _select_by("<")
