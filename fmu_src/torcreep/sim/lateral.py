@@ -408,6 +408,21 @@ def application_shares(shares, y):
     return s
 
 
+def _lane_result(sc, pre, kept, edges, rail, out, summ, consumed, carried, count):
+    """What every lane engine returns: the ledger, the clean-friction drift, a LaneResult.
+
+    ``consumed`` and ``carried`` are the engine's totals [kg]; ``out`` and ``summ`` its
+    kept profiles and per-pass summaries, rescaled in place by the drift extension.
+    """
+    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
+                     consumed, carried)
+    if sc.mu_clean_drift is not None:
+        _apply_drift(sc, pre, kept, out, summ)
+    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
+                      rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
+                      **out)
+
+
 def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> LaneResult:
     """The plain double loop over passes and points, one lane interaction at a time.
 
@@ -475,13 +490,8 @@ def simulate_lanes_reference(sc: FieldScenario, lanes: Lanes, keep=None) -> Lane
         carried.append(math.fsum(wheel))
         summ["carried_off_kg"][j] = carried[-1]
         summ["mu_mean"][j], summ["mu_end"][j] = np.mean(mus), mus[-1]
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
-                     math.fsum(consumed), math.fsum(carried))
-    if sc.mu_clean_drift is not None:
-        _apply_drift(sc, pre, kept, out, summ)
-    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
-                      rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
-                      **out)
+    return _lane_result(sc, pre, kept, edges, rail, out, summ, math.fsum(consumed),
+                        math.fsum(carried), count)
 
 
 def _interaction_lanes(r_in, w_in, s, N, m0, prod, mu_clean, f_p, f_c, edge_share):
@@ -592,13 +602,8 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
             out["band_y"][kk, idx + i_lo] = y[idx]
             out["m_rail"][kk, idx + i_lo] = r[idx]
             out["m_wheel"][kk, idx + i_lo] = w[idx]
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
-                     math.fsum(consumed), math.fsum(carried))
-    if sc.mu_clean_drift is not None:
-        _apply_drift(sc, pre, kept, out, summ)
-    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
-                      rail_final=rail, summary=summ, ledger=ledger, lane_interactions=count,
-                      **out)
+    return _lane_result(sc, pre, kept, edges, rail, out, summ, math.fsum(consumed),
+                        math.fsum(carried), count)
 
 
 def _simulate_lanes_compiled(sc, lanes, keep):
@@ -625,10 +630,5 @@ def _simulate_lanes_compiled(sc, lanes, keep):
                       out["m_rail"], out["m_wheel"], summ["mu_mean"], summ["mu_end"],
                       summ["consumed_kg"], summ["carried_off_kg"], acc, np.zeros(nl),
                       np.zeros(nl))
-    ledger = _ledger(math.fsum(pre["band"]), math.fsum(pre["dispensed"]), rail.ravel(), 0.0,
-                     float(acc[0]), float(acc[2]))
-    if sc.mu_clean_drift is not None:
-        _apply_drift(sc, pre, kept, out, summ)
-    return LaneResult(x=sc.x, y=0.5 * (edges[1:] + edges[:-1]), kept_passes=kept,
-                      rail_final=rail, summary=summ, ledger=ledger,
-                      lane_interactions=int(count), **out)
+    return _lane_result(sc, pre, kept, edges, rail, out, summ, float(acc[0]), float(acc[2]),
+                        int(count))
