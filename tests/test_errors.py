@@ -58,3 +58,16 @@ def test_bad_geometry_and_parameters():
         torcreep.kalker_coefficients(1.0, 0.7)
     with pytest.raises(ValueError, match=re.escape("kA = 1.5 is outside the accepted range (0, 1]")):
         torcreep.PolachParameters(kA=1.5)
+
+
+def test_unknown_study_plan_and_sensitivity_keys_are_named_with_the_known_ones():
+    # one check (torcreep._validation.check_keys) for [study], [plan] and [sensitivity]:
+    # every unknown key as section.key, then the known keys, sorted
+    from torcreep._validation import check_keys
+    from torcreep.studies.plan import plan_from_dict
+
+    with pytest.raises(ValueError, match=r"^f\.toml: unknown key\(s\) plan\.a, plan\.zz; "
+                                         r"known: band, every$"):
+        check_keys({"band": 1, "zz": 2, "a": 3}, {"every", "band"}, "f.toml", "plan")
+    with pytest.raises(ValueError, match=r"^p\.toml: unknown key\(s\) plan\.bnd; known: band, "):
+        plan_from_dict({"plan": {"bnd": [0.2, 0.3]}}, "p.toml")

@@ -168,6 +168,18 @@ def check_choice(name: str, value, choices) -> str:
                      f"{did_you_mean(value, choices)}")
 
 
+def check_keys(table: dict, known, where: str, section: str) -> None:
+    """Refuse keys of the TOML table ``[section]`` that are not in ``known``.
+
+    The message names the file (``where``), every unknown key as ``section.key``
+    and the known keys, e.g. ``"plan.toml: unknown key(s) plan.bnd; known: band, ..."``.
+    """
+    unknown = set(table) - set(known)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {section}.{f', {section}.'.join(sorted(unknown))}; "
+                         f"known: {', '.join(sorted(known))}")
+
+
 def did_you_mean(text, choices) -> str:
     """``" (did you mean 'X'?)"`` for the closest of ``choices``, or ``""``.
 

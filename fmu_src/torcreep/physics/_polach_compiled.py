@@ -39,6 +39,7 @@ import types
 import numpy as np
 
 from torcreep.physics import polach
+from torcreep.physics._rebind import jit_rebound, source_tag
 
 __all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "use_compiled"]
 
@@ -82,38 +83,15 @@ def use_compiled(n_contacts: int) -> bool:
 
 def _jit_rebound(func, tag, *, inline="never", signature=None, **compiled):
     """numba-compile ``func`` with some globals replaced; ``tag`` keeps cache entries apart."""
-    import numba
-
-    g = dict(func.__globals__)
-    g.update(compiled)
-    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
-                               func.__closure__)
-    # numba's on-disk cache is keyed by the qualified name: each source version its own
-    clone.__qualname__ = f"{func.__qualname__}__{tag}"
-    options = dict(cache=True, error_model="numpy", nogil=True, inline=inline)
-    if signature is not None:
-        return numba.njit(signature, **options)(clone)
-    return numba.njit(**options)(clone)
+    return jit_rebound(func, compiled, tag, signature, cache=True, error_model="numpy",
+                       nogil=True, inline=inline)
 
 
 @functools.lru_cache(maxsize=1)
 def _source_tag() -> str:
-    """A hash of the sources compiled into the kernel: numba's cache does not
-    notice when a called function's file changes, so each version gets its own
-    cache entries (through the qualified name)."""
-    import hashlib
-    import inspect
-
-    h = hashlib.sha256()
-    try:
-        for obj in (polach._polach, polach._polach_elements, polach._where_scalar,
-                    polach._Coefficients, _kernel):
-            h.update(inspect.getsource(obj).encode())
-    except OSError:  # no source files (frozen install): the package version instead
-        from torcreep import __version__
-
-        h.update(__version__.encode())
-    return h.hexdigest()[:12]
+    """A hash of the sources compiled into the kernel (see :func:`source_tag`)."""
+    return source_tag(polach._polach, polach._polach_elements, polach._where_scalar,
+                      polach._Coefficients, _kernel)
 
 
 @functools.lru_cache(maxsize=1)

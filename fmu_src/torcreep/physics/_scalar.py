@@ -30,6 +30,7 @@ import math
 import types
 
 from torcreep.physics import lanes, tor
+from torcreep.physics._rebind import rebound
 
 __all__ = ["SCALAR_NP", "scalar_twins", "interaction", "consumption_factors",
            "clean_friction_drift", "lane_shares", "lane_interaction"]
@@ -89,12 +90,7 @@ def scalar_twins(module, names, **callees) -> types.SimpleNamespace:
         obj = module
         for part in name.split("."):
             obj = getattr(obj, part)
-        func = obj
-        clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
-                                   func.__closure__)
-        clone.__qualname__ = func.__qualname__
-        clone.__kwdefaults__ = func.__kwdefaults__
-        clone.__doc__ = func.__doc__
+        clone = rebound(obj, g)
         if "." not in name:
             g[name] = clone
         out[name.replace(".", "_")] = clone

@@ -15,9 +15,9 @@ plain loop runs far above the 1e7 target.
 from __future__ import annotations
 
 import functools
-import types
 
 from torcreep.physics import tor
+from torcreep.physics._rebind import jit_rebound
 
 __all__ = ["available", "field_loop", "mass_history", "import_numba_without_scipy"]
 
@@ -69,13 +69,7 @@ def import_numba_without_scipy() -> None:
 
 
 def _jit_rebound(func, **compiled):
-    import numba
-
-    g = dict(func.__globals__)
-    g.update(compiled)
-    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__, func.__closure__)
-    clone.__qualname__ = func.__qualname__
-    return numba.njit(cache=True)(clone)
+    return jit_rebound(func, compiled, cache=True)
 
 
 @functools.lru_cache(maxsize=1)

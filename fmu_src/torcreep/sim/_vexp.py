@@ -145,14 +145,10 @@ def _scale_intrinsic():
 @functools.lru_cache(maxsize=1)
 def compiled():
     """:func:`vexp` compiled by numba (float64 or Lanes; inlined where it is called)."""
-    import types
-
     import numba
 
+    from torcreep.physics._rebind import rebound
     from torcreep.sim import _lanes
 
-    g = dict(vexp.__globals__)
-    g.update(_scale=_scale_intrinsic(), np=_lanes.lane_numpy())
-    clone = types.FunctionType(vexp.__code__, g, "vexp")
-    clone.__qualname__ = "vexp__compiled"
-    return numba.njit(error_model="numpy", inline="always")(clone)
+    g = dict(vexp.__globals__, _scale=_scale_intrinsic(), np=_lanes.lane_numpy())
+    return numba.njit(error_model="numpy", inline="always")(rebound(vexp, g, "vexp__compiled"))

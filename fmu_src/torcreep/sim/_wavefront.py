@@ -40,11 +40,11 @@ results (issue 14 measured relative errors up to 1).
 from __future__ import annotations
 
 import functools
-import types
 
 import numpy as np
 
 from torcreep.physics import tor
+from torcreep.physics._rebind import jit_rebound, source_tag
 from torcreep.sim import _vexp
 
 __all__ = ["LANES", "available", "load", "wavefront_loop"]
@@ -72,36 +72,15 @@ def _jit_rebound(func, tag, inline="never", **compiled):
     IR: LLVM does not inline a function as long as :func:`tor._interaction`
     with its four exp, and the lane loop vectorises only without calls.
     """
-    import numba
-
-    g = dict(func.__globals__)
-    g.update(compiled)
-    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
-                               func.__closure__)
-    # numba's on-disk cache is keyed by the qualified name: each build its own
-    clone.__qualname__ = f"{func.__qualname__}__{tag}"
-    return numba.njit(cache=True, error_model="numpy", inline=inline)(clone)
+    return jit_rebound(func, compiled, tag, cache=True, error_model="numpy", inline=inline)
 
 
 @functools.lru_cache(maxsize=1)
 def _source_tag() -> str:
-    """A hash of the sources compiled into the kernels: numba's cache does not
-    notice when a called function's file changes, so each version gets its own
-    cache entries (through the qualified name)."""
-    import hashlib
-    import inspect
-
+    """A hash of the sources compiled into the kernels (see :func:`source_tag`)."""
     from torcreep.sim import _lanes
 
-    h = hashlib.sha256()
-    try:
-        for obj in (tor, _vexp, _lanes, _kernel, _staircase_source, _lanes_source):
-            h.update(inspect.getsource(obj).encode())
-    except OSError:  # no source files (frozen install): the package version instead
-        from torcreep import __version__
-
-        h.update(__version__.encode())
-    return h.hexdigest()[:12]
+    return source_tag(tor, _vexp, _lanes, _kernel, _staircase_source, _lanes_source)
 
 
 @functools.cache

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torcreep._validation import read_toml
+from torcreep._validation import check_keys, read_toml
 from torcreep.studies.metrics import MetricSettings
 from torcreep.studies.units import parse_dose, quantity
 
@@ -403,10 +403,7 @@ def plan_from_dict(doc: dict, where: str = "plan") -> tuple[PlanTarget, dict]:
     p = doc.get("plan")
     if not isinstance(p, dict):
         raise ValueError(f"{where}: no [plan] table (band, zones, share, dose, every)")
-    unknown = set(p) - _PLAN_KEYS
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) plan.{', plan.'.join(sorted(unknown))}; known: "
-                         f"{', '.join(sorted(_PLAN_KEYS))}")
+    check_keys(p, _PLAN_KEYS, where, "plan")
     for key in ("band", "zones"):
         if key not in p:
             raise ValueError(f"{where}: plan.{key} is missing")

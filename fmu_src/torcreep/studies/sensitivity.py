@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torcreep._validation import read_toml
+from torcreep._validation import check_keys, read_toml
 from torcreep.studies.metrics import METRICS
 
 __all__ = ["SensitivitySpec", "SobolResult", "sensitivity", "load_sensitivity",
@@ -151,10 +151,7 @@ def sensitivity_from_dict(doc: dict, base_dir=None, where: str = "sensitivity"):
     s = doc.get("sensitivity")
     if not isinstance(s, dict):
         raise ValueError(f"{where}: no [sensitivity] table")
-    unknown = set(s) - _KEYS
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) sensitivity.{', sensitivity.'.join(sorted(unknown))}; "
-                         f"known: {', '.join(sorted(_KEYS))}")
+    check_keys(s, _KEYS, where, "sensitivity")
     names = {k: s[k] for k in ("product", "site", "traffic", "layout", "dose", "every") if k in s}
     base = {k: v for k, v in doc.items() if k != "sensitivity"}
     base_study = expand(dict(base, scenarios=[names]), base_dir, where)

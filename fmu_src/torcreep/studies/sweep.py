@@ -52,7 +52,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from torcreep._validation import read_toml
+from torcreep._validation import check_keys, read_toml
 from torcreep.studies.metrics import METRICS, MetricSettings
 from torcreep.studies.units import parse_density, parse_dose
 
@@ -417,10 +417,7 @@ def expand(doc: dict, base_dir: Path | None = None, where: str = "study") -> Swe
         raise ValueError(f"{where}: unknown section(s) {', '.join(sorted(unknown))}; known: "
                          f"{', '.join(sorted(_SECTIONS))}")
     st = doc.get("study", {})
-    bad = set(st) - _STUDY_KEYS
-    if bad:
-        raise ValueError(f"{where}: unknown key(s) study.{', study.'.join(sorted(bad))}; known: "
-                         f"{', '.join(sorted(_STUDY_KEYS))}")
+    check_keys(st, _STUDY_KEYS, where, "study")
     settings = MetricSettings.from_dict(doc.get("metrics", {}), "metrics")
     out = doc.get("output", {})
     if set(out) - {"profiles"}:
