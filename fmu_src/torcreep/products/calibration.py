@@ -586,6 +586,16 @@ class _Model:
         r = self.residual(values, which)
         return float(r @ r)
 
+    @property
+    def n_rows(self) -> int:
+        """Rows of all logs together."""
+        return sum(lg.y.size for lg in self.logs)
+
+    def cost_and_variance(self, values: dict, free) -> tuple[float, float]:
+        """The cost at ``values`` and the residual variance per degree of freedom, s^2."""
+        c0 = self.cost(values)
+        return c0, c0 / max(self.n_rows - len(free), 1)
+
     # vector space of the free parameters
     def to_x(self, values: dict, free) -> np.ndarray:
         return np.array([self.specs[k].to_x(values[k]) for k in free])
@@ -1297,7 +1307,7 @@ def _hop(model: _Model, values: dict, cost: float, free: list, rounds: int = 1):
     if not {"km", "ki2", "mu_TOR"} <= set(free):
         return values, cost
     lo, hi = model.specs["mu_TOR"].lower, model.specs["mu_TOR"].upper
-    n = sum(lg.y.size for lg in model.logs)
+    n = model.n_rows
     model.fast = True
     try:
         for _ in range(rounds):
@@ -1780,7 +1790,7 @@ def _result(model: _Model, values: dict, free: list, fixed_info: dict, specs: di
         log_fits.append(LogFit(lg.label, lg.kind, lg.condition_text(), int(r.size),
                                float(np.sqrt(np.mean(r ** 2))), float(np.mean(r)), nz,
                                lg.exp.data["cycle"], lg.y, pr, lg.exp.data["applied_mass"]))
-    n = sum(lg.y.size for lg in model.logs)
+    n = model.n_rows
     gof = white_noise_fit(log_fits, len(free))
     for lf, (c, dof, rc) in zip(log_fits, gof["per_log"]):
         lf.chi2, lf.dof, lf.redchi = c, dof, rc
@@ -1875,9 +1885,7 @@ def _valley_profile(model: _Model, values: dict, free: list, reach: float = 3.0,
         ``c0``, ``s2``; ``better``: the values of a point lower than the optimum by more
         than s^2 (or None).
     """
-    n = sum(lg.y.size for lg in model.logs)
-    c0 = model.cost(values)
-    s2 = c0 / max(n - len(free), 1)
+    c0, s2 = model.cost_and_variance(values, free)
     h, steps = VALLEY_PROFILE
     rest = [k for k in free if k != "km"]
     s = model.specs
@@ -2031,9 +2039,7 @@ def _widen_flat_sides(model: _Model, values: dict, free: list, cov, reach: float
     (cov, widened)
         The covariance and, per widened parameter, which side was flat.
     """
-    n = sum(lg.y.size for lg in model.logs)
-    c0 = model.cost(values)
-    s2 = c0 / max(n - len(free), 1)
+    c0, s2 = model.cost_and_variance(values, free)
     x0 = model.to_x(values, free)
     lo, hi = model.bounds(free)
     cov = cov.copy()
@@ -2091,9 +2097,7 @@ def _profile_intervals(model: _Model, values: dict, free: list, cov, which, reac
         a point of chi-square lower by more than one s^2 met on the way, as (values,
         chi-square, the parameter held), or None.
     """
-    n = sum(lg.y.size for lg in model.logs)
-    c0 = model.cost(values)
-    s2 = c0 / max(n - len(free), 1)
+    c0, s2 = model.cost_and_variance(values, free)
     x0 = model.to_x(values, free)
     lo, hi = model.bounds(free)
     cov = cov.copy()
