@@ -7,7 +7,6 @@ to find it blind) and for the worked example in docs/.
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import tomli_w
@@ -88,8 +87,11 @@ def make_experiment(kind="twin-disc", knobs=None, noise=0.005, seed=1, n=6000,
     return exp
 
 
-def write_experiment(exp: Experiment, csv_path, meta_path) -> None:
-    """Write an experiment as its CSV and TOML files."""
+def write_experiment(exp: Experiment, csv_path, meta_path, product: str | None = None) -> None:
+    """Write an experiment as its CSV and TOML files (meta keys at their defaults left out).
+
+    ``product``, if given, is written as the meta's product instead of the experiment's.
+    """
     names = list(exp.data)
     with open(csv_path, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -97,9 +99,10 @@ def write_experiment(exp: Experiment, csv_path, meta_path) -> None:
         for row in zip(*(exp.data[n] for n in names)):
             w.writerow([f"{v:.10g}" for v in row])
     meta = {k: v for k, v in exp.meta.items() if v != META_DEFAULTS.get(k) or k in ("kind", "product")}
+    if product is not None:
+        meta["product"] = product
     with open(meta_path, "wb") as fh:
         tomli_w.dump(meta, fh)
-    Path(csv_path)
 
 
 def field_protocol(passes: int = 60, seed: int = 0, covariates=(), every: int = 2,

@@ -18,7 +18,6 @@ from the figures.
 
 from __future__ import annotations
 
-import csv
 import math
 import warnings
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ import tomli_w
 from torcreep._validation import CalibrationRangeWarning
 from torcreep.defaults import DEFAULTS
 from torcreep.diagnosis.measured import META_DEFAULTS, Experiment
+from torcreep.diagnosis.synthetic import write_experiment
 from torcreep.products.catalogue import Product
 from torcreep.sim.twindisc import TwinDiscRig, simulate_twin_disc
 
@@ -264,15 +264,6 @@ def full_scale_log(product: Product, dose: float, *, Q: float = 80e3, creepage: 
     return exp, truth
 
 
-def _write_csv(exp: Experiment, path: Path) -> None:
-    names = list(exp.data)
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(exp.data[k] for k in names)):
-            w.writerow([f"{v:.10g}" for v in row])
-
-
 def write_tests(logs, folder, product: str, **options) -> Path:
     """Write logs as CSV + meta TOML files and the TESTS.toml that lists them.
 
@@ -297,12 +288,7 @@ def write_tests(logs, folder, product: str, **options) -> Path:
     entries = []
     for i, (label, exp) in enumerate(logs, start=1):
         stem = f"log{i}_{exp.kind}"
-        _write_csv(exp, folder / f"{stem}.csv")
-        meta = {k: v for k, v in exp.meta.items()
-                if k in ("kind", "product") or v != META_DEFAULTS.get(k)}
-        meta["product"] = product
-        with open(folder / f"{stem}.toml", "wb") as fh:
-            tomli_w.dump(meta, fh)
+        write_experiment(exp, folder / f"{stem}.csv", folder / f"{stem}.toml", product=product)
         entries.append({"label": label, "data": f"{stem}.csv", "meta": f"{stem}.toml"})
     doc = {"product": product, **options, "log": entries}
     path = folder / "TESTS.toml"
