@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Defaults", "DEFAULTS"]
+__all__ = ["Defaults", "DEFAULTS", "REACH_TOLERANCE"]
 
 
 @dataclass(frozen=True)
@@ -69,3 +69,8 @@ DEFAULTS = Defaults()
 #: Defined here, beside the other defaults, so that the command line's help reads it
 #: without importing numpy; torcreep.fitting re-exports it.
 BIC_THRESHOLD = 10.0
+
+#: Friction within this of clean counts as returned to clean: the reach of a field study
+#: (torcreep.studies.metrics, ``reach_tolerance``) and of a survey's diagnosis
+#: (torcreep.diagnosis.adequacy). [-]
+REACH_TOLERANCE = 0.01

@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from torcreep._reach import reach as shared_reach
+from torcreep.defaults import REACH_TOLERANCE  # re-exported: the reach metric's tolerance [-]
+
 __all__ = ["NoiseEstimate", "noise_estimate", "spike_rows", "systematic_windows", "worse_windows",
            "field_profiles", "reach", "first_return", "detected_spans", "REACH_TOLERANCE",
            "conditions_of"]
 
-#: Friction within this of clean counts as returned to clean (the reach metric). [-]
-REACH_TOLERANCE = 0.01
 #: Family-wise false-alarm rate of the systematic windows of one adequate log. [-]
 WINDOW_ALPHA = 0.001
 #: A pseudo-residual beyond this many noise scales is an isolated spike. [-]
@@ -351,13 +352,13 @@ def reach(x, deficit, tolerance: float = REACH_TOLERANCE):
         The first position from which every later deficit is within
         ``tolerance``; None if the last one is not (the product reaches
         beyond the survey). [m]
+
+    Notes
+    -----
+    The two-sided rule of :func:`torcreep._reach.reach` (|deficit| <= tolerance:
+    friction above clean also counts as off).
     """
-    over = np.nonzero(np.abs(deficit) > tolerance)[0]
-    if over.size == 0:
-        return float(x[0])
-    if over[-1] == len(x) - 1:
-        return None
-    return float(x[over[-1] + 1])
+    return shared_reach(x, deficit, -tolerance, tolerance, beyond="none")[0]
 
 
 def first_return(x, deficit, tolerance: float = REACH_TOLERANCE):

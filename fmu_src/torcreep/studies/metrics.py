@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from torcreep._reach import reach as shared_reach
+from torcreep._reach import reach_index
 from torcreep._validation import check_range
+from torcreep.defaults import REACH_TOLERANCE
 from torcreep.errors import TorcreepInputError
 
 __all__ = ["METRICS", "MetricSettings", "zone_mask", "reach", "share_in_band", "scenario_metrics",
@@ -74,7 +77,7 @@ class MetricSettings:
     zones: tuple | None = None
     passes: tuple = (1, 0)
     band: tuple | None = None
-    reach_tolerance: float = 0.01
+    reach_tolerance: float = REACH_TOLERANCE
 
     def __post_init__(self):
         if self.zones is not None:
@@ -115,7 +118,7 @@ class MetricSettings:
             raise TorcreepInputError(f"{where}.passes = {passes!r} is not [first, last] (whole numbers; "
                                      "last 0 = the last pass)")
         band = d.get("band")
-        rt = d.get("reach_tolerance", 0.01)
+        rt = d.get("reach_tolerance", REACH_TOLERANCE)
         if isinstance(rt, bool) or not isinstance(rt, (int, float)):
             raise TorcreepInputError(f"{where}.reach_tolerance = {rt!r} is not a number")
         return cls(zones=zones, passes=tuple(passes),
@@ -174,8 +177,12 @@ def zone_mask(x, zones) -> np.ndarray:
     return mask
 
 
-def reach(x, mu_profile, mu_clean: float, tolerance: float = 0.01) -> tuple[float, bool]:
+def reach(x, mu_profile, mu_clean: float, tolerance: float = REACH_TOLERANCE) -> tuple[float, bool]:
     """Where friction has returned within ``tolerance`` of clean and stays there.
+
+    The one-sided rule of :func:`torcreep._reach.reach` (returned means
+    mu >= mu_clean - tolerance; friction above clean counts as returned),
+    measured from the applicator.
 
     Parameters
     ----------
@@ -194,12 +201,7 @@ def reach(x, mu_profile, mu_clean: float, tolerance: float = 0.01) -> tuple[floa
         The first point from which friction stays returned [m] (0 when it is
         everywhere; the last point when it never returns), and whether it returns.
     """
-    low = np.nonzero(np.asarray(mu_profile) < mu_clean - tolerance)[0]
-    if low.size == 0:
-        return 0.0, True
-    if low[-1] + 1 >= len(x):
-        return float(x[-1]), False
-    return float(x[low[-1] + 1]), True
+    return shared_reach(x, mu_profile, lower=mu_clean - tolerance, beyond="end", everywhere=0.0)
 
 
 def share_in_band(mu, mask, band) -> float:
@@ -282,12 +284,10 @@ def profile_metrics(x, mu, mask, mu_clean, tolerance: float, band, damage) -> di
         out["share_in_band"] = ((zmin >= band[0]) & (zmax <= band[1])).mean(axis=1)
     else:
         out["share_in_band"] = np.full(S, math.nan)
-    low = mu.mean(axis=1) < (np.asarray(mu_clean, dtype=float) - tolerance)[:, None]  # (S, n)
-    n = low.shape[1]
-    last = n - 1 - np.argmax(low[:, ::-1], axis=1)  # the last low point (as reach)
-    anylow = low.any(axis=1)
-    out["reach_m"] = np.where(~anylow, 0.0, np.asarray(x, dtype=float)[np.minimum(last + 1, n - 1)])
-    out["reached"] = ~anylow | (last + 1 < n)
+    n = mu.shape[2]  # the rule of reach(), for S profiles at once
+    i = reach_index(mu.mean(axis=1), lower=(np.asarray(mu_clean, dtype=float) - tolerance)[:, None])
+    out["reach_m"] = np.where(i == 0, 0.0, np.asarray(x, dtype=float)[np.minimum(i, n - 1)])
+    out["reached"] = i < n
     tg0, slope, off, mu_c = damage
     out["tgamma_mean_N"] = (tg0 * (rs / mu_c)).sum(axis=1) / (K * m)
     out["tgamma_max_N"] = (tg0 * (np.where(tg0 >= 0, zmax, zmin) / mu_c)).max(axis=1)
