@@ -14,10 +14,9 @@ from torcreep._validation import check_range
 from torcreep.calibration.model import PARAMETERS
 from torcreep.defaults import DEFAULTS
 from torcreep.physics.tor import (
+    ConsumptionLaw,
     capped_mass,
     consumption_rate,
-    creepage_factor,
-    pressure_factor,
     tor_friction_coefficient,
 )
 from torcreep.products.catalogue import PRODUCT_KEYS, Product, load_catalogue
@@ -105,8 +104,7 @@ def benchmark_metrics(product: Product, *, p0: float = REFERENCE_CONDITION["p0"]
 
     check_range("dose", dose, 0.0, lo_open=True, unit="kg")
     m0 = dose * rig_factor
-    f_p = pressure_factor(0.25 * math.pi * p0, product.kp)
-    f_c = creepage_factor(creepage, 0.0, product.kc)
+    f_p, f_c = ConsumptionLaw.of(product).factors(0.25 * math.pi * p0, creepage, 0.0)
     n = 20_000
     while True:
         applied = np.zeros(n)

@@ -11,7 +11,7 @@ import numpy as np
 
 from torcreep.calibration.model import MASSES, LogModel, clip_values, local_fit, mass_bounds
 from torcreep.calibration.plan import RigLog
-from torcreep.physics.tor import CREEPAGE_REF, P_MEAN_REF, creepage_factor, pressure_factor
+from torcreep.physics.tor import CREEPAGE_REF, P_MEAN_REF, ConsumptionLaw
 
 __all__ = ["affine_mu_tor", "reference_group", "search_starts", "VALLEY_GRID", "hop_basins"]
 
@@ -83,8 +83,7 @@ def _solve_kp_kc(model: LogModel, values: dict, factors: dict, free) -> dict:
         v = dict(values, **dict(zip(keys, x)))
         out = []
         for i in idx:
-            fp = pressure_factor(logs[i].pressure, v["kp"])
-            fc = creepage_factor(logs[i].creepage, 0.0, v["kc"])
+            fp, fc = ConsumptionLaw(v["kp"], v["kc"]).factors(logs[i].pressure, logs[i].creepage, 0.0)
             out.append(math.log(max(fp * fc, 1e-6)) - math.log(factors[i]))
         return np.array(out)
 

@@ -14,11 +14,10 @@ from torcreep.physics.contact import line_contact_half_width, line_contact_load
 from torcreep.physics.creep import adhesion_coefficient, tor_creep_force_vec
 from torcreep.physics.polach import POLACH_REPORT, PolachParameters
 from torcreep.physics.tor import (
+    ConsumptionLaw,
     capped_mass,
     check_calibration_range,
     consumption_kernel,
-    creepage_factor,
-    pressure_factor,
     tor_friction_coefficient,
 )
 from torcreep.products.catalogue import Product
@@ -177,10 +176,9 @@ def repeated_contact(product: Product, applied_eff, cx, Q, a, b, p_mean, v, mu_c
     Eq. 10 (:func:`mass_history`); Eq. 4 and 8 with the cycle's mu_clean;
     Eq. 2 on the clean Polach curve at that mu_clean (R5, R20).
     """
-    if f_p is None:
-        f_p = pressure_factor(p_mean, product.kp)
-    if f_c is None:
-        f_c = creepage_factor(cx, 0.0, product.kc)
+    if f_p is None or f_c is None:  # Eq. 5 and 6, from the one consumption law
+        law_p, law_c = ConsumptionLaw.of(product).factors(p_mean, cx, 0.0)
+        f_p, f_c = (law_p if f_p is None else f_p), (law_c if f_c is None else f_c)
     mass, consumed = mass_history(product, np.asarray(applied_eff, dtype=float), f_p, f_c,
                                   initial_mass)
     mu, adhesion = contact_adhesion(product, mass, cx, Q, a, b, v, mu_clean, polach, E, nu)
