@@ -13,6 +13,13 @@ not use this module) do not pay for it. The common units that are a power of
 ten times the SI unit (``0.2g``, ``80kN``, ``5%``, ``1500MPa``, ``1.5km``; table
 :data:`_DECIMAL_UNITS`) are read without pint (importing it costs some 0.2-0.3 s),
 with the same result: see :func:`_decimal_quantity`.
+
+This module is the one place where text with a unit is read: :func:`to_si` for a
+value of one kind (a bare number is SI), and :func:`quantity`, :func:`is_kind`,
+:func:`magnitude` for the callers that interpret a quantity themselves (a study's
+dose per 1000 axles, an axle load given as a mass, a density: torcreep.studies.units;
+Polach's B in s/m: torcreep.studies.scenario). All share the registry and the
+rounding of :func:`_tidy`.
 """
 
 from __future__ import annotations
@@ -22,7 +29,8 @@ from decimal import Decimal
 
 from torcreep.errors import TorcreepInputError
 
-__all__ = ["QUANTITIES", "to_si", "parse_quantity", "unit_registry", "is_volume", "is_bare_number"]
+__all__ = ["QUANTITIES", "to_si", "parse_quantity", "unit_registry", "is_volume", "is_bare_number",
+           "quantity", "is_kind", "magnitude", "tidy"]
 
 #: kind -> (SI unit in pint's syntax, SI unit as printed, examples for messages)
 QUANTITIES: dict[str, tuple[str, str, str]] = {
@@ -33,6 +41,7 @@ QUANTITIES: dict[str, tuple[str, str, str]] = {
     "pressure": ("Pa", "Pa", "1500MPa, 1.5GPa, 1.5e9"),
     "ratio": ("", "", "5%, 0.05"),
     "inverse_length": ("1/m", "1/m", "0.1/m, 0.1"),
+    "time_per_length": ("s/m", "s/m", "1s/m, 1"),
 }
 
 _DEFINITIONS = """\
@@ -147,24 +156,67 @@ def parse_quantity(value, kind: str, name: str, *, density: float | None = None)
     if fast is not None and fast[0] == kind:
         return fast[1], False
     try:
-        q = unit_registry().Quantity(text.replace("%", " percent"))
+        q = _pint_quantity(text)
     except Exception:  # pint's parser raises many types (undefined unit, syntax, tokenizer)
         raise TorcreepInputError(f"{name} = {str(value)!r} is not {what} (examples: {examples})") from None
-    reg = unit_registry()
-    if kind == "mass" and q.dimensionality == reg.Quantity(1, "m**3").dimensionality:
+    if kind == "mass" and is_kind(q, "m**3"):
         if density is None:
             raise TorcreepInputError(f"{name} = {text!r} is a volume; a mass is needed here "
                                      f"(examples: 0.2g, 200mg)")
         return _tidy(float(q.to("m**3").magnitude) * float(density)), True
-    if q.dimensionality != reg.Quantity(1, si).dimensionality:
+    if not is_kind(q, si):
         got = _kind_of(q.dimensionality)
         got_text = f"a {got.replace('_', ' ')}" if got else f"in {q.units:~}"
         raise TorcreepInputError(f"{name} = {text!r} is {got_text}, not {what} "
                                  f"(examples: {examples}; a bare number is in {si_text or 'plain fractions'})")
-    return _tidy(float(q.to(si).magnitude) if si else float(q.to("").magnitude)), False
+    return magnitude(q, si), False
 
 
-def _tidy(v: float) -> float:
+def _pint_quantity(text: str):
+    """``text`` as a Quantity of the shared registry ("%" read as percent); pint's errors pass."""
+    return unit_registry().Quantity(text.strip().replace("%", " percent"))
+
+
+def quantity(value, name: str):
+    """Text with a unit ("3 ml", "25 t", "1 s/m") as a pint Quantity of the shared registry.
+
+    For callers that interpret a quantity themselves (:func:`is_kind`, :func:`magnitude`);
+    a value of one kind in SI is :func:`to_si`.
+
+    Parameters
+    ----------
+    value : str
+        The text. A number that is not text is refused: the callers of this
+        function need the unit.
+    name : str
+        What the user called it, for messages.
+
+    Raises
+    ------
+    TorcreepInputError
+        ``value`` is not text, or pint cannot read it; the message names ``name``
+        and the value.
+    """
+    if isinstance(value, bool) or not isinstance(value, str):
+        raise TorcreepInputError(f"{name} = {value!r} is not a quantity with a unit (example: '3 ml')")
+    try:
+        return _pint_quantity(value)
+    except Exception as exc:  # pint raises several error types for bad text
+        raise TorcreepInputError(f"{name} = {value!r} is not a quantity with a unit "
+                                 f"({type(exc).__name__}: {exc})") from None
+
+
+def is_kind(q, unit: str) -> bool:
+    """True when Quantity ``q`` has the dimension of ``unit`` (pint's syntax: "kg", "m^3", "")."""
+    return q.dimensionality == unit_registry().Quantity(1, unit).dimensionality
+
+
+def magnitude(q, unit: str) -> float:
+    """Quantity ``q`` as a float in ``unit`` ("" for a plain fraction), rounded as typed (:func:`_tidy`)."""
+    return _tidy(float(q.to(unit).magnitude))
+
+
+def tidy(v: float) -> float:
     """``v`` rounded to 15 significant digits: '0.2g' gives 0.0002 exactly as typed in kg.
 
     A conversion multiplies by decimal factors that binary floating point cannot
@@ -172,6 +224,9 @@ def _tidy(v: float) -> float:
     than 15 significant digits, so rounding there removes only that artefact.
     """
     return float(f"{v:.15g}")
+
+
+_tidy = tidy  # the name used inside this module
 
 
 def to_si(value, kind: str, name: str, *, density: float | None = None) -> float:
@@ -215,8 +270,7 @@ def is_volume(value) -> bool:
     if _decimal_quantity(value.strip()) is not None:  # a mass, force, ...: not a volume
         return False
     try:
-        q = unit_registry().Quantity(value.strip().replace("%", " percent"))
+        q = _pint_quantity(value)
     except Exception:
         return False
-    return hasattr(q, "dimensionality") and \
-        q.dimensionality == unit_registry().Quantity(1, "m**3").dimensionality
+    return hasattr(q, "dimensionality") and is_kind(q, "m**3")

@@ -528,13 +528,9 @@ def _slowness(r: _Reader, key: str) -> float:
     if is_bare_number(value):
         v = float(value)
     else:
-        from torcreep._units import unit_registry
+        from torcreep._units import to_si
 
-        try:
-            v = float(unit_registry().Quantity(str(value)).to("s/m").magnitude)
-        except Exception:
-            raise TorcreepInputError(f"{r.name(key)} = {value!r} is not a time per length "
-                                     "(examples: 1, 1s/m)") from None
+        v = to_si(value, "time_per_length", r.name(key))
     if not v >= 0.0 or math.isinf(v):
         raise TorcreepInputError(f"{r.name(key)} = {value!r} is outside the accepted range >= 0 s/m")
     return v

@@ -2,11 +2,11 @@
 
 A study file may write ``dose = "3 ml"``, ``axle_load = "25 t"``, ``speed = "60 km/h"``
 or ``density = "1.05 g/ml"``; everything is converted to SI here, once, on the
-client, so the scenarios sent to the workers hold plain SI numbers. The units are
-those of torcreep._units' registry; what is particular to studies lives here: doses
-per 1000 axles, axle loads given as a mass, densities. A plain
-number is already SI (kg, N, m/s, kg/m^3), except where a function says it
-needs a unit.
+client, so the scenarios sent to the workers hold plain SI numbers. The text is read
+by torcreep._units, the one units parser (:func:`torcreep._units.quantity`, its
+registry and rounding); what is particular to studies lives here: doses per 1000
+axles, axle loads given as a mass, densities. A plain number is already SI (kg, N,
+m/s, kg/m^3), except where a function says it needs a unit.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import functools
 import math
 import re
 
+from torcreep._units import is_kind, magnitude, quantity, tidy
 from torcreep.errors import TorcreepInputError
 
 __all__ = ["quantity", "parse_mass_kg", "parse_speed", "parse_density", "parse_axle_load",
@@ -27,31 +28,6 @@ _PER_AXLES = re.compile(r"^\s*(?P<q>.+?)\s*(?:/|\bper\b)\s*(?P<n>[0-9]+(?:\.[0-9
                         r"\s*axles?\s*$", re.IGNORECASE)
 
 
-def _clean(v: float) -> float:
-    """Round to 15 significant digits: 1 g/ml is 1000 kg/m^3, not 999.9999999999999."""
-    return float(f"{v:.15g}") if math.isfinite(v) else v
-
-
-def _registry():
-    """The shared pint registry of torcreep._units (the units this field uses)."""
-    from torcreep._units import unit_registry
-
-    return unit_registry()
-
-
-def quantity(value, name: str):
-    """``value`` (a string such as "3 ml") as a pint Quantity; ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, str):
-        raise TorcreepInputError(f"{name} = {value!r} is not a quantity with a unit (example: '3 ml')")
-    ureg = _registry()
-    try:
-        q = ureg.Quantity(value.strip())
-    except Exception as exc:  # pint raises several error types for bad text
-        raise TorcreepInputError(f"{name} = {value!r} is not a quantity with a unit "
-                                 f"({type(exc).__name__}: {exc})") from None
-    return q
-
-
 def _si(value, name: str, dimension: str, unit: str, example: str, plain_ok: bool = True) -> float:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not plain_ok:
@@ -59,9 +35,9 @@ def _si(value, name: str, dimension: str, unit: str, example: str, plain_ok: boo
         v = float(value)
     else:
         q = quantity(value, name)
-        if q.dimensionality != _registry().Quantity(1, unit).dimensionality:
+        if not is_kind(q, unit):
             raise TorcreepInputError(f"{name} = {value!r} is not {dimension} (example: {example!r})")
-        v = _clean(float(q.to(unit).magnitude))
+        v = magnitude(q, unit)
     if not math.isfinite(v):
         raise TorcreepInputError(f"{name} = {value!r} is not a finite {dimension}")
     return v
@@ -99,11 +75,10 @@ def parse_axle_load(value, name: str = "axle_load") -> float:
         raise TorcreepInputError(f"{name} = {value!r} needs a unit: a mass such as '25 t' or a force "
                                  "such as '245 kN'")
     q = quantity(value, name)
-    ureg = _registry()
-    if q.dimensionality == ureg.Quantity(1, "kg").dimensionality:
-        v = _clean(float(q.to("kg").magnitude) * STANDARD_GRAVITY)
-    elif q.dimensionality == ureg.Quantity(1, "N").dimensionality:
-        v = _clean(float(q.to("N").magnitude))
+    if is_kind(q, "kg"):
+        v = tidy(float(q.to("kg").magnitude) * STANDARD_GRAVITY)
+    elif is_kind(q, "N"):
+        v = magnitude(q, "N")
     else:
         raise TorcreepInputError(f"{name} = {value!r} is neither a mass ('25 t') nor a force ('245 kN')")
     if not (math.isfinite(v) and v >= 0):
@@ -151,11 +126,11 @@ class Dose:
         if self.per_axles is not None:
             amount = amount * every / self.per_axles
         if self.kind == "mass":
-            return _clean(amount)
+            return tidy(amount)
         if density is None:
             raise TorcreepInputError(f"{name} = {self.text!r} is a volume: give the product's density "
                                      "(density = \"1.0 g/ml\" in [study], or in the catalogue entry)")
-        return _clean(amount * density)
+        return tidy(amount * density)
 
 
 def parse_dose(value, name: str = "dose") -> Dose:
@@ -184,11 +159,10 @@ def _parse_dose_text(value: str, name: str) -> Dose:
         if per <= 0:
             raise TorcreepInputError(f"{name} = {value!r}: the number of axles must be > 0")
     q = quantity(text, name)
-    ureg = _registry()
-    if q.dimensionality == ureg.Quantity(1, "kg").dimensionality:
-        kind, amount = "mass", _clean(float(q.to("kg").magnitude))
-    elif q.dimensionality == ureg.Quantity(1, "m^3").dimensionality:
-        kind, amount = "volume", _clean(float(q.to("m^3").magnitude))
+    if is_kind(q, "kg"):
+        kind, amount = "mass", magnitude(q, "kg")
+    elif is_kind(q, "m^3"):
+        kind, amount = "volume", magnitude(q, "m^3")
     else:
         raise TorcreepInputError(f"{name} = {value!r} is neither a mass nor a volume (examples: '2 g', "
                                  "'3 ml', '0.3 L per 1000 axles')")
