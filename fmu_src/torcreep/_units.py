@@ -30,7 +30,7 @@ from decimal import Decimal
 from torcreep.errors import TorcreepInputError
 
 __all__ = ["QUANTITIES", "to_si", "parse_quantity", "unit_registry", "is_volume", "is_bare_number",
-           "quantity", "is_kind", "magnitude", "tidy"]
+           "quantity", "is_kind", "magnitude", "tidy", "unit_factor"]
 
 #: kind -> (SI unit in pint's syntax, SI unit as printed, examples for messages)
 QUANTITIES: dict[str, tuple[str, str, str]] = {
@@ -256,6 +256,39 @@ def to_si(value, kind: str, name: str, *, density: float | None = None) -> float
         names ``name``, the value and examples.
     """
     return parse_quantity(value, kind, name, density=density)[0]
+
+
+def unit_factor(unit: str, si: str) -> float:
+    """The number of ``si`` in one ``unit``: what a column given in ``unit`` is multiplied by.
+
+    Parameters
+    ----------
+    unit : str
+        A unit in pint's syntax ("kN", "km/h", "N/mm**2", "%"; "" for a plain number).
+    si : str
+        The SI unit wanted ("N", "m/s", "Pa"; "" for a plain fraction).
+
+    Returns
+    -------
+    float
+        The factor, not rounded (it is not a typed value): exact for the units of
+        :data:`_DECIMAL_UNITS` (read without pint), pint's conversion for the others
+        (1 km/h = 1/3.6 m/s). [si/unit]
+
+    Raises
+    ------
+    TorcreepInputError
+        ``unit`` is not a unit pint knows, or not of the dimension of ``si``.
+    """
+    if unit == si:
+        return 1.0
+    fast = _DECIMAL_UNITS.get(unit)
+    if fast is not None and QUANTITIES[fast[0]][0] == si:
+        return float(Decimal(fast[1]))
+    try:
+        return float(unit_registry().Quantity(1, unit.replace("%", "percent")).to(si).magnitude)
+    except Exception:  # pint raises several error types (undefined unit, dimensionality)
+        raise TorcreepInputError(f"unit = {unit!r} is not a unit of {si or 'a plain fraction'}") from None
 
 
 def is_bare_number(value) -> bool:

@@ -43,13 +43,15 @@ from pathlib import Path
 
 import numpy as np
 
+from torcreep._units import unit_factor
 from torcreep._validation import read_toml
 from torcreep.defaults import DEFAULTS
 from torcreep.errors import TorcreepInputError
 from torcreep.physics.polach import check_slope_reductions
 
 __all__ = ["KINDS", "META_DEFAULTS", "Experiment", "load_experiment", "read_meta",
-           "survey_lanes", "read_applications", "INDEX_ALTERNATIVES", "UNITS", "MISSING_TOKENS"]
+           "survey_lanes", "read_applications", "INDEX_ALTERNATIVES", "UNITS", "SI_UNITS",
+           "MISSING_TOKENS"]
 
 KINDS = {
     "twin-disc": ("cycle", "mu", "creepage", "p0", "speed", "applied_mass"),
@@ -103,24 +105,30 @@ _PLAUSIBLE_KIND = {
         "creepage": (None, (-0.2, 0.2)),
     },
 }
-#: Units accepted per column (factor to SI). ``rpm`` is converted with the disc
-#: (twin-disc) or wheel radius; covariates keep their own unit.
+#: Units accepted per column: the unit as written (lower case, no spaces) -> the unit in
+#: torcreep._units' syntax, whose factor to the column's SI unit (:data:`SI_UNITS`) that
+#: parser gives. ``rpm`` (None) is converted with the disc (twin-disc) or wheel radius;
+#: covariates keep their own unit.
+_PLAIN = {"": "", "-": "", "1": ""}
+_MASS = {"kg": "kg", "g": "g", "mg": "mg"}
 UNITS = {
-    "mu": {"": 1.0, "-": 1.0, "1": 1.0},
-    "creepage": {"": 1.0, "-": 1.0, "1": 1.0, "%": 0.01},
-    "p0": {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "gpa": 1e9, "n/mm2": 1e6, "n/mm^2": 1e6,
-           "n/mm²": 1e6},
-    "Q": {"n": 1.0, "kn": 1e3, "mn": 1e6},
-    "speed": {"m/s": 1.0, "km/h": 1.0 / 3.6, "mm/s": 1e-3, "rpm": None},
-    "applied_mass": {"kg": 1.0, "g": 1e-3, "mg": 1e-6},
-    "mass": {"kg": 1.0, "g": 1e-3, "mg": 1e-6},
-    "mass_uncertainty": {"kg": 1.0, "g": 1e-3, "mg": 1e-6},
-    "x": {"m": 1.0, "km": 1e3},
-    "cycle": {"": 1.0, "-": 1.0, "1": 1.0, "cycles": 1.0},
-    "pass": {"": 1.0, "-": 1.0, "1": 1.0, "passes": 1.0},
-    "revolutions": {"": 1.0, "-": 1.0, "1": 1.0, "rev": 1.0, "revs": 1.0, "revolutions": 1.0},
-    "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
+    "mu": _PLAIN,
+    "creepage": _PLAIN | {"%": "%"},
+    "p0": {"pa": "Pa", "kpa": "kPa", "mpa": "MPa", "gpa": "GPa", "n/mm2": "N/mm**2",
+           "n/mm^2": "N/mm**2", "n/mm²": "N/mm**2"},
+    "Q": {"n": "N", "kn": "kN", "mn": "MN"},
+    "speed": {"m/s": "m/s", "km/h": "km/h", "mm/s": "mm/s", "rpm": None},
+    "applied_mass": _MASS, "mass": _MASS, "mass_uncertainty": _MASS,
+    "x": {"m": "m", "km": "km"},
+    "cycle": _PLAIN | {"cycles": ""},
+    "pass": _PLAIN | {"passes": ""},
+    "revolutions": _PLAIN | {"rev": "", "revs": "", "revolutions": ""},
+    "time": {"s": "s", "ms": "ms", "min": "min", "h": "h"},
 }
+#: The SI unit of each column of :data:`UNITS`.
+SI_UNITS = {"mu": "", "creepage": "", "p0": "Pa", "Q": "N", "speed": "m/s", "applied_mass": "kg",
+            "mass": "kg", "mass_uncertainty": "kg", "x": "m", "cycle": "", "pass": "",
+            "revolutions": "", "time": "s"}
 #: Values read as missing (case-insensitive, after stripping).
 MISSING_TOKENS = frozenset({"", "nan", "-nan", "na", "n/a", "#n/a", "null", "none", "missing"})
 _DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab", "|": "'|'", " ": "space"}
@@ -372,11 +380,11 @@ def _unit_factor(path, name, unit, meta, kind):
         shown = ", ".join(k if k else "(none)" for k in accepted)
         raise TorcreepInputError(f"{path}: column '{name}': unit '{unit}' is not one of {shown} "
                                  "(units given below the header or in brackets)")
-    f = accepted[key]
-    if f is None:  # rpm
+    if accepted[key] is None:  # rpm
         radius = meta["disc_radius"] if kind == "twin-disc" else meta["wheel_radius"]
         f = 2.0 * math.pi * radius / 60.0
         return f, f"speed in rpm converted to m/s with radius {radius:g} m"
+    f = unit_factor(accepted[key], SI_UNITS[name])  # the one units parser's factor
     if f != 1.0:
         return f, f"{name} in {unit} converted to SI (x {f:g})"
     return f, None
