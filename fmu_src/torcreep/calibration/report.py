@@ -16,6 +16,7 @@ from torcreep.calibration.benchmark import REFERENCE_CONDITION, benchmark
 from torcreep.calibration.calibrate import catalogue_entry
 from torcreep.calibration.model import PARAMETERS
 from torcreep.calibration.result import MISFIT_REDCHI, CalibrationResult
+from torcreep.defaults import DEFAULTS
 from torcreep.fitting import BIC_THRESHOLD
 from torcreep.products.catalogue import load_catalogue
 
@@ -136,7 +137,7 @@ def benchmark_table(rows, condition: dict | None = None) -> str:
     c = dict(REFERENCE_CONDITION, **(condition or {}))
     lines = [f"Reference condition: twin-disc (SUROS), p0 = {c['p0'] / 1e6:.0f} MPa, "
              f"cx = {c['creepage'] * 100:g} %, one dose of {c['dose'] * 1e3:g} g × rig factor "
-             f"{c['rig_factor']:g} (Eq. 10, R14); mu_clean {c.get('mu_clean', 0.58):g}.", "",
+             f"{c['rig_factor']:g} (Eq. 10, R14); mu_clean {c.get('mu_clean', DEFAULTS.mu_clean):g}.", "",
              "| product | friction reached [-] | cycles to recover (90 %) | consumption in the "
              "first cycle [µg] | cycles to consume 90 % of the dose |",
              "|---|---|---|---|---|"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from torcreep.defaults import DEFAULTS
 from torcreep.errors import TorcreepInputError
 
 __all__ = ["add_benchmark_parser"]
@@ -71,5 +72,5 @@ def add_benchmark_parser(sub) -> None:
     p.add_argument("--dose", type=_mass, help="weighed dose, e.g. 0.05g (default 0.05 g)")
     p.add_argument("--p0", type=float, help="peak pressure [Pa] (default 1.5e9)")
     p.add_argument("--creepage", type=float, help="creepage, 0.01 for 1 %% (default 0.01)")
-    p.add_argument("--rig-factor", type=float, help="twin-disc factor on the dose (default 5)")
+    p.add_argument("--rig-factor", type=float, help=f"twin-disc factor on the dose (default {DEFAULTS.rig_factor:g})")
     p.set_defaults(func=_cmd)

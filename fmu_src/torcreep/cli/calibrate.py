@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from torcreep.defaults import DEFAULTS
+
 __all__ = ["add_calibrate_parser"]
 
 HELP = """\
@@ -80,7 +82,7 @@ def add_calibrate_parser(sub) -> None:
     p.add_argument("--fit-rig-factor", action="store_true",
                    help="fit the twin-disc rig factor (needs a full-scale log; default: fixed)")
     p.add_argument("--rig-factor", type=float, metavar="S",
-                   help="twin-disc rig factor, fixed or the start of its fit (default 5, R14)")
+                   help=f"twin-disc rig factor, fixed or the start of its fit (default {DEFAULTS.rig_factor:g}, R14)")
     p.add_argument("--verbose", action="store_true", help="say what is being fitted")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress (default: on): a bar on a terminal, a line every 10 s in a "

@@ -29,7 +29,8 @@ def _cmd_demo(args) -> int:
     print(f"torcreep {__version__}: creep curves, Polach (kA = kS = {POLACH_REPORT.kA}, "
           f"mu_clean = {mu_clean}) scaled by Eq. 2")
     print(f"wheel load Q = {Q:g} N, speed {v:g} m/s, contact a = {float(a) * 1e3:.2f} mm, "
-          f"b = {float(b) * 1e3:.2f} mm (Hertz, R = 0.46 m on a 0.30 m rail head)")
+          f"b = {float(b) * 1e3:.2f} mm (Hertz, R = {geom.wheel_radius:.2f} m on a "
+          f"{geom.rail_profile_radius:.2f} m rail head)")
     print(f"product {product.name}: mu_TOR = {product.mu_TOR}, km = {product.km:g} kg\n")
     cols = []
     for mg in masses_g:

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from torcreep.cli._output import add_folder_options, folder_options
+from torcreep.defaults import DEFAULTS
 from torcreep.studies._names import builtin_scenarios
 
 __all__ = ["add_field_parser"]
@@ -113,9 +114,11 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
     g.add_argument("--lateral-creepage", help="lateral creepage, e.g. 0 or 0.1%% (default 0)")
     g.add_argument("--spin", help="spin creepage [1/m] (default 0)")
     g.add_argument("--wheel-radius", help="wheel rolling radius, e.g. 0.46 or 460mm [m] "
-                   "(default 0.46)")
-    g.add_argument("--rail-radius", help="rail head profile radius [m] (default 0.30)")
-    g.add_argument("--mu-clean", help="clean-rail friction coefficient (default 0.58)")
+                   f"(default {DEFAULTS.wheel_radius:g})")
+    g.add_argument("--rail-radius", help="rail head profile radius [m] "
+                   f"(default {DEFAULTS.rail_profile_radius:.2f})")
+    g.add_argument("--mu-clean", help="clean-rail friction coefficient "
+                   f"(default {DEFAULTS.mu_clean:g})")
     g.add_argument("--layout", metavar="FILE",
                    help="track layout with lanes (TOML: a [track] table, or its keys at the top "
                    "level: rail, wander, seed, [[segments]]); runs the lane model")
@@ -328,6 +331,4 @@ def _print_written(tmp, out) -> None:
 
 
 def _default_density() -> float:
-    from torcreep.defaults import DEFAULTS
-
     return DEFAULTS.product_density

@@ -11,6 +11,7 @@ import csv
 import numpy as np
 import tomli_w
 
+from torcreep.defaults import DEFAULTS
 from torcreep.diagnosis.measured import META_DEFAULTS, Experiment
 
 __all__ = ["protocol", "make_experiment", "write_experiment"]
@@ -113,7 +114,7 @@ def field_protocol(passes: int = 60, seed: int = 0, covariates=(), every: int = 
     (seeded); ``dose`` is applied before every ``every``-th pass.
     """
     rng = np.random.default_rng(seed)
-    dx = 2 * np.pi * 0.46
+    dx = 2 * np.pi * DEFAULTS.wheel_radius
     xs = np.arange(0, int(length / dx) + 1, spacing_points) * dx
     Q = rng.choice([60e3, 80e3, 100e3, 120e3], passes)
     v = rng.choice([5.0, 10.0, 18.0, 25.0], passes)

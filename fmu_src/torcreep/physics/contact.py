@@ -371,7 +371,7 @@ def _curvature(radius: float) -> float:
 def hertz_shape(
     wheel_radius: float,
     rail_profile_radius: float,
-    wheel_transverse_radius: float = math.inf,
+    wheel_transverse_radius: float = DEFAULTS.wheel_transverse_radius,
     E: float = DEFAULTS.E,
     nu: float = DEFAULTS.nu,
 ) -> tuple[float, float]:
@@ -462,8 +462,8 @@ def hertz_shape(
 def hertz_ellipse(
     Q: float,
     wheel_radius: float = DEFAULTS.wheel_radius,
-    rail_profile_radius: float = 0.30,
-    wheel_transverse_radius: float = math.inf,
+    rail_profile_radius: float = DEFAULTS.rail_profile_radius,
+    wheel_transverse_radius: float = DEFAULTS.wheel_transverse_radius,
     E: float = DEFAULTS.E,
     nu: float = DEFAULTS.nu,
 ) -> ContactEllipse:

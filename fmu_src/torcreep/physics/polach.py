@@ -136,7 +136,7 @@ POLACH_WET = PolachParameters(0.30, 0.30, 0.10, 0.40, 0.20)
 POLACH_1999 = PolachParameters(DEFAULTS.mu_clean, 1.0, 1.0, 1.0, 1.0)
 
 
-def polach_friction_coefficient(mu0, slip_velocity, A=1.0, B=1.0):
+def polach_friction_coefficient(mu0, slip_velocity, A=DEFAULTS.polach_A, B=DEFAULTS.polach_B):
     """Friction falling with slip velocity (Polach 2005, R20).
 
     Parameters

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from torcreep._validation import check_range
+from torcreep.defaults import DEFAULTS
 from torcreep.errors import TorcreepInputError
 from torcreep.physics.contact import hertz_shape
 
@@ -51,7 +52,7 @@ class EquivalentProfile:
     delta: tuple
     rail_y: tuple
     rail_radius: tuple
-    r0: float = 0.46
+    r0: float = DEFAULTS.wheel_radius
 
     def __post_init__(self):
         n = len(self.y)
@@ -67,8 +68,8 @@ class EquivalentProfile:
         check_range("r0", self.r0, 0.1, 1.0, unit="m")
 
 
-def conical_profile(conicity: float = 0.15, r0: float = 0.46, y_max: float = 0.02,
-                    rail_radius: float = 0.30, rail_y0: float = 0.0,
+def conical_profile(conicity: float = 0.15, r0: float = DEFAULTS.wheel_radius, y_max: float = 0.02,
+                    rail_radius: float = DEFAULTS.rail_profile_radius, rail_y0: float = 0.0,
                     rail_y_gain: float = 0.0) -> EquivalentProfile:
     """A conical wheel on a rail: dr = lambda y, delta = atan(lambda), constant.
 
@@ -211,7 +212,7 @@ def normal_lateral_force(Q_left: float, Q_right: float, delta_left: float,
 
 
 def contact_semi_axes(Q: float, rolling_radius: float, rail_radius: float,
-                      wheel_transverse_radius: float = math.inf):
+                      wheel_transverse_radius: float = DEFAULTS.wheel_transverse_radius):
     """Hertz contact semi-axes (a along, b across the rolling direction) of one wheel.
 
     Parameters

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from torcreep._validation import check_keys, check_range
+from torcreep.defaults import DEFAULTS
 from torcreep.errors import TorcreepInputError
 from torcreep.vehicle.bogie import (
     BogieParameters,
@@ -74,9 +75,9 @@ class CurvingScenario:
     layout: CurveLayout = field(default_factory=CurveLayout)
     bogie: BogieParameters = field(default_factory=BogieParameters)
     conicity: float = 0.15
-    rail_radius: float = 0.30
+    rail_radius: float = DEFAULTS.rail_profile_radius
     rail_y_gain: float = 0.5
-    r0: float = 0.46
+    r0: float = DEFAULTS.wheel_radius
     speed: float = 15.0
     start: float = 5.0
     applicator: float = 10.0
