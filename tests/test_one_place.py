@@ -22,6 +22,15 @@ from torcreep.defaults import DEFAULTS
 
 SRC = Path(__file__).resolve().parents[1] / "fmu_src" / "torcreep"
 
+
+def _nodes(src: Path, skip: str = ""):
+    """(module path relative to ``src``, node) for every AST node of every module but ``skip``."""
+    for path in sorted(src.rglob("*.py")):
+        rel = path.relative_to(src).as_posix()
+        if rel != skip:
+            for node in ast.walk(ast.parse(path.read_text())):
+                yield rel, node
+
 # ----------------------------------------------------------------------------- reach
 
 X = np.array([0.0, 10.0, 20.0, 30.0, 40.0])  # track points every 10 m [m]
@@ -91,12 +100,8 @@ def test_one_definition_of_reach():
 
 
 def _functions_named(name: str, src: Path = SRC) -> dict:
-    out = {}
-    for path in sorted(src.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.FunctionDef) and node.name == name:
-                out[path.relative_to(src).as_posix()] = node
-    return out
+    return {rel: node for rel, node in _nodes(src)
+            if isinstance(node, ast.FunctionDef) and node.name == name}
 
 
 def test_the_reach_count_can_fail(tmp_path):
@@ -146,14 +151,9 @@ def test_polach_b_with_a_unit_by_hand():
 
 def _pint_readers(src: Path = SRC) -> list:
     """Modules that build a pint Quantity or registry themselves (``X.Quantity(...)``)."""
-    out = []
-    for path in sorted(src.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
-                    node.func.attr in ("Quantity", "UnitRegistry"):
-                out.append(path.relative_to(src).as_posix())
-                break
-    return out
+    return sorted({rel for rel, node in _nodes(src) if isinstance(node, ast.Call) and
+                   isinstance(node.func, ast.Attribute) and
+                   node.func.attr in ("Quantity", "UnitRegistry")})
 
 
 def test_one_units_parser():
@@ -170,18 +170,10 @@ def test_the_units_check_can_fail(tmp_path):
 def _factor_callers(src: Path = SRC) -> list:
     """Modules other than physics/tor.py calling Eq. 5 or 6 directly."""
     names = {"pressure_factor", "creepage_factor", "pressure_factor_power", "creepage_factor_power"}
-    out = []
-    for path in sorted(src.rglob("*.py")):
-        rel = path.relative_to(src).as_posix()
-        if rel == "physics/tor.py":
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Call):
-                f = node.func
-                if (f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)) in names:
-                    out.append(rel)
-                    break
-    return out
+    return sorted({rel for rel, node in _nodes(src, skip="physics/tor.py")
+                   if isinstance(node, ast.Call) and
+                   (node.func.id if isinstance(node.func, ast.Name)
+                    else getattr(node.func, "attr", None)) in names})
 
 
 def test_every_caller_takes_the_consumption_law():
@@ -214,30 +206,23 @@ def _retyped_defaults(src: Path = SRC) -> list:
     """Defaults of arguments and dataclass fields that retype a value of DEFAULTS."""
     values = {f.name: getattr(DEFAULTS, f.name) for f in dataclasses.fields(DEFAULTS)}
     out = []
-    for path in sorted(src.rglob("*.py")):
-        rel = path.relative_to(src).as_posix()
-        if rel == "defaults.py":
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            pairs = []
-            if isinstance(node, ast.FunctionDef):
-                a = node.args
-                pos = a.posonlyargs + a.args
-                pairs += list(zip(pos[len(pos) - len(a.defaults):], a.defaults))
-                pairs += [(k, d) for k, d in zip(a.kwonlyargs, a.kw_defaults) if d is not None]
-                pairs = [(k.arg, d) for k, d in pairs]
-            elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and \
-                    node.value is not None:
-                pairs = [(node.target.id, node.value)]
-            for name, d in pairs:
-                field = _SYNONYMS.get(name, name)
-                if field not in values:
-                    continue
-                text = ast.unparse(d)
-                literal = text in ("math.inf", "inf") or \
-                    (isinstance(d, ast.Constant) and isinstance(d.value, (int, float)))
-                if literal and "DEFAULTS" not in text:
-                    out.append(f"{rel}:{d.lineno} {name} = {text}")
+    for rel, node in _nodes(src, skip="defaults.py"):
+        pairs = []
+        if isinstance(node, ast.FunctionDef):
+            a = node.args
+            pos = a.posonlyargs + a.args
+            pairs += list(zip(pos[len(pos) - len(a.defaults):], a.defaults))
+            pairs += [(k, d) for k, d in zip(a.kwonlyargs, a.kw_defaults) if d is not None]
+            pairs = [(k.arg, d) for k, d in pairs]
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and \
+                node.value is not None:
+            pairs = [(node.target.id, node.value)]
+        for name, d in pairs:
+            text = ast.unparse(d)
+            literal = text in ("math.inf", "inf") or \
+                (isinstance(d, ast.Constant) and isinstance(d.value, (int, float)))
+            if _SYNONYMS.get(name, name) in values and literal:
+                out.append(f"{rel}:{d.lineno} {name} = {text}")
     return out
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Defaults", "DEFAULTS", "REACH_TOLERANCE"]
+__all__ = ["Defaults", "DEFAULTS", "Nominal", "NOMINAL", "REACH_TOLERANCE"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,42 @@ class Defaults:
 
 #: The defaults used throughout torcreep.
 DEFAULTS = Defaults()
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """The operating point a run starts from when none is given.
+
+    Not model parameters (the FMU does not expose them as such): the traffic and
+    the application of a field scenario, a study file, the FMU's rail and its
+    inputs' start values, the command line and the explorer without options.
+
+    Attributes
+    ----------
+    wheel_load : float
+        Vertical wheel load Q. [N]
+    speed : float
+        Rolling speed v. [m/s]
+    creepage : float
+        Longitudinal creepage cx. [-]
+    dose : float
+        Product per activation (0.2 g). [kg]
+    passes : int
+        Wheel passes (axles) of a field run. [-]
+    track_length : float
+        Track behind the applicator. [m]
+    """
+
+    wheel_load: float = 80e3
+    speed: float = 10.0
+    creepage: float = 0.05
+    dose: float = 2e-4
+    passes: int = 100
+    track_length: float = 300.0
+
+
+#: The operating point used throughout torcreep.
+NOMINAL = Nominal()
 
 #: Accept an extension (a diagnosis candidate, a calibration's Eq. 7 term) when it lowers
 #: BIC by more than this: Kass and Raftery (1995), "very strong" evidence. [-]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from torcreep.defaults import NOMINAL
 from torcreep.errors import TorcreepInputError
 
 __all__ = ["add_curving_parser"]
@@ -51,7 +52,7 @@ def _cmd(args) -> int:
     scenario, study = _scenario(args.scenario)
     check_keys(study, ("product", "dose", "preceding_axles", "step"), "--scenario", "study")
     product = args.product or study.get("product", "FM-A")
-    dose = float(study.get("dose", 2e-4) if args.dose is None else args.dose)
+    dose = float(study.get("dose", NOMINAL.dose) if args.dose is None else args.dose)
     step = float(study.get("step", 0.005) if args.step is None else args.step)
     if not 1e-5 <= step <= 0.02:
         raise TorcreepInputError(f"--step = {step!r} s is outside the accepted range 1e-5 to 0.02 s")
@@ -92,7 +93,7 @@ def add_curving_parser(sub) -> None:
                    help="TOML: top-level keys of CurvingScenario, [layout], [bogie] and "
                         "[study] (product, dose, preceding_axles, step)")
     p.add_argument("--product", default=None, help="product of the second case (default FM-A)")
-    p.add_argument("--dose", type=float, default=None, help="dose per axle [kg] (default 2e-4)")
+    p.add_argument("--dose", type=float, default=None, help=f"dose per axle [kg] (default {NOMINAL.dose:g})")
     p.add_argument("--step", type=float, default=None,
                    help="communication step [s] (default 0.005)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from torcreep import __version__
+from torcreep.defaults import NOMINAL
 
 __all__ = ["add_demo_parser"]
 
@@ -55,6 +56,7 @@ def add_demo_parser(sub) -> None:
     demo.add_argument("--product", default="FM-A", help="product name (default FM-A)")
     demo.add_argument("--catalogue", default=None, metavar="FILE",
                       help="your own product catalogue (TOML), added to the built-in one")
-    demo.add_argument("--load", default="80000", help="wheel load Q, e.g. 80kN [N] (default 80000)")
-    demo.add_argument("--speed", default="10", help="speed, e.g. 36km/h [m/s] (default 10)")
+    load, speed = f"{NOMINAL.wheel_load:g}", f"{NOMINAL.speed:g}"
+    demo.add_argument("--load", default=load, help=f"wheel load Q, e.g. 80kN [N] (default {load})")
+    demo.add_argument("--speed", default=speed, help=f"speed, e.g. 36km/h [m/s] (default {speed})")
     demo.set_defaults(func=_cmd_demo)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from torcreep.cli._output import add_folder_options, folder_options
-from torcreep.defaults import DEFAULTS
+from torcreep.defaults import DEFAULTS, NOMINAL
 from torcreep.studies._names import builtin_scenarios
 
 __all__ = ["add_field_parser"]
@@ -95,7 +95,8 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                    "or one from --catalogue (default FM-A)")
     g.add_argument("--catalogue", metavar="FILE", help="your own product catalogue (TOML)")
     g.add_argument("--dose", help="product per activation, e.g. 0.2g, 200mg, 3ml (a volume "
-                   "uses the product's density); a plain number is kg (default 0.2g)")
+                   "uses the product's density); a plain number is kg "
+                   f"(default {NOMINAL.dose * 1e3:g}g)")
     g.add_argument("--every", type=int, help="apply before every n-th axle (default 1)")
     g.add_argument("--first-pass", type=int, help="first axle that gets an application (default 1)")
     g.add_argument("--last-pass", type=int,
@@ -105,12 +106,13 @@ def add_field_parser(sub) -> argparse.ArgumentParser:
                         "(default 1)")
     g = p.add_argument_group("traffic and track (a number is SI; units such as 80kN, 36km/h, "
                              "5% are accepted)")
-    g.add_argument("--passes", type=int, help="number of wheel passes (axles) (default 100)")
+    g.add_argument("--passes", type=int, help=f"number of wheel passes (axles) (default {NOMINAL.passes})")
     g.add_argument("--length", help="track length behind the applicator, e.g. 300 or 1.5km [m] "
-                   "(default 300)")
-    g.add_argument("--load", help="vertical wheel load Q, e.g. 80kN [N] (default 80000)")
-    g.add_argument("--speed", help="speed, e.g. 10 or 36km/h [m/s] (default 10)")
-    g.add_argument("--creepage", help="longitudinal creepage, e.g. 0.05 or 5%% (default 0.05)")
+                   f"(default {NOMINAL.track_length:g})")
+    g.add_argument("--load", help=f"vertical wheel load Q, e.g. 80kN [N] (default {NOMINAL.wheel_load:g})")
+    g.add_argument("--speed", help=f"speed, e.g. 10 or 36km/h [m/s] (default {NOMINAL.speed:g})")
+    g.add_argument("--creepage", help="longitudinal creepage, e.g. 0.05 or 5%% "
+                   f"(default {NOMINAL.creepage:g})")
     g.add_argument("--lateral-creepage", help="lateral creepage, e.g. 0 or 0.1%% (default 0)")
     g.add_argument("--spin", help="spin creepage [1/m] (default 0)")
     g.add_argument("--wheel-radius", help="wheel rolling radius, e.g. 0.46 or 460mm [m] "

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from torcreep._validation import toml_module
+from torcreep.defaults import DEFAULTS, NOMINAL
 from torcreep.errors import TorcreepInputError
 from torcreep.explore.inputs import (
     InputError,
@@ -246,8 +247,10 @@ def creep_figure(product, mass_g, load, speed, mu_clean, kA, kS, A, B):
 
 # --- the app -----------------------------------------------------------------------------
 
-TRACK_DEFAULTS = dict(product="FM-A", dose="0.2g", every=1, first=1, last=0, pickup=1.0,
-                      passes=100, load=80000, speed=10, creepage=0.05, length=300)
+TRACK_DEFAULTS = dict(product="FM-A", dose=f"{NOMINAL.dose * 1e3:g}g", every=1, first=1, last=0,
+                      pickup=1.0, passes=NOMINAL.passes, load=f"{NOMINAL.wheel_load:g}",
+                      speed=f"{NOMINAL.speed:g}", creepage=NOMINAL.creepage,
+                      length=f"{NOMINAL.track_length:g}")
 _TRACK_FIELDS = list(TRACK_DEFAULTS)
 
 
@@ -346,13 +349,13 @@ def _creep_page(products):
         html.Label(["product ", dcc.Dropdown(products, "FM-A", id="k-product", clearable=False,
                                              style={"width": "180px"})]),
         num_input("k-mass", 0.1, "product mass [g] (or 100mg) "),
-        num_input("k-load", 80000, "load [N] (or 80kN) ", width=8),
-        num_input("k-speed", 10, "speed [m/s] (or 36km/h) ", width=8),
-        num_input("k-mu", 0.58, "mu_clean [-] "),
-        num_input("k-kA", 0.85, "kA [-] "),
-        num_input("k-kS", 0.85, "kS [-] "),
-        num_input("k-A", 1.0, "A [-] "),
-        num_input("k-B", 1.0, "B [s/m] "),
+        num_input("k-load", f"{NOMINAL.wheel_load:g}", "load [N] (or 80kN) ", width=8),
+        num_input("k-speed", f"{NOMINAL.speed:g}", "speed [m/s] (or 36km/h) ", width=8),
+        num_input("k-mu", DEFAULTS.mu_clean, "mu_clean [-] "),
+        num_input("k-kA", DEFAULTS.polach_kA, "kA [-] "),
+        num_input("k-kS", DEFAULTS.polach_kS, "kS [-] "),
+        num_input("k-A", DEFAULTS.polach_A, "A [-] "),
+        num_input("k-B", DEFAULTS.polach_B, "B [s/m] "),
         *messages("k"), graph("k-graph")])
 
 

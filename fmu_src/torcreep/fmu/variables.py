@@ -15,6 +15,7 @@ import uuid
 from dataclasses import dataclass
 from xml.etree.ElementTree import Element, SubElement, tostring
 
+from torcreep.defaults import NOMINAL
 from torcreep.sim.rail import (
     ADHESION_MAX,
     INPUT_RANGES,
@@ -105,7 +106,7 @@ _INPUT_BOUNDS = INPUT_RANGES
 _OUTPUT_BOUNDS = {"Fx": (None, None), "Fy": (None, None), "mu": (0.0, 2.0),
                   "adhesion": (0.0, ADHESION_MAX), "m_rail": (0.0, None), "m_wheel": (0.0, None),
                   "FI_surf": (None, ADHESION_MAX)}
-_INPUT_START = {"Q": 80e3, "v": 10.0, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0,
+_INPUT_START = {"Q": NOMINAL.wheel_load, "v": NOMINAL.speed, "cx": 0.0, "cy": 0.0, "spin": 0.0, "a": 0.0, "b": 0.0,
                 "y": 0.0}
 
 #: Global outputs: name, unit, description

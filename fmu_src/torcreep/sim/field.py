@@ -21,6 +21,7 @@ import numpy as np
 from torcreep._kernels import available as numba_installed
 from torcreep._memo import ContentMemo, content_key
 from torcreep._validation import check_choice, check_range
+from torcreep.defaults import NOMINAL
 from torcreep.errors import TorcreepInputError
 from torcreep.physics.contact import mean_contact_pressure
 from torcreep.physics.creep import WheelRailGeometry, adhesion_coefficient, tor_creep_force_vec
@@ -131,9 +132,9 @@ class Traffic:
     """
 
     n_passes: int
-    Q: object = 80e3
-    v: object = 10.0
-    cx: object = 0.05
+    Q: object = NOMINAL.wheel_load
+    v: object = NOMINAL.speed
+    cx: object = NOMINAL.creepage
     cy: object = 0.0
     spin: object = 0.0
 

@@ -26,7 +26,7 @@ from operator import lt
 import numpy as np
 
 from torcreep._validation import check_range
-from torcreep.defaults import DEFAULTS, Defaults
+from torcreep.defaults import DEFAULTS, NOMINAL, Defaults
 from torcreep.errors import TorcreepInputError
 from torcreep.physics import _scalar as scalar
 from torcreep.physics.contact import mean_contact_pressure, shear_modulus
@@ -264,18 +264,18 @@ class RailParameters:
 
     product: str = "FM-A"
     catalogue_file: str = ""
-    dose: float = 2e-4
+    dose: float = NOMINAL.dose
     apply_every: int = 1
     apply_first_axle: int = 1
     apply_last_axle: int = 0
     pickup_efficiency: float = 1.0
-    track_length: float = 300.0
+    track_length: float = NOMINAL.track_length
     # wheel_radius, rail_profile_radius, E, nu, mu_clean, polach_kA, polach_kS, polach_A,
     # polach_B here: torcreep.defaults.Defaults' fields (_with_defaults_fields)
     preceding_axles: int = 0
-    preceding_Q: float = 80e3
-    preceding_v: float = 10.0
-    preceding_cx: float = 0.05
+    preceding_Q: float = NOMINAL.wheel_load
+    preceding_v: float = NOMINAL.speed
+    preceding_cx: float = NOMINAL.creepage
     ext_mass_scale: float = 1.0
     ext_wander: float = 1.0
     ext_exp_pressure: float = -1.0

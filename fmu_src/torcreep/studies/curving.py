@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torcreep.defaults import NOMINAL
 from torcreep.errors import TorcreepInputError
 from torcreep.vehicle.simulation import CONTACT_OUTPUTS, WHEELS, CurvingScenario
 
@@ -62,7 +63,7 @@ class CurvingCase:
 
     name: str = "clean"
     product: str = "FM-A"
-    dose: float = 2e-4
+    dose: float = NOMINAL.dose
     preceding_axles: int = 40
     clean: bool = True
     rail_params: dict = field(default_factory=dict)

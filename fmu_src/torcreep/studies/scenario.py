@@ -48,7 +48,7 @@ from pathlib import Path
 
 from torcreep._units import is_bare_number
 from torcreep._validation import read_toml
-from torcreep.defaults import DEFAULTS
+from torcreep.defaults import DEFAULTS, NOMINAL
 from torcreep.errors import TorcreepInputError
 from torcreep.physics.creep import WheelRailGeometry
 from torcreep.physics.polach import PolachParameters, check_slope_reductions
@@ -63,12 +63,12 @@ __all__ = ["parse_mass", "Study", "load_study", "study_from_dict", "study_to_dic
 DEFAULTS: dict = {
     "scenario": {"name": "", "description": "", "figures": {}},
     "product": {"name": "FM-A", "catalogue": ""},
-    "application": {"dose": "0.2g", "every": 1, "first_pass": 1, "last_pass": 0,
+    "application": {"dose": f"{NOMINAL.dose * 1e3:g}g", "every": 1, "first_pass": 1, "last_pass": 0,
                     "pickup_efficiency": 1.0},
-    "traffic": {"passes": 100, "load": 80e3, "speed": 10.0, "creepage": 0.05,
-                "lateral_creepage": 0.0, "spin": 0.0},
-    "track": {"length": 300.0, "rail": "left", "wander": 0.0, "seed": 0, "wander_kind": "normal",
-              "segments": []},
+    "traffic": {"passes": NOMINAL.passes, "load": NOMINAL.wheel_load, "speed": NOMINAL.speed,
+                "creepage": NOMINAL.creepage, "lateral_creepage": 0.0, "spin": 0.0},
+    "track": {"length": NOMINAL.track_length, "rail": "left", "wander": 0.0, "seed": 0,
+              "wander_kind": "normal", "segments": []},
     "lanes": {},
     "geometry": {"wheel_radius": DEFAULTS.wheel_radius,
                  "rail_profile_radius": DEFAULTS.rail_profile_radius,
