@@ -192,11 +192,12 @@ def _scalar_reference(q, v, cx, cy, spin, params):
 @pytest.mark.parametrize("params", PARAM_SETS)
 def test_compiled_numpy_and_scalar_paths_agree_to_round_off(params):
     # One formulation, three evaluations: the scalar path (math module), numpy, and
-    # numba. The compiled loop runs the scalar path's IEEE operations with the same libm
-    # (bit-identical on the development machine), numpy's own exp/atan may differ by an
-    # ulp (<= 6e-16 of |F| seen on this grid). rtol 1e-12 of |F| for each pair: room for
-    # other platforms' libm and for the cancellation in K_M at large eps_psi, which
-    # magnifies a last-bit difference (1e-11 of Fy seen when one path used pow for cubes).
+    # numba. The compiled loop runs the scalar path's IEEE operations but its own exp and
+    # atan (physics/_vmath.py, within 1 ulp, vectorised; ~97 % of forces bit-identical,
+    # <= 4.8e-16 of |F| on this grid), numpy's own exp/atan may differ by an ulp
+    # (<= 6e-16 of |F| seen). rtol 1e-12 of |F| for each pair: room for other platforms'
+    # libm and for the cancellation in K_M at large eps_psi, which magnifies a last-bit
+    # difference (1e-11 of Fy seen when one path used pow for cubes).
     q, v, cx, cy, spin = _seeded_grid()
     ref = _scalar_reference(q, v, cx, cy, spin, params)
     args = (q, v, cx, cy, spin, A_, B_, C11, C22, C23, G, params)
@@ -248,6 +249,51 @@ def test_compiled_path_broadcasts_like_numpy():
     none = torcreep.polach_creep_force_vec(np.zeros((0, 3)), 10.0, 0.01, 0.0, 0.0, A_, B_, C11,
                                            C22, C23, G, engine="compiled")
     assert none[0].shape == none[1].shape == (0, 3)
+
+
+@requires_numba
+def test_shared_inputs_as_floats_give_the_bits_of_arrays(monkeypatch):
+    # The ellipse and the parameters go into the kernel as floats when all contacts share
+    # them (computed once, before the loop) and as arrays otherwise: the same operations
+    # per contact, so the same bits, whichever of the four kernels runs.
+    from torcreep.physics import _polach_compiled
+
+    used = []
+    kernel = _polach_compiled._kernel
+    monkeypatch.setattr(_polach_compiled, "_kernel", lambda s: used.append(s) or kernel(s))
+
+    q, v, cx, cy, spin = _seeded_grid(3000, seed=13)
+    p = torcreep.POLACH_WET
+    n = q.size
+    full = [np.full(n, x) for x in (A_, B_, C11, C22, C23, G)]
+    p_full = PolachParameters(*(np.full(n, getattr(p, k)) for k in ("mu0", "kA", "kS", "A", "B")))
+    runs = [_polach_compiled.polach_creep_force(q, v, cx, cy, spin, *ellipse, params)
+            for ellipse in ((A_, B_, C11, C22, C23, G), full) for params in (p, p_full)]
+    for Fx, Fy in runs[1:]:
+        assert np.array_equal(Fx, runs[0][0]) and np.array_equal(Fy, runs[0][1])
+    assert used == [(False, True, True), (False, True, False), (False, False, True),
+                    (False, False, False)]  # shared groups as floats, the others as arrays
+    Fx, Fy = np.empty(n), np.empty(n)  # into given arrays: the same bits again
+    got = _polach_compiled.polach_creep_force(q, v, cx, cy, spin, A_, B_, C11, C22, C23, G, p,
+                                              out=(Fx, Fy))
+    assert np.shares_memory(got[0], Fx) and np.shares_memory(got[1], Fy)
+    assert np.array_equal(Fx, runs[0][0]) and np.array_equal(Fy, runs[0][1])
+
+
+@requires_numba
+def test_compiled_loop_vectorises_without_calls():
+    # The point of physics/_vmath.py (issue 22): with exp and atan as arithmetic and every
+    # where a select, LLVM's loop vectoriser turns the contact loop into SIMD operations on
+    # <W x double> (W = 4 with AVX2, 2 with SSE2 or NEON), and no call to a math library is
+    # left (libm's exp and atan kept the contacts one after the other: 0.32x the C
+    # yardstick). Compiled afresh (cache=False): numba cannot show cached code.
+    from torcreep.physics import _polach_compiled
+
+    kernel = _polach_compiled.build_kernel((False, True, True), cache=False)  # the common one
+    ir = "\n".join(kernel.inspect_llvm().values())
+    assert re.search(r"fdiv <\d+ x double>", ir)
+    assert re.search(r"call <\d+ x double> @llvm\.sqrt\.v\d+f64", ir)
+    assert not re.search(r"@(exp|atan|llvm\.exp\.f64|pow)\b", ir)
 
 
 @requires_numba

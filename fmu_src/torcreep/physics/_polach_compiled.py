@@ -12,13 +12,24 @@ Why: the numpy path makes about 76 passes over the arrays (one per array
 operation, each with a temporary); the compiled loop makes one, with every
 intermediate in registers. Measured in ``bench/bench_polach.py`` (issue 14).
 
-The loop indexes every input by the contact (``Q[i]``), which lets LLVM's
-loop vectoriser run the divisions, square roots and products four contacts
-to an instruction (exp and atan stay scalar calls to the platform's libm).
-The IEEE operations and their order are the scalar path's: on the
-development machine the results are bit-identical to it. An input shared by all contacts (a scalar, or one a/b) is
-therefore written out to a buffer of :data:`CHUNK` values, and the contacts
-are handed to the kernel a chunk at a time: a length-1 input indexed as
+The loop vectorises: LLVM's loop vectoriser runs it four contacts to an
+instruction (AVX2; ``<4 x double>`` in the IR, tests/test_polach.py checks
+that no call is left in it). For that the loop holds no call: exp and atan are
+:func:`torcreep.physics._vmath.vexp` and :func:`~torcreep.physics._vmath.vatan`,
+written in arithmetic and selects (<= 1 ulp, like the platform's libm, whose
+scalar calls kept the four contacts one after the other: 0.32x the C yardstick
+before, issue 22), and every ``where`` is a select. The IEEE operations and
+their order are otherwise the scalar path's; results agree with it to the
+last bits of exp and atan (tested to 1e-12 of |F|).
+
+The inputs come in three groups (:data:`GROUPS`): the contact's state always as
+arrays, the ellipse with the material and Polach's parameters each as floats
+when every contact shares them (one kernel per combination, compiled the first
+time it is needed). A shared group is loop-invariant, so LLVM computes its terms
+(k_psi with its exp, K_m with its square root and division) once, before the
+loop, as the C yardstick does. An input shared within a group given per contact
+is written out to a buffer of :data:`CHUNK` values, and the contacts are handed
+to the kernel a chunk at a time: a length-1 input indexed as
 ``x[min(i, size - 1)]`` instead kept the loop scalar, at half the speed.
 
 No ``fastmath``: it lets the compiler reorder the arithmetic (issue 14
@@ -40,6 +51,7 @@ import numpy as np
 
 from torcreep import _kernels
 from torcreep.physics import _polach_formulas as formulas
+from torcreep.physics import _vmath
 
 __all__ = ["COMPILED_MIN_CONTACTS", "available", "load", "polach_creep_force", "use_compiled"]
 
@@ -60,7 +72,11 @@ COMPILED_MIN_CONTACTS = 20_000
 #: 65536 in bench/bench_polach.py. [-]
 CHUNK = 16384
 
-_N_INPUTS = 16  # Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B
+#: The inputs in three groups, each passed to the kernel as arrays of the contacts or as
+#: floats all contacts share (one kernel per combination, compiled when first needed):
+#: the contact's state, the ellipse and material, Polach's parameters.
+GROUPS = (("Q", "v", "cx", "cy", "spin"), ("a", "b", "c11", "c22", "c23", "G"),
+          ("mu0", "kA", "kS", "A", "B"))
 
 
 def available() -> bool:
@@ -78,33 +94,71 @@ def use_compiled(n_contacts: int) -> bool:
     return n_contacts >= COMPILED_MIN_CONTACTS and available()
 
 
-def _compile(func, *, inline="never", signature=None, **bind):
+def _compile(func, *, inline="never", signature=None, cache=True, **bind):
     """The kernel factory's numba function of ``func`` with the globals ``bind`` replaced."""
-    return _kernels.compile_kernel(func, bind, signature=signature, error_model="numpy",
-                                   nogil=True, inline=inline)
+    return _kernels.compile_kernel(func, bind, signature=signature, cache=cache,
+                                   error_model="numpy", nogil=True, inline=inline)
+
+
+def _element(x, i):
+    """:func:`~torcreep.physics._polach_formulas.element`, as the compiled loop binds it.
+
+    numba compiles it by the type of ``x`` (:func:`_element_overload`): ``x[i]`` for an
+    array, ``x`` for a float. Defined here, so that the loop's cache tag covers this file.
+    """
+    return formulas.element(x, i)
 
 
 @functools.lru_cache(maxsize=1)
-def _kernel():
-    """The compiled :func:`~torcreep.physics._polach_formulas.polach_elements` (compiled or loaded once)."""
+def _element_overload():
+    from numba import types as nt
+    from numba.extending import overload
+
+    @overload(_element, inline="always")
+    def _ov(x, i):
+        if isinstance(x, nt.Array):
+            return lambda x, i: x[i]
+        if isinstance(x, nt.Float):
+            return lambda x, i: x
+    return _element
+
+
+@functools.lru_cache(maxsize=None)
+def _kernel(shared=(False, True, True)):
+    """The compiled :func:`~torcreep.physics._polach_formulas.polach_elements` (compiled or
+    loaded once), for the :data:`GROUPS` shared as floats (True) or given per contact."""
+    return build_kernel(shared)
+
+
+def build_kernel(shared, cache=True):
+    """Compile :func:`~torcreep.physics._polach_formulas.polach_elements` for ``shared``
+    (see :func:`_kernel`); ``cache=False`` compiles afresh (its code can be inspected)."""
     from numba import types as nt
 
     # the scalar backend as numba sees it: a module whose attributes it resolves
-    # at compile time (math's functions are numba's own, abs a builtin)
+    # at compile time (sqrt numba's own, abs a builtin, exp and atan from arithmetic,
+    # so that the loop has no call and vectorises)
     xp = types.ModuleType("torcreep_polach_numba_backend")
-    xp.sqrt, xp.exp, xp.atan, xp.abs = math.sqrt, math.exp, math.atan, abs
+    xp.sqrt, xp.abs = math.sqrt, abs
+    xp.exp, xp.atan = _vmath.compiled(), _vmath.compiled_atan()
     xp.where = _compile(formulas.where_scalar, inline="always")
     core = _compile(formulas.polach_forces, inline="always",
                     force_terms=_compile(formulas.force_terms, inline="always"),
                     polach_core=_compile(formulas.polach_core, inline="always"))
     x_in = nt.Array(nt.float64, 1, "C", readonly=True)  # writable arrays convert to it
     x_out = nt.Array(nt.float64, 1, "C")
-    sig = nt.void(*([x_in] * _N_INPUTS), x_out, x_out)
-    return _compile(formulas.polach_elements, signature=sig, MATH=xp, polach_forces=core)
+    kinds = [nt.float64 if s else x_in for s, g in zip(shared, GROUPS) for _ in g]
+    sig = nt.void(*kinds, x_out, x_out)
+    return _compile(formulas.polach_elements, signature=sig, cache=cache, MATH=xp,
+                    polach_forces=core, element=_element_overload())
 
 
 def load() -> None:
-    """Compile the kernel, or load it from numba's cache (no contacts evaluated)."""
+    """Compile the kernel, or load it from numba's cache (no contacts evaluated).
+
+    The kernel of one ellipse and one parameter set (arrays of contacts); the other
+    combinations of :data:`GROUPS` load at their first call.
+    """
     _kernel()
 
 
@@ -123,7 +177,7 @@ def _flat_inputs(values):
 
 
 def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
-                       params, *, threads=1):
+                       params, *, threads=1, out=None):
     """Polach's creep forces on the wheel, arrays of contacts, compiled (unchecked).
 
     Same parameters, units and results as
@@ -134,26 +188,37 @@ def polach_creep_force(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
     ----------
     threads : int
         Threads that share the contacts (the kernel releases the GIL). [-]
+    out : (ndarray, ndarray), optional
+        Contiguous float64 arrays of the broadcast size to write Fx and Fy into (a
+        caller that reuses them saves the fresh pages of two new arrays per call). [N]
 
     Returns
     -------
     (Fx, Fy) : tuple of ndarray
-        Force of the rail on the wheel, opposing the creepage. [N]
+        Force of the rail on the wheel, opposing the creepage; ``out`` reshaped to the
+        broadcast shape if given. [N]
     """
     p = params
     flat, shape = _flat_inputs((Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
                                 p.mu0, p.kA, p.kS, p.A, p.B))
     n = math.prod(shape)
-    Fx, Fy = np.empty(n), np.empty(n)
+    Fx, Fy = (np.empty(n), np.empty(n)) if out is None else (x.reshape(n) for x in out)
     if n == 0:
         return Fx.reshape(shape), Fy.reshape(shape)
-    kernel = _kernel()
     c = min(n, CHUNK)
-    inputs = [x if x.size == n else np.full(c, x[0]) for x in flat]  # shared: one chunk's worth
+    # a group all of whose inputs are shared goes in as floats (LLVM computes its terms once,
+    # before the loop); otherwise each shared input of it as a buffer of one chunk's worth
+    ellipse, params = (all(x.size == 1 for x in flat[j:k]) for j, k in ((5, 11), (11, 16)))
+    shared = (False, ellipse, params)  # the contact's state: arrays always
+    kernel = _kernel(shared)
+    as_float = [s for s, g in zip(shared, GROUPS) for _ in g]
+    inputs = [float(x[0]) if f else x if x.size == n else np.full(c, x[0])
+              for f, x in zip(as_float, flat)]
 
     def run(j0):
         j1 = min(n, j0 + c)
-        kernel(*(x[j0:j1] if x.size == n else x[:j1 - j0] for x in inputs), Fx[j0:j1], Fy[j0:j1])
+        kernel(*(x if f else x[j0:j1] if x.size == n else x[:j1 - j0]
+                 for f, x in zip(as_float, inputs)), Fx[j0:j1], Fy[j0:j1])
 
     starts = range(0, n, c)
     threads = max(1, min(int(threads), len(starts)))

@@ -18,12 +18,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from torcreep.physics._vmath import where_scalar
+
 __all__ = ["MATH", "NUMPY", "where_scalar", "force_terms", "polach_core", "polach_forces",
-           "Coefficients", "polach_elements"]
-
-
-def where_scalar(cond, x, y):
-    return x if cond else y
+           "Coefficients", "element", "polach_elements"]
 
 
 MATH = SimpleNamespace(sqrt=math.sqrt, exp=math.exp, atan=math.atan, abs=abs,
@@ -120,15 +118,29 @@ class Coefficients(NamedTuple):
     B: float
 
 
+def element(x, i):
+    """Contact ``i``'s value of an input: ``x[i]`` of an array, ``x`` if all share it.
+
+    Compiled (:mod:`torcreep.physics._polach_compiled`), the choice is made by the
+    argument's type when the loop is compiled: a shared value is a float in the
+    loop, whose terms LLVM then computes once, before it.
+    """
+    return x if np.ndim(x) == 0 else x[i]
+
+
 def polach_elements(Q, v, cx, cy, spin, a, b, c11, c22, c23, G, mu0, kA, kS, A, B, Fx, Fy):
     """:func:`polach_forces` with the scalar backend, contact by contact, into ``Fx`` and ``Fy``.
 
-    Every input is a 1-D array of length ``Fx.size``. This is the loop
-    :mod:`torcreep.physics._polach_compiled` compiles, with ``MATH`` and
-    ``polach_forces`` rebound to compiled versions; run as Python it is the scalar
-    path, one contact at a time.
+    Every input is a 1-D array of length ``Fx.size`` or a float shared by all
+    contacts (:func:`element`). This is the loop
+    :mod:`torcreep.physics._polach_compiled` compiles, with ``MATH``,
+    ``polach_forces`` and ``element`` rebound to compiled versions; run as Python
+    it is the scalar path, one contact at a time.
     """
     for i in range(Fx.size):
-        p = Coefficients(mu0[i], kA[i], kS[i], A[i], B[i])
-        Fx[i], Fy[i] = polach_forces(MATH, Q[i], v[i], cx[i], cy[i], spin[i], a[i], b[i], c11[i],
-                               c22[i], c23[i], G[i], p)
+        p = Coefficients(element(mu0, i), element(kA, i), element(kS, i), element(A, i),
+                         element(B, i))
+        Fx[i], Fy[i] = polach_forces(MATH, element(Q, i), element(v, i), element(cx, i),
+                                     element(cy, i), element(spin, i), element(a, i),
+                                     element(b, i), element(c11, i), element(c22, i),
+                                     element(c23, i), element(G, i), p)

@@ -2,7 +2,7 @@
 
 :class:`Lanes` is a numba type held as one LLVM vector ``<W x double>``. The
 arithmetic operators, and the numpy functions the tor module uses
-(``minimum``, ``maximum``, ``sign``; ``exp`` comes from :mod:`torcreep.sim._vexp`),
+(``minimum``, ``maximum``, ``sign``; ``exp`` comes from :mod:`torcreep.physics._vmath`),
 are defined on it lane by lane, so numba compiles the unchanged source of
 :func:`torcreep.physics.tor.interaction_kernel` for W independent interactions at once.
 

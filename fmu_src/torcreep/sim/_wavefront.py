@@ -41,8 +41,8 @@ from typing import NamedTuple
 import numpy as np
 
 from torcreep import _kernels
+from torcreep.physics import _vmath as _vexp
 from torcreep.physics import tor
-from torcreep.sim import _vexp
 
 __all__ = ["LANES", "FieldArrays", "available", "load", "wavefront_loop"]
 
