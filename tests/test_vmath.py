@@ -181,9 +181,10 @@ def test_atan_band_constants_equal_fdlibms():
 @pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63,
                     reason="long double is no wider than double here: no reference")
 def test_vatan_within_one_ulp_over_the_whole_double_range():
-    # Bound 1 ulp: vatan computes fdlibm's atan (the same operations per band), whose error
-    # is below 1 ulp; measured 0.75 ulp at most on this sample (issue 22 asks <= 2). And
-    # against the platform's math.atan (glibc's, < 1 ulp too): equal, or one step apart.
+    # Bound 1 ulp: vatan is fdlibm's atan (its reduction bit for bit, its polynomial in
+    # another order), whose error is below 1 ulp; measured 0.75 ulp at most on this sample
+    # (issue 22 asks <= 2; dropping atan(1)'s tail alone gives 1.01). And against the
+    # platform's math.atan (glibc's, < 1 ulp too): equal, or one step apart.
     x = _atan_sample()
     got = _vmath.vatan(x)
     err = _ulp_error(got, x)

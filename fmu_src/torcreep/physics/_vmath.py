@@ -24,7 +24,13 @@ Method (Cody and Waite argument reduction, Taylor polynomial):
    r^14/14! < 5e-18 is below 0.05 units in the last place; 1 + r is summed
    with its rounding error kept (Fast2Sum) so the result is within one unit
    in the last place of the correctly rounded value (the test measures it
-   against ``decimal``);
+   against ``decimal``). The polynomial is evaluated by Estrin's scheme (pairs
+   c_j + c_j+1 r, combined with r^2, r^4, r^8): 4 dependent multiply-adds
+   instead of Horner's 11. Its rounding errors are scaled by r^2/2 <= 0.06
+   in the result, so the order hardly matters for accuracy (0.72 ulp at most
+   against 0.71 with Horner, 99 % of values equal), while the latency of
+   exp shortens by ~40 cycles: the compiled loops are latency-bound (the
+   Polach loop went from 0.75x to 0.86x of the C yardstick, issue 22);
 4. exp(x) = exp(r) 2^k1 2^k2, k1 = floor(k/2), k2 = k - k1, each power built
    from its exponent bits: two normal factors, so gradual underflow into the
    subnormal range is rounded once and exp(x) = 0 below x = -745.14.
@@ -51,14 +57,16 @@ has no control flow:
    that of the division; |u| <= 0.4375;
 3. atan(t) = atan(c) + atan(u), atan(c) as a head and a tail (from a 60-digit
    series; the values equal fdlibm's ``atanhi``, ``atanlo``, tested), atan(u)
-   = u - u (u^2 P(u^2)) with fdlibm's degree-10 polynomial P in two
-   interleaved halves (odd and even powers of u^4);
+   = u - u (u^2 P(u^2)) with fdlibm's degree-10 polynomial P in its two
+   halves (odd and even powers of u^2), each by Estrin's scheme in w = u^4;
 4. the sign of x copied onto the result: atan(-x) = -atan(x), atan(-0) = -0.
 
-Each band's operations are the branch's of fdlibm ((2t - 1)/(2 + t) equals
-(t - 1/2)/(1 + t/2) bit for bit: the factor 2 is exact), so the result is
-fdlibm's, whose error is below one unit in the last place; the test measures
-it on a dense sample against an extended-precision reference. fdlibm's
+Each band's reduction is fdlibm's branch bit for bit ((2t - 1)/(2 + t) equals
+(t - 1/2)/(1 + t/2): the factor 2 is exact); the polynomial's order of
+evaluation (Estrin for fdlibm's Horner, shorter latency, as for exp) changes
+a result for 0.1 % of arguments, by one step. fdlibm's error is below one
+unit in the last place; the test measures vatan's on a dense sample over the
+whole double range against an extended-precision reference: 0.75 ulp. fdlibm's
 shortcuts (|x| < 2^-27: x; |x| >= 2^66: pi/2) are what the general formula
 gives there too. inf gives pi/2 (u = -0), NaN gives NaN (every comparison
 false: the band of c = 3/2, NaN through the arithmetic), +-0 gives +-0.
@@ -146,19 +154,11 @@ def vexp(x):
     t = x * _LOG2E + _SHIFT
     k = t - _SHIFT  # round(x / ln 2), exactly
     r = (x - k * LN2_HI) - k * LN2_LO
-    q = _C13
-    q = _C12 + r * q
-    q = _C11 + r * q
-    q = _C10 + r * q
-    q = _C9 + r * q
-    q = _C8 + r * q
-    q = _C7 + r * q
-    q = _C6 + r * q
-    q = _C5 + r * q
-    q = _C4 + r * q
-    q = _C3 + r * q
-    q = _C2 + r * q
-    s = (r * r) * q
+    r2 = r * r
+    r4 = r2 * r2
+    q = (((_C2 + _C3 * r) + r2 * (_C4 + _C5 * r)) + r4 * ((_C6 + _C7 * r) + r2 * (_C8 + _C9 * r))
+         + (r4 * r4) * ((_C10 + _C11 * r) + r2 * (_C12 + _C13 * r)))
+    s = r2 * q
     hi = 1.0 + r
     lo = (1.0 - hi) + r  # Fast2Sum: hi + lo = 1 + r exactly (|r| < 1)
     return _scale(hi + (lo + s), t)
@@ -236,8 +236,9 @@ def vatan(x):
     u = np.where(big, -1.0, t - c) / np.where(big, t, 1.0 + c * np.minimum(t, 4.0))
     z = u * u
     w = z * z
-    s1 = z * (_AT0 + w * (_AT2 + w * (_AT4 + w * (_AT6 + w * (_AT8 + w * _AT10)))))
-    s2 = w * (_AT1 + w * (_AT3 + w * (_AT5 + w * (_AT7 + w * _AT9))))
+    w2 = w * w
+    s1 = z * ((_AT0 + w * _AT2) + w2 * ((_AT4 + w * _AT6) + w2 * (_AT8 + w * _AT10)))
+    s2 = w * ((_AT1 + w * _AT3) + w2 * ((_AT5 + w * _AT7) + w2 * _AT9))
     # band 0 (hi = lo = 0): 0 - ((u S - 0) - u) is fdlibm's u - u S bit for bit
     return np.copysign(hi - ((u * (s1 + s2) - lo) - u), x)
 
