@@ -198,6 +198,8 @@ def c_section(rng, ell, coeffs, G, rounds, n=1_000_000) -> None:
     # row shows the rest
     paths = {f"C, exp/atan from {v}": (lambda f=yardstick.PolachForce(v): f(*cargs, p, out=out))
              for v in yardstick.VARIANTS}
+    c_new = "C (vexp), new arrays"
+    paths[c_new] = lambda f=yardstick.PolachForce("vexp"): f(*cargs, p)
     loop_key = "compiled, into given arrays"
     if _polach_compiled.available():
         paths[loop_key] = lambda: _polach_compiled.polach_creep_force(*cargs, p, out=out)
@@ -224,10 +226,10 @@ def c_section(rng, ell, coeffs, G, rounds, n=1_000_000) -> None:
               f"{cpu[k] / cpu[ref_key]:>12.2f}{diff:>14.1e}")
     if loop_key in paths:
         r, r_cpu = (x[loop_key] / x[ref_key] for x in (wall, cpu))
-        api, api_cpu = (x["compiled, new arrays (API)"] / x[ref_key] for x in (wall, cpu))
+        api, api_cpu = (x["compiled, new arrays (API)"] / x[c_new] for x in (wall, cpu))
         print(f"goal (issue 22): compiled >= {C_GOAL}x the C loop: "
               f"{'met' if min(r, r_cpu) >= C_GOAL else 'NOT met'} ({r:.2f}x wall, {r_cpu:.2f}x "
-              f"CPU time, both into given arrays; the API with new arrays {api:.2f}x, "
+              f"CPU time, both into given arrays; both into new arrays {api:.2f}x, "
               f"{api_cpu:.2f}x; max rel diff from the numpy path; load average "
               f"{min(loads):.1f}-{max(loads):.1f} on {os.cpu_count()} cores)")
 
