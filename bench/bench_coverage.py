@@ -53,14 +53,8 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def ar1(rng, n: int, sd: float, phi: float) -> np.ndarray:
-    """AR(1) noise of marginal standard deviation ``sd``: x_t = phi x_(t-1) + e_t."""
-    e = rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), n)
-    x = np.empty(n)
-    x[0] = rng.normal(0.0, sd)
-    for t in range(1, n):
-        x[t] = phi * x[t - 1] + e[t]
-    return x
+#: AR(1) noise of marginal standard deviation sd (the suite's generator's).
+ar1 = bc.ar1_noise
 
 
 class other_kalker:

@@ -379,6 +379,17 @@ class Case:
     check: object = None  # extra check of the diagnosis: f(d, exp) -> None
 
 
+def ar1_noise(rng, n: int, sd: float, phi: float) -> np.ndarray:
+    """AR(1) noise x_t = phi x_(t-1) + e_t of marginal standard deviation ``sd`` (stationary
+    from the first value: x_0 ~ N(0, sd^2), e_t ~ N(0, sd^2 (1 - phi^2)))."""
+    e = rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), n)
+    x = np.empty(n)
+    x[0] = rng.normal(0.0, sd)
+    for t in range(1, n):
+        x[t] = phi * x[t - 1] + e[t]
+    return x
+
+
 def make_rig_case(case: Case, folder: Path):
     """Write the case's files; return (csv, toml, applications or None, protocol)."""
     rng = np.random.default_rng(case.seed + 7)
@@ -390,6 +401,8 @@ def make_rig_case(case: Case, folder: Path):
     y = rig_truth(case.kind, proto, case.effects)
     if fmt.get("heavy_tails"):
         y = y + case.noise * rng.standard_t(5, y.size) / math.sqrt(5 / 3)
+    elif fmt.get("ar1"):  # serially correlated noise of marginal sd `noise`, row to row
+        y = y + ar1_noise(rng, y.size, case.noise, fmt["ar1"])
     else:
         y = y + rng.normal(0.0, case.noise, y.size)
     if "outliers" in fmt:

@@ -24,7 +24,9 @@ pytestmark = [pytest.mark.slow,
 def test_diagnosis_95_percent_intervals_cover_90_to_98_percent(tmp_path):
     # 200 cases, one effect each (five families), truths drawn at random; a parameter of
     # a case whose candidate is not named counts as not covered. Target 90-98 % (issue
-    # 20): binomial scatter at 95 % over ~360 parameters is about 1.2 %.
+    # 20): binomial scatter at 95 % over ~360 parameters is about 1.2 %. Measured 337 of
+    # 360 (93.6 %) over all, 337 of 352 (95.7 %) where named, since the noise is read as
+    # AR(1) (before: 78.6 % over all, 33 cases not named).
     rows = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -36,6 +38,7 @@ def test_diagnosis_95_percent_intervals_cover_90_to_98_percent(tmp_path):
     share_named = sum(r[2] for r in named) / len(named)
     share_all = sum(r[2] for r in rows) / len(rows)
     assert 0.90 <= share_named <= 0.98, (share_named, share_all)
+    assert 0.90 <= share_all <= 0.98, (share_named, share_all)
 
 
 @pytest.mark.skipif(not os.environ.get("TORCREEP_LONG_COVERAGE"),

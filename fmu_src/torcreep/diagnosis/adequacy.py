@@ -15,8 +15,30 @@ them. It is valid where the log samples friction faster than friction
 changes, which rig logs (one row per cycle or a few) and surveys (rows a
 few metres apart) do.
 
+Serially correlated noise. A rig log's noise is rarely white: a force
+transducer's filter and slowly wandering contact conditions make neighbouring
+rows alike. For AR(1) noise x_t = phi x_{t-1} + e_t of marginal standard
+deviation s the pseudo-residuals above have the variance s^2 c_1(phi) with
+
+    c_k(phi) = 1 - (2 phi^k - 2 a b phi^(2k)) / (a^2 + b^2 + 1)
+
+for neighbours k rows away (c_1 = 1 - 4 phi / 3 + phi^2 / 3 for a = b = 1/2),
+so the white-noise reading under-states s (by 0.57 at phi = 0.6), and a window
+mean of n rows has the variance s^2 g(phi, n) / n,
+g = 1 + 2 sum_{k<n} (1 - k / n) phi^k, not s^2 / n. phi follows from the
+pseudo-residual variances at lags 1 to 5 rows, s^2 c_k(phi) (neighbours k rows
+away; c_2 / c_1 is 1 at phi = 0, rising to 2 as phi -> 1), measured on a residual: second
+differences cancel what the model misses where it is smooth, so the ratio
+reads the noise's correlation, not the misfit's (:meth:`NoiseEstimate.serial`).
+phi is kept within [0, :data:`PHI_MAX`] (negative correlation is read as white:
+the stricter reading) and estimated on rig logs (cycles) only; on field surveys
+it is 0 (their windows run across passes, along which the noise is not a chain).
+
 Gasser T., Sroka L., Jennen-Steinmetz C. (1986), Residual variance and
 residual pattern in nonlinear regression, Biometrika 73(3), 625-633.
+Box G.E.P., Jenkins G.M., Reinsel G.C. (2008), Time Series Analysis, 4th ed.,
+Wiley, section 3.2 (the AR(1) autocorrelation phi^k); the variance of the mean
+of a stationary series, ibid. section 2.1.5.
 """
 
 from __future__ import annotations
@@ -26,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["NoiseEstimate", "noise_estimate", "spike_rows", "systematic_windows", "worse_windows",
+__all__ = ["NoiseEstimate", "SerialNoise", "noise_estimate", "ar1_window_factor", "spike_rows", "systematic_windows", "worse_windows",
            "field_profiles", "reach", "first_return", "detected_spans", "REACH_TOLERANCE",
            "conditions_of"]
 
@@ -34,6 +56,13 @@ __all__ = ["NoiseEstimate", "noise_estimate", "spike_rows", "systematic_windows"
 REACH_TOLERANCE = 0.01
 #: Family-wise false-alarm rate of the systematic windows of one adequate log. [-]
 WINDOW_ALPHA = 0.001
+#: Largest lag-1 autocorrelation of the noise read from a log (beyond it the reading is too
+#: uncertain to widen the scales further: c_1(0.8) = 0.15 already). [-]
+PHI_MAX = 0.8
+#: Lags of the pseudo-residuals whose variances give the noise's autocorrelation. [rows]
+SERIAL_LAGS = 5
+#: Fewest triples at each lag for an autocorrelation estimate (else the noise is white).
+MIN_LAG_TRIPLES = 200
 #: A pseudo-residual beyond this many noise scales is an isolated spike. [-]
 SPIKE_SCALES = 5.0
 _TRIM = 4.0  # pseudo-residuals beyond this many MAD scales are left out of the RMS
@@ -70,6 +99,9 @@ class NoiseEstimate:
         Row index of each triple's neighbours.
     weights : ndarray, shape (triples, 2)
         a, b of each triple.
+    lag_rows, lag_weights, lags : ndarray
+        Rig logs: the triples of rows (j, j - k, j + k) for k = 2 ... :data:`SERIAL_LAGS`
+        within one run of equal conditions, their a, b and k (:meth:`serial`).
     """
 
     sigma: float | None
@@ -80,6 +112,9 @@ class NoiseEstimate:
     left_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     right_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     weights: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    lag_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    lag_weights: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    lags: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def pseudo_of(self, v) -> np.ndarray:
         """The same triples' pseudo-residuals of another per-row quantity ``v``."""
@@ -89,6 +124,132 @@ class NoiseEstimate:
 
     def as_dict(self) -> dict:
         return {"sigma": self.sigma, "triples": self.triples, "method": self.method}
+
+    def serial(self, r) -> "SerialNoise":
+        """The noise read as AR(1): its lag-1 autocorrelation and marginal scale.
+
+        Parameters
+        ----------
+        r : ndarray
+            A per-row residual (measured minus a model) whose pseudo-residuals at
+            lags 1 ... :data:`SERIAL_LAGS` give phi (second differences cancel the
+            model's smooth misfit). [-]
+
+        Returns
+        -------
+        SerialNoise
+            phi 0 (white) without a noise estimate or without at least
+            :data:`MIN_LAG_TRIPLES` triples at every lag (field surveys have none).
+
+        Notes
+        -----
+        See the module docstring: the pseudo-residual variances V_k at lags
+        k = 1 ... K are s^2 c_k(phi); log V_k - log c_k(phi) is fitted by a constant
+        (log s^2) in least squares over phi in [0, PHI_MAX] (a grid of 0.001). Five
+        lags read phi to about 0.015 and s to 2 % on 2400 rows at phi = 0.6
+        (two lags: 0.08 and 10 %).
+        """
+        white = SerialNoise(self.sigma, 0.0, self.sigma)
+        if not self.sigma or self.lags.size == 0:
+            return white
+        r = np.asarray(r, dtype=float)
+        ks = np.arange(2, SERIAL_LAGS + 1)
+        if any(np.count_nonzero(self.lags == k) < MIN_LAG_TRIPLES for k in ks):
+            return white
+        var, mean_c = [_robust_rms(self.pseudo_of(r)) ** 2], [_c_terms(self.weights)]
+        for k in ks:
+            at = self.lags == k
+            c, lo, hi = self.lag_rows[at, 0], self.lag_rows[at, 1], self.lag_rows[at, 2]
+            a, b = self.lag_weights[at, 0], self.lag_weights[at, 1]
+            e = (a * r[lo] + b * r[hi] - r[c]) / np.sqrt(a * a + b * b + 1.0)
+            var.append(_robust_rms(e) ** 2)
+            mean_c.append(_c_terms(self.lag_weights[at]))
+        var = np.array(var)
+        if not (np.all(var > 0.0) and np.all(np.isfinite(var))):
+            return white
+        phi = np.linspace(0.0, PHI_MAX, int(round(PHI_MAX * 1000)) + 1)[:, None]
+        k = np.arange(1, SERIAL_LAGS + 1)[None, :]
+        p1 = np.array([m[0] for m in mean_c])[None, :]
+        p2 = np.array([m[1] for m in mean_c])[None, :]
+        c = 1.0 - 2.0 * phi ** k * p1 + 2.0 * phi ** (2 * k) * p2
+        dev = np.log(var)[None, :] - np.log(c)
+        level = dev.mean(axis=1, keepdims=True)
+        best = int(np.argmin(np.sum((dev - level) ** 2, axis=1)))
+        if best == 0:
+            return white
+        return SerialNoise(self.sigma, float(phi[best, 0]), float(math.exp(0.5 * level[best, 0])))
+
+
+@dataclass(frozen=True)
+class SerialNoise:
+    """The noise as AR(1) (:meth:`NoiseEstimate.serial`).
+
+    Attributes
+    ----------
+    white : float or None
+        The model-free scale of the pseudo-residuals (:attr:`NoiseEstimate.sigma`). [-]
+    phi : float
+        Lag-1 autocorrelation of the noise from row to row, in [0, PHI_MAX]. [-]
+    marginal : float or None
+        Standard deviation of the noise itself (s of the fit in :meth:`NoiseEstimate.serial`;
+        ``white`` when phi is 0). [-]
+    """
+
+    white: float | None
+    phi: float
+    marginal: float | None
+
+    def as_dict(self) -> dict:
+        return {"phi": self.phi, "sigma_marginal": self.marginal}
+
+
+def _c_terms(weights) -> tuple:
+    """Means over triples of 1 / (a^2 + b^2 + 1) and a b / (a^2 + b^2 + 1): with them
+    c_k(phi) = 1 - 2 phi^k m_1 + 2 phi^(2k) m_2 (module docstring)."""
+    a, b = weights[:, 0], weights[:, 1]
+    d = a * a + b * b + 1.0
+    return float(np.mean(1.0 / d)), float(np.mean(a * b / d))
+
+
+def _lagged_triples(pair, t) -> tuple:
+    """Triples (j, j - k, j + k), k = 2 ... SERIAL_LAGS, whose 2k row pairs all qualify.
+
+    ``pair[i]``: rows i and i + 1 have equal conditions and no application between them;
+    ``t`` the row coordinate (cycle). Returns (rows (m, 3), weights a, b (m, 2), lags (m,)).
+    """
+    bad = np.concatenate([[0], np.cumsum(~pair)])  # bad pairs among the first i
+    rows, weights, lags = [], [], []
+    n = pair.size + 1
+    for k in range(2, SERIAL_LAGS + 1):
+        j = np.arange(k, n - k)
+        j = j[bad[j + k] - bad[j - k] == 0]
+        a = (t[j + k] - t[j]) / (t[j + k] - t[j - k])
+        rows.append(np.column_stack([j, j - k, j + k]))
+        weights.append(np.column_stack([a, 1.0 - a]))
+        lags.append(np.full(j.size, k))
+    return (np.concatenate(rows).astype(np.int64), np.concatenate(weights),
+            np.concatenate(lags).astype(np.int64))
+
+
+def ar1_window_factor(phi: float, n: int) -> float:
+    """g(phi, n): the variance of the mean of n consecutive AR(1) values over sigma^2 / n.
+
+    Parameters
+    ----------
+    phi : float
+        Lag-1 autocorrelation, |phi| < 1. [-]
+    n : int
+        Number of values.
+
+    Notes
+    -----
+    g = 1 + 2 sum_{k=1}^{n-1} (1 - k / n) phi^k (Box, Jenkins and Reinsel 2008, 2.1.5);
+    1 for white noise, (1 + phi) / (1 - phi) for n much longer than 1 / (1 - phi).
+    """
+    if phi == 0.0 or n <= 1:
+        return 1.0
+    k = np.arange(1, n)
+    return float(1.0 + 2.0 * np.sum((1.0 - k / n) * phi ** k))
 
 
 MIN_TRIPLES = 30
@@ -175,6 +336,7 @@ def noise_estimate(exp, y=None, use=None) -> NoiseEstimate:
         pair = ok_pair & no_app
         i = np.nonzero(pair[:-1] & pair[1:])[0] + 1
         families.append(("cycles", d["cycle"], i))
+        lagged = _lagged_triples(pair, np.asarray(d["cycle"], dtype=float))
     best = None
     for method, coord, i in families:
         if i.size < MIN_TRIPLES:
@@ -193,7 +355,10 @@ def noise_estimate(exp, y=None, use=None) -> NoiseEstimate:
         return NoiseEstimate(None, int(n_max), "too few neighbouring rows with equal conditions",
                              np.zeros(0, dtype=np.int64), np.zeros(0))
     method, rows, e, left, right, w = best
-    return NoiseEstimate(_robust_rms(e), int(e.size), method, rows, e, left, right, w)
+    extra = {}
+    if method == "cycles":
+        extra = {"lag_rows": lagged[0], "lag_weights": lagged[1], "lags": lagged[2]}
+    return NoiseEstimate(_robust_rms(e), int(e.size), method, rows, e, left, right, w, **extra)
 
 
 def spike_rows(noise: NoiseEstimate, n: int, r=None) -> np.ndarray:
@@ -240,8 +405,13 @@ def _z_crit(W, alpha):
     return float(stats.norm.ppf(1.0 - alpha / (2.0 * W)))
 
 
+def _mean_se(sigma: float, phi: float, n: int) -> float:
+    """Standard error of the mean of n consecutive rows of AR(1) noise (white: sigma/sqrt n)."""
+    return sigma * math.sqrt(ar1_window_factor(phi, n) / n)
+
+
 def systematic_windows(coord, r, sigma, min_effect, *, windows=None, alpha=WINDOW_ALPHA,
-                       label="cycle") -> list:
+                       label="cycle", phi=0.0) -> list:
     """Windows of rows where the residual is still systematic.
 
     The rows, in the order of ``coord``, are cut into windows of equal count
@@ -258,9 +428,13 @@ def systematic_windows(coord, r, sigma, min_effect, *, windows=None, alpha=WINDO
     r : ndarray
         Residual, measured minus model. [-]
     sigma : float
-        Noise. [-]
+        Noise (its marginal standard deviation). [-]
     min_effect : float
         Smallest mean that matters. [-]
+    phi : float, optional
+        Lag-1 autocorrelation of the noise from row to row in ``coord``'s order
+        (:meth:`NoiseEstimate.serial`): a window mean's standard error is then
+        sigma sqrt(g(phi, rows) / rows) (:func:`ar1_window_factor`). [-]
 
     Returns
     -------
@@ -280,7 +454,7 @@ def systematic_windows(coord, r, sigma, min_effect, *, windows=None, alpha=WINDO
         if b <= a:
             continue
         m = float(np.mean(r[a:b]))
-        z = abs(m) / (sigma / math.sqrt(b - a))
+        z = abs(m) / _mean_se(sigma, phi, b - a)
         if z > z_crit and abs(m) >= min_effect:
             flagged.append([a, b, m])
     merged = []
@@ -292,19 +466,19 @@ def systematic_windows(coord, r, sigma, min_effect, *, windows=None, alpha=WINDO
             merged.append([a, b, m])
     out = []
     for a, b, m in merged:
-        z = abs(m) / (sigma / math.sqrt(b - a))
+        z = abs(m) / _mean_se(sigma, phi, b - a)
         out.append({label: [float(coord[a]), float(coord[b - 1])], "rows": int(b - a),
                     "mean": m, "z": float(z)})
     return out
 
 
 def worse_windows(coord, r_before, r_after, sigma, min_effect, *, alpha=WINDOW_ALPHA,
-                  label="cycle") -> list:
+                  label="cycle", phi=0.0) -> list:
     """Windows where a model change made the residual systematically worse.
 
     On the partition of :func:`systematic_windows`: the new mean residual is
     significant and at least ``min_effect``, and larger in size than before by
-    at least ``min_effect``. A right cause removes misfit without spoiling a
+    at least ``min_effect``; ``sigma`` and ``phi`` as there. A right cause removes misfit without spoiling a
     region that fitted before; a wrong one bought with the misfit elsewhere
     (a gain or a steep Polach curve standing in for product far down the track)
     does not.
@@ -326,7 +500,7 @@ def worse_windows(coord, r_before, r_after, sigma, min_effect, *, alpha=WINDOW_A
         if b <= a:
             continue
         m0, m1 = float(np.mean(r0[a:b])), float(np.mean(r1[a:b]))
-        z = abs(m1) / (sigma / math.sqrt(b - a))
+        z = abs(m1) / _mean_se(sigma, phi, b - a)
         if z > z_crit and abs(m1) >= min_effect and abs(m1) >= abs(m0) + min_effect:
             out.append({label: [float(c[a]), float(c[b - 1])], "rows": int(b - a),
                         "before": m0, "after": m1})

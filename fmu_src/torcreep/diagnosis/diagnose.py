@@ -514,7 +514,10 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
             return None  # not run (a large log runs the lowest-cost starts only)
         return bool(r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
 
-    flags = {"at_bound": at_bound, "near_start_reached_optimum": reached("near"),
+    flags = {"at_bound": at_bound,
+             "pushed_past_bound": _pushed_past_bound(best, se_all, lo_b, hi_b, spec.params,
+                                                     at_bound),
+             "near_start_reached_optimum": reached("near"),
              "far_start_reached_optimum": reached("far")}
     train_rmse = float(np.sqrt(np.mean((full[train] - y_tr) ** 2)))
     f = FitResult(spec.name, spec.form, spec.description,
@@ -799,7 +802,7 @@ def _judge(f: FitResult, opts: DiagnoseOptions, cur_mse: float, noise2, rows, re
     reasons = []
     if not f.success:
         return [f.message]
-    if f.flags.get("at_bound") and f.effect >= opts.min_effect:
+    if f.flags.get("pushed_past_bound", f.flags.get("at_bound")) and f.effect >= opts.min_effect:
         reasons.append(f"{', '.join(f.flags['at_bound'])} at a bound: the candidate is pushed "
                        "past its range to stand in for something it does not describe")
     if not f.delta_bic < -opts.bic_threshold:
@@ -928,7 +931,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
             for r in refs:
                 r.verdict = "reference"
                 r.reasons = ["a level alone: the reference of the covariates' slopes"]
-            spoils = _spoils(exp, y, score, current_pred, sigma, opts.min_effect)
+            spoils = _spoils(exp, y, score, current_pred, noise, opts.min_effect)
             for f in fits:
                 f.reasons = _judge(f, opts, current_mse, noise2, use,
                                    ref_of.get(f.form) if f.spec.covariate else None, spoils)
@@ -966,7 +969,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
             accepted[0].drop_delta_bic = final_fit.bic - base_bic
         if final_fit is not None:
             current_mse = final_fit.heldout_rmse ** 2
-        ratio0 = base_held / sigma if sigma else None
+        ratio0 = base_held / noise.serial(y - base).marginal if sigma else None
         if not accepted and (ratio0 is None or ratio0 > opts.adequacy_ratio):
             smooth = _fallback(exp, problem, base_bic, base_held, notes, all_fits, opts, noise2)
             if smooth is not None:
@@ -998,7 +1001,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
         # data: beside an effect no candidate has, one of the two may be its stand-in
         demoted += [a for a in causes_of if a.flags.get("joint_with")]
         causes_of = [a for a in causes_of if not a.flags.get("joint_with")]
-        partial = _partials(exp, y, score, sigma, opts, demoted, all_fits, causes_of)
+        partial = _partials(exp, y, score, noise, opts, demoted, all_fits, causes_of)
         for note in (f"{p['name']} {p['why']}" for p in partial if p.get("demoted")):
             notes.append(note)
     causes = [a.name for a in causes_of]
@@ -1060,6 +1063,46 @@ def _blocked(f: FitResult) -> bool:
     """Whether ``f`` fails only on a bound or spoiled windows (it pays its way otherwise)."""
     return (f.success and bool(f.reasons) and not f.spec.covariate
             and all(any(k in r for k in _BLOCKING) for r in f.reasons))
+
+
+#: A parameter at a bound is pushed past it when the unconstrained Gauss-Newton step from the
+#: optimum goes beyond the bound by more than this many standard errors. [-]
+BOUND_PUSH_Z = 2.0
+
+
+def _pushed_past_bound(best, se_all, lo, hi, names, at_bound) -> list:
+    """Of the new parameters at a bound, those the data push beyond it.
+
+    The Gauss-Newton step of the whole fit from its optimum, -(J'J)^-1 J' r (the
+    unconstrained optimum of the local quadratic model), is read in standard errors for
+    each parameter at a bound: beyond :data:`BOUND_PUSH_Z` outwards, the bound holds the
+    candidate back from where the data want it (a stand-in for something it does not
+    describe); within it, the parameter rests at the bound because the data hardly tell
+    it (its interval is wide there), and the candidate is judged on its fit.
+
+    Notes
+    -----
+    The score (Lagrange-multiplier) reading of a bound: the step over its standard error is
+    the signed square root of the score statistic for the bound (Silvapulle and Sen 2005,
+    Constrained Statistical Inference, Wiley, section 4.3).
+    """
+    if not at_bound:
+        return []
+    jac, fun = getattr(best, "jac", None), getattr(best, "fun", None)
+    if jac is None or fun is None:
+        return list(at_bound)
+    with np.errstate(all="ignore"):
+        step = np.linalg.lstsq(np.asarray(jac), -np.asarray(fun), rcond=None)[0]
+    k = len(names)
+    out = []
+    for p, st, se, x_lo, x_hi, x in zip(names, step[-k:], se_all[-k:], lo[-k:], hi[-k:],
+                                        best.x[-k:]):
+        if p not in at_bound:
+            continue
+        outward = -st if abs(x - x_lo) <= abs(x - x_hi) else st
+        if not (np.isfinite(se) and se > 0.0) or outward / se > BOUND_PUSH_Z:
+            out.append(p)
+    return out
 
 
 def _at_bound(spec: CandidateSpec, values) -> list:
@@ -1316,7 +1359,7 @@ def _beside_conditions(exp, problem: _Problem, accepted, opts):
     return causes, demoted
 
 
-def _partials(exp, y, score, sigma, opts, demoted, all_fits, causes) -> list:
+def _partials(exp, y, score, noise, opts, demoted, all_fits, causes) -> list:
     """Candidates that improve the fit but leave systematic windows (verdict unexplained).
 
     The accepted ones demoted by :func:`_beside_conditions`, then every
@@ -1326,16 +1369,11 @@ def _partials(exp, y, score, sigma, opts, demoted, all_fits, causes) -> list:
     share of the held-out misfit above noise it removes and the windows its
     own fit leaves.
     """
-    idx = exp.data[exp.index_name]
     named = {(c.name, c.form) for c in causes}
     out, seen = [], set()
 
     def windows(f):
-        r = (y - f.prediction)[score]
-        w = systematic_windows(idx[score], r, sigma, opts.min_effect, label=exp.index_name)
-        if exp.kind == "field":
-            w += systematic_windows(exp.data["x"][score], r, sigma, opts.min_effect, label="x")
-        return w
+        return _windows_left(exp, noise, y - f.prediction, score, opts.min_effect)
 
     for a in demoted:
         bc = a.flags.get("beside_conditions", {})
@@ -1396,9 +1434,25 @@ def _plural(word: str) -> str:
     return word + ("es" if word.endswith("s") else "s")
 
 
-def _spoils(exp, y, score, current, sigma, min_effect):
-    """A function listing the windows (in cycles or passes, and positions) a prediction spoils."""
-    if not sigma:
+def _windows_left(exp, noise, r, score, min_effect) -> list:
+    """The systematic windows of a residual ``r`` (measured minus model, per row), in cycles or
+    passes and, on field surveys, positions; the noise read as AR(1) from ``r`` itself."""
+    serial = noise.serial(r)
+    idx = exp.data[exp.index_name]
+    w = systematic_windows(idx[score], r[score], serial.marginal, min_effect,
+                           label=exp.index_name, phi=serial.phi)
+    if exp.kind == "field":
+        w += systematic_windows(exp.data["x"][score], r[score], serial.marginal, min_effect,
+                                label="x", phi=serial.phi)
+    return w
+
+
+def _spoils(exp, y, score, current, noise, min_effect):
+    """A function listing the windows (in cycles or passes, and positions) a prediction spoils.
+
+    The noise is read as AR(1) from the new prediction's residual (second differences cancel
+    its smooth misfit): the scale the windows of both residuals are judged on."""
+    if not noise.sigma:
         return None
     coords = [(exp.index_name, exp.data[exp.index_name][score])]
     if exp.kind == "field":
@@ -1406,10 +1460,12 @@ def _spoils(exp, y, score, current, sigma, min_effect):
     r0 = (y - current)[score]
 
     def spoils(prediction):
+        serial = noise.serial(y - prediction)
         r1 = (y - prediction)[score]
         out = []
         for label, c in coords:
-            out += worse_windows(c, r0, r1, sigma, min_effect, label=label)
+            out += worse_windows(c, r0, r1, serial.marginal, min_effect, label=label,
+                                 phi=serial.phi)
         return out
 
     return spoils
@@ -1448,29 +1504,33 @@ def _flag_rows(exp, opts, spikes, r, use, sigma) -> list:
 
 
 def _adequacy(exp, opts, noise, base_held, final_held, r_final, r_base, score, use, spikes):
-    """The verdict: the final model against the noise, and where it is still systematic."""
+    """The verdict: the final model against the noise, and where it is still systematic.
+
+    The noise is read as AR(1) from the final residual (:meth:`NoiseEstimate.serial`): the
+    held-out RMSE is compared with its marginal scale, the windows with its serial scale."""
     sigma = noise.sigma
-    idx = exp.data[exp.index_name]
     out = {"noise": noise.as_dict(), "ratio_limit": opts.adequacy_ratio,
            "spike_rows": int(spikes.sum())}
     if not sigma:
         out.update(verdict="not assessed", why=f"the noise cannot be estimated: {noise.method}",
                    windows=[])
         return out
+    serial = noise.serial(-r_final)
+    out["noise"].update(serial.as_dict())
+    scale = serial.marginal
     r_in = np.where(score, -r_final, np.nan)
-    windows = systematic_windows(idx[score], -r_final[score], sigma, opts.min_effect,
-                                 label=exp.index_name)
-    if exp.kind == "field":
-        windows += systematic_windows(exp.data["x"][score], -r_final[score], sigma,
-                                      opts.min_effect, label="x")
-    ratio_before = base_held / sigma
-    ratio_after = final_held / sigma
+    windows = _windows_left(exp, noise, -r_final, score, opts.min_effect)
+    base_serial = noise.serial(-r_base)
+    idx = exp.data[exp.index_name]
+    ratio_before = base_held / base_serial.marginal
+    ratio_after = final_held / scale
     out.update({
         "rmse_over_noise_before": ratio_before, "rmse_over_noise_after": ratio_after,
-        "train_rmse_over_noise_after": float(np.sqrt(np.nanmean(r_in ** 2)) / sigma),
+        "train_rmse_over_noise_after": float(np.sqrt(np.nanmean(r_in ** 2)) / scale),
         "baseline_adequate": bool(ratio_before <= opts.adequacy_ratio
-                                  and not systematic_windows(idx[score], -r_base[score], sigma,
-                                                             opts.min_effect)),
+                                  and not systematic_windows(
+                                      idx[score], -r_base[score], base_serial.marginal,
+                                      opts.min_effect, phi=base_serial.phi)),
         "windows": windows})
     why = []
     if ratio_after > opts.adequacy_ratio:
