@@ -80,13 +80,9 @@ def plain_loop(st) -> dict:
     return out
 
 
-def profile(st, n_threads: int) -> str:
-    """CPU per scenario of the workers' tasks against the compiled kernel's."""
-    from torcreep.sim import _wavefront
-    from torcreep.studies import sweep
-
-    spent = [0.0]
-    kernel = _wavefront.wavefront_loop
+def _timed(module, name: str, spent: list):
+    """Replace ``module.name`` by a wrapper adding its CPU time to ``spent[0]``; the original."""
+    kernel = getattr(module, name)
 
     def timed(*a, **k):
         t = time.process_time()
@@ -95,9 +91,38 @@ def profile(st, n_threads: int) -> str:
         finally:
             spent[0] += time.process_time() - t
 
+    setattr(module, name, timed)
+    return kernel
+
+
+def field_kernel(st, n: int = 200) -> float:
+    """CPU per scenario of the field engine's compiled kernel alone (what simulate_field
+    runs: the wavefront over one scenario's passes), on the study's first ``n`` scenarios."""
+    from torcreep.sim import _wavefront, field
+
+    spent = [0.0]
+    kernel = _timed(_wavefront, "wavefront_loop", spent)
+    try:
+        specs = st.specs[:n]
+        plain_loop(type(st)(st.name, st.description, specs, st.settings))
+    finally:
+        _wavefront.wavefront_loop = kernel
+    assert field.simulate_field  # the loop above ran through it
+    return spent[0] / len(specs)
+
+
+def profile(st, n_threads: int) -> str:
+    """CPU per scenario of the workers' tasks (in this process, one after the other)
+    against the compiled kernels': the scenario lanes the tasks run, and the field
+    engine's wavefront a scenario on its own runs."""
+    from torcreep.sim import _wavefront
+    from torcreep.studies import _scenario_lanes, sweep
+
+    spent, wave = [0.0], [0.0]
     out = Path(tempfile.mkdtemp(prefix="bench_sweep-profile-"))
     (out / "token").write_text("")
-    _wavefront.wavefront_loop = timed
+    lanes = _timed(_scenario_lanes, "run_lanes", spent)
+    kernel = _timed(_wavefront, "wavefront_loop", wave)
     try:
         groups = sweep._batches(st.specs, n_threads, None)
         t = time.process_time()
@@ -105,11 +130,17 @@ def profile(st, n_threads: int) -> str:
             sweep.run_batch(g, False, "auto", str(out), "token", f"p{k}")
         cpu = time.process_time() - t
     finally:
+        _scenario_lanes.run_lanes = lanes
         _wavefront.wavefront_loop = kernel
         shutil.rmtree(out, ignore_errors=True)
     N = len(st)
-    return (f"CPU per scenario in a worker's task: {cpu / N * 1e3:.3f} ms, of it the compiled kernel "
-            f"{spent[0] / N * 1e3:.3f} ms: {cpu / spent[0]:.2f} x the kernel ({len(groups)} tasks)")
+    k = spent[0] + wave[0]
+    alone = field_kernel(st)
+    return (f"CPU per scenario in a worker's task: {cpu / N * 1e3:.3f} ms, of it the compiled kernels "
+            f"{k / N * 1e3:.3f} ms (scenario lanes {spent[0] / N * 1e3:.3f}, wavefront "
+            f"{wave[0] / N * 1e3:.3f}): {cpu / k:.2f} x those kernels ({len(groups)} tasks); the "
+            f"field engine's kernel alone (simulate_field's wavefront, one scenario a call): "
+            f"{alone * 1e3:.3f} ms a scenario, the task {cpu / N / alone:.2f} x it")
 
 
 def main() -> None:
@@ -119,6 +150,11 @@ def main() -> None:
     ap.add_argument("--passes", type=int, default=100)
     ap.add_argument("--length", type=float, default=300.0)
     ap.add_argument("--profile", action="store_true", help="also CPU per scenario vs the kernel")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--processes", dest="processes", action="store_true", default=None,
+                      help="a LocalCluster of worker processes")
+    mode.add_argument("--threads", dest="processes", action="store_false",
+                      help="a LocalCluster of worker threads in this process")
     args = ap.parse_args()
     warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
     t = time.perf_counter()
@@ -134,14 +170,17 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep-"))
     try:
         t = time.perf_counter()
-        with DaskSession(workers=args.workers) as session:
-            client = session.client(args.workers)
+        with DaskSession(workers=args.workers, processes=args.processes) as session:
+            client = session.client(args.workers, specs=st.specs)  # as run_sweep chooses
             t_start = time.perf_counter() - t
-            cpu0 = sum(client.run(time.process_time).values()), time.process_time()
+            # worker processes' CPU, or none apart from this process's (threads)
+            own = set(client.run(os.getpid).values()) == {os.getpid()}
+            cpu0 = 0.0 if own else sum(client.run(time.process_time).values()), time.process_time()
             rep = run_sweep(st, tmp / "out", session=session, progress=False)
             t_sweep = time.perf_counter() - t  # cluster start included
-            cpu1 = sum(client.run(time.process_time).values()), time.process_time()
-            n_workers = len(client.nthreads())
+            cpu1 = 0.0 if own else sum(client.run(time.process_time).values()), time.process_time()
+            n_workers = sum(client.nthreads().values())
+            where = session.where
         assert rep.computed == N and rep.errors == 0 and rep.failed == 0, rep.line()
         import pyarrow.parquet as pq
 
@@ -156,8 +195,7 @@ def main() -> None:
           f"{st.specs[0].work} interactions each); load average {load0:.1f} before, "
           f"{load1:.1f} after, on {os.cpu_count()} cores")
     print(f"  expanding the study: {t_expand:.2f} s ({t_expand / N * 1e3:.2f} ms/scenario); "
-          f"cluster ready ({n_workers} workers, kernels loaded): {t_start:.2f} s; "
-          f"{n_files} Parquet files")
+          f"cluster ready ({where}, kernels loaded): {t_start:.2f} s; {n_files} Parquet files")
     print(f"{'run':<44}{'wall [s]':>10}{'scenarios/s':>13}{'plain / run':>13}")
     print(f"{'plain loop (FieldScenario + simulate_field)':<44}{t_plain:>10.2f}{N / t_plain:>13.0f}"
           f"{1.0:>13.2f}")
@@ -166,9 +204,11 @@ def main() -> None:
     over = (n_workers * t_sweep - t_plain) / N * 1e3
     print(f"overhead per scenario: (workers x sweep wall - plain loop) / scenarios = {over:.2f} ms")
     c_workers, c_client = (cpu1[0] - cpu0[0]) / N, (cpu1[1] - cpu0[1]) / N
+    who = "this process (command and worker threads)" if own else \
+        f"workers {c_workers * 1e3:.2f} ms + this process"
     print(f"CPU per scenario (less sensitive to load than wall time): plain loop "
-          f"{c_plain / N * 1e3:.2f} ms; after the cluster was ready, workers {c_workers * 1e3:.2f} ms "
-          f"+ this process {c_client * 1e3:.2f} ms = {(c_workers + c_client) * 1e3:.2f} ms "
+          f"{c_plain / N * 1e3:.2f} ms; after the cluster was ready, {who} {c_client * 1e3:.2f} ms "
+          f"= {(c_workers + c_client) * 1e3:.2f} ms "
           f"(plain / sweep CPU: {c_plain / N / (c_workers + c_client):.2f})")
     if args.profile:
         print(profile(st, n_workers))

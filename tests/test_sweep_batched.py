@@ -129,3 +129,100 @@ def test_expansion_hashes_are_the_canonical_json_of_the_payload():
     for s in st.specs:
         assert s.hash == sweep._hash({"v": sweep.SCHEMA_VERSION, "torcreep": sweep._version(),
                                       **s.payload})
+
+
+def _kind_of(apps, P=40, length=30.0, mu0=0.5, unloaded=(7, 21)):
+    """A kind's scenarios built directly: one traffic (passes ``unloaded``, 0-based, lifted),
+    one product, one clean friction, the applicators ``apps``."""
+    from torcreep.physics.polach import PolachParameters
+    from torcreep.products.catalogue import get_product
+    from torcreep.sim.field import FieldScenario, Traffic
+    from torcreep.studies.metrics import MetricSettings
+
+    Q = np.full(P, 95e3)
+    Q[list(unloaded)] = 0.0
+    scs = [FieldScenario(product=get_product("FM-B"), applicator=app,
+                         traffic=Traffic(n_passes=P, Q=Q), track_length=length,
+                         polach=PolachParameters(mu0=mu0)) for app in apps]
+    with warnings.catch_warnings():  # a lifted wheel: implausible on purpose
+        warnings.simplefilter("ignore")
+        kind = _batched._Kind(scs[0], MetricSettings(passes=(3, 0)))
+    return scs, kind
+
+
+@pytest.mark.parametrize("rest_in_lanes", [True, False])
+def test_scenario_lanes_equal_the_field_engine_bit_for_bit(monkeypatch, rest_in_lanes):
+    """Two vectors of scenario lanes and 5 scenarios more (in a vector of their own, or one
+    by one through the wavefront), patterns with first and last passes, two lifted
+    wheels: each scenario's kept profiles, final rail and ledger equal simulate_field's
+    bit for bit (the same interactions in the same order: the wavefront engine's), and
+    the plain reference loop (simulate_field_reference, scalar numpy) to 1e-12
+    (docs/model.md: the compiled engine is within ~1e-13 relative of it)."""
+    from torcreep.sim.field import Applicator, prepare_passes, simulate_field, simulate_field_reference
+    from torcreep.studies._scenario_lanes import LANES
+
+    S = 2 * LANES + 5
+    apps = [Applicator(dose=(1 + s) * 1e-5, every=1 + s % 4, first_pass=1 + s % 3,
+                       last_pass=0 if s % 5 else 30, pickup_efficiency=0.6 + 0.01 * s)
+            for s in range(S)]
+    scs, kind = _kind_of(apps)
+    monkeypatch.setattr(_batched, "_lanes_pay", lambda *a: rest_in_lanes)
+    apply, dispensed, band, m0 = _batched._applications(kind, apps)
+    mu, rail, consumed, carried = _batched._simulate(kind, apply, band, m0, scs[0].product.params,
+                                                     0.5)
+    assert mu.shape == (S, 38, kind.n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for s, sc in enumerate(scs):
+            pre = prepare_passes(sc)  # the applications, as the field engines compute them
+            for a, b in ((apply[s], pre.apply), (band[s], pre.band), (m0[s], pre.m0),
+                         (dispensed[s], pre.dispensed)):
+                assert np.array_equal(a, b)
+            ref = simulate_field(sc, keep=kind.window, summaries=False)
+            assert np.array_equal(mu[s], ref.mu), s
+            assert np.array_equal(rail[s], ref.m_rail[-1]), s
+            assert (consumed[s], carried[s]) == (ref.ledger["consumed_kg"],
+                                                 ref.ledger["carried_off_kg"]), s
+            if s % 9 == 0:  # the plain loop is slow: a few of them
+                plain = simulate_field_reference(sc, keep=kind.window)
+                np.testing.assert_allclose(mu[s], plain.mu, rtol=1e-12, atol=0)
+    # the lifted passes (8 and 22; rows 5 and 19 of the window from pass 3) leave friction clean
+    assert np.all(mu[:, [5, 19]] == 0.5)
+
+
+def test_threads_for_kinds_of_a_vector_of_scenarios_processes_otherwise():
+    """threads_pay: a LocalCluster of threads where most scenarios run as scenario lanes
+    (kinds of at least LANES scenarios, whose kernel releases Python's lock)."""
+    from torcreep.studies._scenario_lanes import LANES
+
+    base = {"track": {"length": 30.0}, "traffic": {"passes": 10}}
+    doses = [f"{0.1 * (k + 1):.1f} g" for k in range(LANES)]
+    one_kind = sweep.expand({"base": base, "grid": {"dose": doses}})
+    assert sweep.threads_pay(one_kind.specs)
+    assert not sweep.threads_pay(one_kind.specs, profiles=True)  # profiles: one at a time
+    # every scenario a kind of its own (a product parameter each): the wavefront, one by one
+    own = sweep.expand({"base": base, "grid": {"product.km": [1e-6 * (k + 1) for k in range(LANES)]}})
+    assert not sweep.threads_pay(own.specs)
+    # half and half: threads
+    assert sweep.threads_pay(one_kind.specs + own.specs)
+    assert not sweep.threads_pay(one_kind.specs[:-1] + own.specs)
+
+
+def test_a_local_cluster_of_threads_gives_the_rows_of_one_scenario_at_a_time(tmp_path):
+    """The study of the first test on a LocalCluster of two worker threads: the rows,
+    warnings and errors included, equal run_scenario's one at a time (warnings are
+    recorded one thread at a time: torcreep.studies._recording)."""
+    pytest.importorskip("distributed")
+    st = _study([[5.0, 25.0]], [0.2, 0.45])
+    rep = sweep.run_sweep(st, tmp_path / "out", workers=2, processes=False, progress=False)
+    assert rep.scheduler == "a LocalCluster of 2 worker(s) (threads of this process)"
+    assert (rep.computed, rep.errors, rep.failed) == (72, 24, 0)
+    rows = sweep.read_results(tmp_path / "out", st).to_pylist()
+    for s, row in zip(st.specs, rows):
+        ref, _ = sweep.run_scenario(s.payload, False, "auto")
+        for k in ref:
+            if k in ("elapsed_s", "worker"):
+                continue
+            a, b = row[k], ref[k]
+            same = a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+            assert same, (k, a, b)

@@ -12,7 +12,7 @@ land in the first task.
 
 from __future__ import annotations
 
-__all__ = ["dask_setup"]
+__all__ = ["dask_setup", "parquet_writer"]
 
 
 def dask_setup(worker=None) -> None:
@@ -24,10 +24,11 @@ def dask_setup(worker=None) -> None:
 
     import_numba_without_scipy()
     warm()
-    threading.Thread(target=_parquet_writer, name="torcreep-parquet-import", daemon=True).start()
+    threading.Thread(target=parquet_writer, name="torcreep-parquet-import", daemon=True).start()
 
 
-def _parquet_writer() -> None:
+def parquet_writer() -> None:
+    """Write a one-cell table to memory: imports what the first Parquet file needs."""
     import io
 
     import pyarrow as pa

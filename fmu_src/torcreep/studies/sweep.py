@@ -59,7 +59,7 @@ from torcreep.studies.metrics import METRICS, MetricSettings
 from torcreep.studies.units import parse_density, parse_dose
 
 __all__ = ["AXES", "FACTORS", "ScenarioSpec", "SweepStudy", "SweepReport", "DaskSession", "load_sweep",
-           "warm",
+           "warm", "threads_pay",
            "sweep_from_dict", "expand", "run_sweep", "run_scenario", "run_batch",
            "read_results", "export_scenario", "RESULT_COLUMNS", "serial_run"]
 
@@ -273,6 +273,7 @@ class _Context:
         self._traffic: dict = {}
         self._products: dict = {}
         self._canon: dict = {}  # canonical JSON of the scenario tables seen
+        self._metrics: dict = {}  # settings -> their to_dict(), one table for every row
         self._catalogue_text: dict = {}  # ... and of the catalogues
 
     def _path(self, p) -> Path:
@@ -286,6 +287,12 @@ class _Context:
             self._traffic[name] = traffic_mix(self.traffic_tables[name], self.base_dir,
                                               f"traffic.{name}")
         return dict(self._traffic[name])  # a new table; its values are never changed in place
+
+    def metrics(self, settings: MetricSettings) -> dict:
+        """``settings.to_dict()``, one object for all the rows (never changed in place)."""
+        if settings not in self._metrics:
+            self._metrics[settings] = settings.to_dict()
+        return self._metrics[settings]
 
     def product_text(self, product, overrides: dict) -> str:
         """:func:`_product_text`, once per product and overrides."""
@@ -317,11 +324,24 @@ class _Context:
     def _table_text(self, table) -> str:
         if not isinstance(table, dict):
             return _canonical(table)
+        return self._shared(table)[0]
+
+    def _shared(self, table: dict) -> tuple:
+        """(canonical JSON, the first table seen equal to ``table``)."""
         key = _identity(table)
         hit = self._canon.get(key)
         if hit is None:  # the table stays referenced: the ids in its key stay its own
             hit = self._canon[key] = (_canonical(table), table)
-        return hit[0]
+        return hit
+
+    def share_tables(self, doc: dict) -> None:
+        """Make each of a scenario's tables the first one seen equal to it (by
+        :func:`_identity`): the rows of a study then share their tables (a study of
+        100 000 scenarios holds each distinct table once; a task's pickle sends it once;
+        a worker finds a kind by the tables' identity)."""
+        for sec, table in doc.items():
+            if isinstance(table, dict):
+                doc[sec] = self._shared(table)[1]
 
     def product_density(self, product) -> float | None:
         """The study's density where it states one, else the catalogue entry's. [kg/m^3]"""
@@ -402,9 +422,10 @@ def _expand_row(i: int, row: dict, ctx: _Context, settings: MetricSettings) -> S
     P = _n_passes(doc)
     settings.window(P)  # a window beyond this scenario's traffic is this row's error
     settings.check_track(float(doc["track"]["length"]))
-    payload = {"scenario": doc, "catalogue": catalogue, "metrics": settings.to_dict(),
+    payload = {"scenario": doc, "catalogue": catalogue, "metrics": ctx.metrics(settings),
                "density": density}
     h = ctx.payload_hash(payload)
+    ctx.share_tables(doc)
     labels.setdefault("dose", dose_text)
     return ScenarioSpec(index=i, labels=labels, hash=h, payload=payload,
                         work=P * _n_points(doc))
@@ -561,8 +582,18 @@ class _Builder:
     def __init__(self):
         self._kinds: dict = {}
         self._catalogues: dict = {}
-        self._settings: dict = {}
+        self._settings: dict = {}  # id([metrics] table) -> (table, canonical JSON, settings)
+        self._by_text: dict = {}  # canonical JSON -> MetricSettings
         self._keep = []  # the payloads keyed by identity stay alive while the task runs
+        self._ids: dict = {}  # id(table) -> (table, _identity(table)): a shared table once
+
+    def identity(self, table):
+        """:func:`_identity` of a table, once per table object (the scenarios of a task
+        share their tables: expansion makes equal tables one object, pickling keeps that)."""
+        hit = self._ids.get(id(table))
+        if hit is None or hit[0] is not table:
+            hit = self._ids[id(table)] = (table, _identity(table))
+        return hit[1]
 
     def catalogue(self, text: str) -> Path:
         if text not in self._catalogues:
@@ -570,31 +601,37 @@ class _Builder:
         return self._catalogues[text]
 
     def settings(self, d: dict) -> MetricSettings:
-        key = _canonical(d)
-        if key not in self._settings:
-            self._settings[key] = MetricSettings.of(d)
-        return self._settings[key]
+        return self.metrics(d)[1]
+
+    def metrics(self, d: dict) -> tuple:
+        """(canonical JSON, MetricSettings) of a payload's [metrics], once per table object."""
+        hit = self._settings.get(id(d))
+        if hit is None or hit[0] is not d:
+            key = _canonical(d)
+            if key not in self._by_text:
+                self._by_text[key] = MetricSettings.of(d)
+            hit = self._settings[id(d)] = (d, key, self._by_text[key])
+        return hit[1:]
 
     def kind(self, payload: dict, doc: dict | None = None):
         """(template Study without [application] or None, warning messages) of a payload's
         kind; ``doc``: its :func:`_scenario_doc` (made here if needed)."""
-        import warnings
-
+        from torcreep.studies._recording import first_lines, recorded
         from torcreep.studies.scenario import study_from_dict, with_application
 
         key = (payload["catalogue"],) + tuple(
-            (sec, _identity(tab)) for sec, tab in payload["scenario"].items() if sec != "application")
+            (sec, self.identity(tab)) for sec, tab in payload["scenario"].items()
+            if sec != "application")
         if key not in self._kinds:
             doc = doc or _scenario_doc(payload, self.catalogue(payload["catalogue"]))
             self._keep.append(payload)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
+            with recorded() as caught:
                 try:
                     template = study_from_dict(dict(doc, application={}))
                     with_application(template, {})  # extensions active: ValueError, build whole
                 except ValueError:
                     template = None
-            self._kinds[key] = (template, {str(w.message).splitlines()[0] for w in caught})
+                self._kinds[key] = (template, first_lines(caught))
         return self._kinds[key]
 
     def study(self, payload: dict):
@@ -630,19 +667,17 @@ def run_scenario(payload: dict, profiles=False, engine: str = "auto",
         The metrics with ``status`` "ok" (or "error" and the message), and the
         profiles (pass, x_m, mu, adhesion, m_rail_kg, m_wheel_kg) if asked for.
     """
-    import warnings
-
     from torcreep._validation import reset_warnings
     from torcreep.sim.field import simulate_field
+    from torcreep.studies._recording import first_lines, recorded
     from torcreep.studies.metrics import scenario_metrics
 
     t0 = time.perf_counter()
     builder = builder or _Builder()
     worker = _worker_name()
-    reset_warnings()  # calibration warnings are once per process; record them per scenario
     kind_msgs: set = set()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with recorded() as caught:  # one thread at a time (an in-process cluster's threads)
+        reset_warnings()  # calibration warnings are once per process; record them per scenario
         try:
             study, kind_msgs = builder.study(payload)
             sc = study.scenario
@@ -655,7 +690,7 @@ def run_scenario(payload: dict, profiles=False, engine: str = "auto",
         except Exception as exc:  # recorded in the row, never raised: the study goes on
             row, prof = {"status": "error",
                          "error": f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"}, None
-    msgs = sorted(kind_msgs | {str(w.message).splitlines()[0] for w in caught})
+        msgs = sorted(kind_msgs | first_lines(caught))
     row.update(warnings="; ".join(msgs), elapsed_s=time.perf_counter() - t0, worker=worker)
     return row, prof
 
@@ -679,16 +714,17 @@ def _run_kinds(specs: list, builder: _Builder, engine: str) -> dict:
             continue
         if template is None:
             continue
-        key = (id(template), _canonical(s.payload["metrics"]))
+        metrics, settings = builder.metrics(s.payload["metrics"])
+        key = (id(template), metrics)
         if key not in groups:
-            if not _batched.eligible(template, engine):
-                continue
-            groups[key] = (template, msgs, [])
-        groups[key][2].append(k)
-    rows, worker = {}, _worker_name()
-    for (_, metrics), (template, msgs, ks) in groups.items():
-        got = _batched.run_kind(template, msgs, [specs[k].payload for k in ks],
-                                builder.settings(specs[ks[0]].payload["metrics"]), worker)
+            groups[key] = (template, msgs, settings, []) if _batched.eligible(template, engine) \
+                else None
+        if groups[key] is not None:
+            groups[key][3].append(k)
+    rows, worker, cache = {}, _worker_name(), {}
+    for template, msgs, settings, ks in filter(None, groups.values()):
+        got = _batched.run_kind(template, msgs, [specs[k].payload for k in ks], settings, worker,
+                                cache)
         rows.update((k, row) for k, row in zip(ks, got) if row is not None)
     return rows
 
@@ -794,10 +830,15 @@ def _row(spec: ScenarioSpec, result: dict) -> dict:
     row["n_axles"] = _n_passes(sc) if sc else None
     length = sc.get("track", {}).get("length")
     row["track_length_m"] = float(length) if isinstance(length, (int, float)) else math.nan
-    params = {k: v for k, v in labels.items() if k not in AXES and k != "name"}
-    row["params"] = _canonical(params) if params else "{}"
+    row["params"] = _params_text(labels)
     row.update(result)
     return row
+
+
+def _params_text(labels: dict) -> str:
+    """The ``params`` column: a row's labels other than the named axes, as JSON."""
+    params = {k: v for k, v in labels.items() if k not in AXES and k != "name"}
+    return _canonical(params) if params else "{}"
 
 
 def _default_name(labels: dict) -> str:
@@ -826,8 +867,7 @@ def _store_part(out: Path, name: str, done: list, failed: bool = False) -> None:
     for spec, _, prof in done:
         if prof is not None:
             _write_atomic_table(pa.table(prof), _profile_part(out, spec.hash))
-    rows = [_row(spec, result) for spec, result, _ in done]
-    table = pa.Table.from_batches([pa.RecordBatch.from_pylist(rows, schema=_schema())])
+    table = _rows_table([_row(spec, result) for spec, result, _ in done])
     _write_atomic_table(table, _failed_part(out, name) if failed else _part(out, name))
 
 
@@ -873,8 +913,34 @@ def _pa_strings(values):
     return pa.array(sorted(values), type=pa.string())
 
 
-def _read_rows(index: dict, hashes) -> dict:
-    """hash -> stored row (a dict) for those of ``hashes`` in ``index``, each file read once."""
+def _rows_table(rows: list):
+    """Result rows (dictionaries) as a Table of the result schema, column by column (a key
+    left out is null; pyarrow's from_pylist takes ~50 us a row, this ~3)."""
+    import pyarrow as pa
+
+    schema = _schema()
+    return pa.Table.from_arrays([pa.array([r.get(f.name) for r in rows], type=f.type)
+                                 for f in schema], schema=schema)
+
+
+def _conform(table):
+    """A stored table in the result schema (columns in its order; one it lacks: null)."""
+    import pyarrow as pa
+
+    cols = []
+    for f in _schema():
+        if f.name in table.column_names:
+            c = table.column(f.name)
+            cols.append(c if c.type == f.type else c.cast(f.type))
+        else:
+            cols.append(pa.nulls(table.num_rows, f.type))
+    return pa.Table.from_arrays(cols, schema=_schema())
+
+
+def _read_rows(index: dict, hashes):
+    """The stored rows of those of ``hashes`` in ``index`` as one Table of the result
+    schema, each file read once."""
+    import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
@@ -882,16 +948,14 @@ def _read_rows(index: dict, hashes) -> dict:
     for h in hashes:
         if h in index:
             by_file.setdefault(index[h][0], set()).add(h)
-    rows = {}
+    tables = []
     for p, hs in by_file.items():
         try:
             t = pq.read_table(p)
         except Exception:  # removed or damaged since it was indexed: missing
             continue
-        t = t.filter(pc.is_in(t.column("hash"), value_set=_pa_strings(hs)))
-        for r in t.to_pylist():
-            rows[r["hash"]] = r
-    return rows
+        tables.append(_conform(t.filter(pc.is_in(t.column("hash"), value_set=_pa_strings(hs)))))
+    return pa.concat_tables(tables) if tables else _schema().empty_table()
 
 
 def _write_manifest(out: Path, study: SweepStudy) -> None:
@@ -931,28 +995,28 @@ def read_results(out, study: SweepStudy | None = None):
     wanted = {h for h, _ in rows}
     failed = _index(out / "failed")
     stored = _index(out / "results")
-    cache = _read_rows(failed, wanted - set(stored))
-    cache.update(_read_rows(stored, wanted))  # a finished row over an older failure
-    records = []
-    extra = {}
-    for h, labels in rows:
-        rec = dict(cache[h]) if h in cache else None
-        if rec is None:
-            rec = {k: None for k in RESULT_COLUMNS}
-            rec.update(hash=h, status="missing")
-        rec["name"] = str(labels.get("name") or _default_name(labels))
-        for k in _LABELS[1:]:
-            if k in labels:
-                rec[k] = str(labels[k])
-        params = {k: v for k, v in labels.items() if k not in AXES and k != "name"}
-        rec["params"] = _canonical(params) if params else "{}"
-        for k, v in labels.items():
-            if k not in AXES and k != "name":
-                extra.setdefault(k, [])
-        records.append((rec, labels))
-    table = pa.Table.from_pylist([r for r, _ in records], schema=_schema())
+    found = pa.concat_tables([_read_rows(failed, wanted - set(stored)),
+                              _read_rows(stored, wanted)])
+    pos = {h: i for i, h in enumerate(found.column("hash").to_pylist())}  # a finished row
+    at = [pos.get(h) for h, _ in rows]  # over an older failure; None: not stored
+    table = found.take(pa.array(at, type=pa.int64())) if found.num_rows else \
+        pa.Table.from_arrays([pa.nulls(len(rows), f.type) for f in _schema()], schema=_schema())
+    labels = [lab for _, lab in rows]
+    status = table.column("status").to_pylist()
+    new = {"hash": [h for h, _ in rows],
+           "status": ["missing" if i is None else st for i, st in zip(at, status)],
+           "name": [str(lab.get("name") or _default_name(lab)) for lab in labels],
+           "params": [_params_text(lab) for lab in labels]}
+    for k in _LABELS[1:]:
+        if any(k in lab for lab in labels):
+            new[k] = [str(lab[k]) if k in lab else v
+                      for lab, v in zip(labels, table.column(k).to_pylist())]
+    for k, values in new.items():
+        i = table.schema.get_field_index(k)
+        table = table.set_column(i, table.schema.field(i), pa.array(values, pa.string()))
+    extra = {k: None for lab in labels for k in lab if k not in AXES and k != "name"}
     for k in extra:
-        values = [lab.get(k) for _, lab in records]
+        values = [lab.get(k) for lab in labels]
         try:
             col = pa.array(values)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: as text
@@ -1000,14 +1064,33 @@ TASK_SECONDS = 1.0
 _SCENARIO_S, _INTERACTIONS_PER_S = 3e-4, 2e7
 
 
+def _kind_key(spec: ScenarioSpec) -> tuple:
+    """What a worker's kind is made of (torcreep.studies._batched), by the identity of the
+    tables that expansion shares between rows: scenarios with the same key run together."""
+    p = spec.payload
+    return (p["catalogue"], id(p["metrics"])) + tuple(
+        (sec, id(tab)) for sec, tab in p["scenario"].items() if sec != "application")
+
+
+def _by_kind(items: list) -> list:
+    """The specs with each kind's together, kinds in the order they first appear."""
+    groups: dict = {}
+    for s in items:
+        groups.setdefault(_kind_key(s), []).append(s)
+    return items if len(groups) == 1 else [s for g in groups.values() for s in g]
+
+
 def _batches(items: list, n_threads: int, batch: int | None) -> list[list]:
     """Group specs into Dask tasks: ``batch`` scenarios each, or about TASK_SECONDS of work.
 
-    Work is estimated from passes x track points (:attr:`ScenarioSpec.work`); a study
-    too small to give every worker thread four tasks of TASK_SECONDS gets shorter tasks.
+    The scenarios of a kind (sharing all but their [application]) are put together, so
+    that a task runs them in few compiled calls. Work is estimated from passes x track
+    points (:attr:`ScenarioSpec.work`); a study too small to give every worker thread
+    four tasks of TASK_SECONDS gets shorter tasks.
     """
     if not items:
         return []
+    items = _by_kind(items)
     if batch:
         return [items[i:i + batch] for i in range(0, len(items), batch)]
     cost = [_SCENARIO_S + s.work / _INTERACTIONS_PER_S for s in items]
@@ -1028,9 +1111,32 @@ def _batches(items: list, n_threads: int, batch: int | None) -> list[list]:
 _NO_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
 
 
+def threads_pay(specs: list, profiles=False) -> bool:
+    """Whether a LocalCluster of threads in this process runs these scenarios faster
+    than one of worker processes.
+
+    Threads: the cluster is ready in well under a second (processes: about 3 s, each
+    importing numba, distributed and torcreep), and the scenarios reach the workers
+    without a copy through a socket. But only the compiled calls that release Python's
+    lock run side by side: those of the scenarios advanced together as SIMD lanes
+    (:mod:`torcreep.studies._scenario_lanes`, kinds of a vector of scenarios or more);
+    the field engine's own kernel (a scenario on its own, profiles, a small kind) and
+    the Python around it run one thread at a time. So: threads when at least half of
+    the scenarios are in kinds of a vector or more and no profiles are asked for.
+    """
+    from collections import Counter
+
+    from torcreep.studies._scenario_lanes import LANES
+
+    if profiles or not specs:
+        return False
+    sizes = Counter(_kind_key(s) for s in specs if s.payload is not None)
+    return 2 * sum(c for c in sizes.values() if c >= LANES) >= len(specs)
+
+
 @contextlib.contextmanager
 def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int,
-                 warm_payload: dict | None = None):
+                 warm_payload: dict | None = None, processes: bool = True):
     from torcreep._extras import require
 
     require("dask")
@@ -1052,12 +1158,46 @@ def _dask_client(scheduler: str | None, workers: int | None, n_tasks: int,
     n = workers or min(os.cpu_count() or 1, max(1, n_tasks))
     _shared_numba_cache()
     warm(payload=warm_payload)  # compiled here once, into numba's cache: the workers load it
+    import dask
+
+    with dask.config.set(_QUIET):
+        with _local_cluster(distributed, n, processes) as got:
+            yield got
+
+
+#: A LocalCluster's workers without their statistical profiler (a sample of every thread's
+#: stack each 10 ms, for the dashboard this cluster does not serve) and with the system
+#: monitor's samples each 2 s instead of 0.5 s: CPU the scenarios' threads would wait for.
+_QUIET = {"distributed.worker.profile.enabled": False,
+          "distributed.admin.system-monitor.interval": "2s",
+          "distributed.admin.system-monitor.gil.enabled": False}
+
+
+@contextlib.contextmanager
+def _local_cluster(distributed, n: int, processes: bool):
+    """(client, description) of a LocalCluster of ``n`` workers on this machine."""
+    import logging
+
+    if not processes:  # threads of this process: the kernels warm() loaded, no copies
+        import threading
+
+        from torcreep.studies._worker_setup import parquet_writer
+
+        # pyarrow's Parquet writer (and pandas, which its first table imports) loaded while
+        # the cluster starts, as a worker process's preload does
+        threading.Thread(target=parquet_writer, name="torcreep-parquet-import", daemon=True).start()
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=n, processes=False,
+                                      dashboard_address=None, scheduler_kwargs=_NO_HTTP,
+                                      silence_logs=logging.ERROR) as cluster, \
+                distributed.Client(cluster) as client:
+            yield client, f"a LocalCluster of {n} worker(s) (threads of this process)"
+        return
     with _workers_import_this_torcreep(), distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, scheduler_kwargs=_NO_HTTP, silence_logs=logging.ERROR,
             preload=["torcreep.studies._worker_setup"]) as cluster, \
             distributed.Client(cluster) as client:
-        yield client, f"a LocalCluster of {n} worker(s)"
+        yield client, f"a LocalCluster of {n} worker(s) (processes)"
 
 
 def _shared_numba_cache() -> None:
@@ -1084,7 +1224,9 @@ def warm(engine: str = "auto", payload: dict | None = None) -> None:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        serial_run(expand({"base": {"track": {"length": 10.0}, "traffic": {"passes": 2}}}), engine)
+        tiny = expand({"base": {"track": {"length": 10.0}, "traffic": {"passes": 2}}})
+        serial_run(tiny, engine)  # one scenario at a time (simulate_field)
+        run_batch(tiny.specs, False, engine)  # a kind's scenarios together (_batched)
         if payload is not None:
             run_scenario(payload, False, engine)
 
@@ -1123,23 +1265,34 @@ class DaskSession:
         this process; default a LocalCluster on this machine.
     workers : int, optional
         LocalCluster workers (default: the cores, at most the first sweep's tasks).
+    processes : bool, optional
+        A LocalCluster of worker processes (True) or of worker threads in this process
+        (False); default: chosen by the first sweep's scenarios (:func:`threads_pay`).
     """
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None):
-        self.scheduler, self.workers = scheduler, workers
+    def __init__(self, scheduler: str | None = None, workers: int | None = None,
+                 processes: bool | None = None):
+        self.scheduler, self.workers, self.processes = scheduler, workers, processes
         self._stack = contextlib.ExitStack()
         self._client = None
         self.where = "nothing to run"
 
-    def client(self, n_tasks: int = 1, warm_payload: dict | None = None):
+    def client(self, n_tasks: int = 1, warm_payload: dict | None = None, specs=None,
+               profiles=False):
         """The client, starting the cluster (or connecting) the first time.
 
         ``warm_payload``: a scenario of the study, run here before a LocalCluster starts
         so that its kernels are in numba's cache for the workers (:func:`warm`).
+        ``specs``, ``profiles``: the scenarios to run and whether their profiles are
+        asked for, to choose threads or processes (:func:`threads_pay`) where the
+        session leaves it open.
         """
         if self._client is None:
+            processes = self.processes
+            if processes is None:
+                processes = not (specs is not None and threads_pay(specs, profiles))
             self._client, self.where = self._stack.enter_context(
-                _dask_client(self.scheduler, self.workers, n_tasks, warm_payload))
+                _dask_client(self.scheduler, self.workers, n_tasks, warm_payload, processes))
         return self._client
 
     def close(self):
@@ -1192,7 +1345,7 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
               batch: int | None = None, progress: bool | None = None, retry_errors: bool = False,
               write_scenarios: bool = False, engine: str = "auto",
               session: DaskSession | None = None,
-              no_workers_timeout: float = 300.0) -> SweepReport:
+              no_workers_timeout: float = 300.0, processes: bool | None = None) -> SweepReport:
     """Run a study on Dask; write each result as it arrives; return what was done.
 
     Parameters
@@ -1228,6 +1381,12 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
     no_workers_timeout : float
         Give up on the tasks left when the cluster has had no worker for this
         long (they are recorded as "failed"); the study never waits forever. [s]
+    processes : bool, optional
+        The LocalCluster's workers: processes (True) or threads of this process
+        (False); default chosen by the scenarios (:func:`threads_pay`). Threads start
+        in well under a second and run the scenarios advanced together side by side;
+        a process that dies is replaced, a thread cannot die alone (the command then
+        stops, and the same command resumes).
 
     Notes
     -----
@@ -1277,8 +1436,8 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
             stack.callback(lambda: (out / token).unlink(missing_ok=True))
             stack.callback(bar.close)
             if session is None:
-                session = stack.enter_context(DaskSession(scheduler, workers))
-            client = session.client(len(todo), todo[0].payload)
+                session = stack.enter_context(DaskSession(scheduler, workers, processes))
+            client = session.client(len(todo), todo[0].payload, todo, study.profiles)
             where = session.where
             n_threads = sum(client.nthreads().values()) or 1
             groups = _batches(todo, n_threads, batch)
