@@ -33,6 +33,7 @@ import numpy as np
 import torcreep
 from torcreep.physics import polach
 from torcreep.sim import field, lateral, twindisc
+from torcreep.studies import _scenario_lanes
 
 warnings.simplefilter("ignore", torcreep.CalibrationRangeWarning)
 out = {"file": torcreep.__file__}
@@ -45,6 +46,11 @@ for engine in field.ENGINES:
         continue
     got = field.simulate_field(sc, keep=[10, 40], engine=engine)
     out["field " + engine] = float(np.max(np.abs(got.mu - ref.mu)))
+pre = field.prepare_passes(sc)  # a study's kind: its scenarios as the lanes of one vector
+mu_lanes = _scenario_lanes.run_lanes(
+    np.tile(pre.apply.astype(float), (3, 1)), np.tile(pre.band, (3, 1)), np.tile(pre.m0, (3, 1)),
+    pre.f_p, pre.f_c, pre.loaded, np.array([9, 39]), fma.params, sc.polach.mu0, sc.n_points)[0]
+out["study scenario lanes"] = float(np.max(np.abs(mu_lanes - ref.mu)))
 lanes = lateral.Lanes(layout=lateral.TrackLayout(wander=3e-3), edge_share=0.1)
 lref = lateral.simulate_lanes_reference(sc, lanes, keep=[40])
 for engine in lateral.LANE_ENGINES:
@@ -112,7 +118,7 @@ def test_every_compiled_path_follows_an_edit_of_the_physics(tmp_path):
         assert abs(after[key] - before[key]) > 1e-3 * abs(before[key]), key
     paths = [k for k in before if k not in ("file", "mu_ref", "consumed_ref", "Fx_ref")]
     assert {"field compiled", "lanes compiled", "twin-disc mass_history",
-            "polach compiled"} <= set(paths)
+            "polach compiled", "study scenario lanes"} <= set(paths)
     for k in paths:
         assert before[k] <= _TOL, (k, before[k])
     stale = {k: after[k] for k in paths if not after[k] <= _TOL}

@@ -208,16 +208,51 @@ def test_threads_for_kinds_of_a_vector_of_scenarios_processes_otherwise():
     assert not sweep.threads_pay(one_kind.specs[:-1] + own.specs)
 
 
-def test_a_local_cluster_of_threads_gives_the_rows_of_one_scenario_at_a_time(tmp_path):
-    """The study of the first test on a LocalCluster of two worker threads: the rows,
-    warnings and errors included, equal run_scenario's one at a time (warnings are
-    recorded one thread at a time: torcreep.studies._recording)."""
+def test_a_local_cluster_of_threads_gives_the_rows_of_one_scenario_at_a_time(tmp_path,
+                                                                             monkeypatch):
+    """The study of the first test on a LocalCluster of two worker threads, in tasks of a
+    kind each, interrupted (Ctrl-C) after its first task arrived while the others are
+    held back, and run again: every scenario once in the dataset (the held-back tasks,
+    finishing after the interrupted run, write nothing), and the rows, warnings and
+    errors included, equal run_scenario's one at a time (warnings are recorded one thread
+    at a time: torcreep.studies._recording)."""
+    import threading
+
     pytest.importorskip("distributed")
+    pq = pytest.importorskip("pyarrow.parquet")
     st = _study([[5.0, 25.0]], [0.2, 0.45])
-    rep = sweep.run_sweep(st, tmp_path / "out", workers=2, processes=False, progress=False)
+    out = tmp_path / "out"
+    real, real_kind = sweep._completed, _batched.run_kind
+    calls, release = [], threading.Event()
+
+    def held(template, msgs, payloads, *a, **k):  # every kind of the study after the
+        if len(payloads) == 18:  # first waits (at most 3 s) for the interrupt (not warm()'s)
+            calls.append(1)
+            if len(calls) > 1:
+                release.wait(3.0)
+        return real_kind(template, msgs, payloads, *a, **k)
+
+    def interrupted(client, futures, timeout):  # Ctrl-C once the first task arrived
+        for item in real(client, futures, timeout):
+            yield item
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_batched, "run_kind", held)
+    monkeypatch.setattr(sweep, "_completed", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(st, out, workers=2, processes=False, progress=False, batch=18)
+    release.set()
+    monkeypatch.setattr(sweep, "_completed", real)
+    monkeypatch.setattr(_batched, "run_kind", real_kind)
+    assert len(list((out / "results").glob("*.parquet"))) == 1  # 4 tasks, one stored
+    rep = sweep.run_sweep(st, out, workers=2, processes=False, progress=False, batch=18)
     assert rep.scheduler == "a LocalCluster of 2 worker(s) (threads of this process)"
-    assert (rep.computed, rep.errors, rep.failed) == (72, 24, 0)
-    rows = sweep.read_results(tmp_path / "out", st).to_pylist()
+    assert (rep.skipped, rep.computed, rep.errors, rep.failed) == (18, 54, 18, 0)
+    stored = [h for p in (out / "results").glob("*.parquet")
+              for h in pq.read_table(p, columns=["hash"]).column(0).to_pylist()]
+    assert sorted(stored) == sorted(s.hash for s in st.specs)  # every scenario once
+    rows = sweep.read_results(out, st).to_pylist()
+    assert sum(r["status"] == "error" for r in rows) == 24
     for s, row in zip(st.specs, rows):
         ref, _ = sweep.run_scenario(s.payload, False, "auto")
         for k in ref:

@@ -22,9 +22,14 @@ profiles/<hash>.parquet and scenarios/<hash>.toml (rerun one with
 torcreep field --scenario). A rerun skips the scenarios already done; a
 scenario that fails is a row with its error and never stops the study.
 
-By default a Dask LocalCluster runs on this machine (one worker per core).
-With --scheduler the study runs on an existing cluster; its workers must be
-able to import torcreep (e.g. PYTHONPATH=.../fmu_src dask worker ADDRESS).
+By default a Dask LocalCluster runs on this machine (one worker per core):
+threads of this command where most scenarios share a track, traffic, product and
+model with a vector's worth of others (they run together in one compiled call
+that releases Python's lock; the cluster is ready in under a second), worker
+processes otherwise (--threads, --processes choose). A worker process that dies
+is replaced and its task run again; threads stop with the command (run it again
+to resume). With --scheduler the study runs on an existing cluster; its workers
+must be able to import torcreep (e.g. PYTHONPATH=.../fmu_src dask worker ADDRESS).
 
 Examples:
   torcreep sweep docs/examples/studies/network.toml --out out/network
@@ -53,6 +58,11 @@ def add_sweep_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", required=True, help="output folder (created or resumed)")
     g = p.add_argument_group("running")
     add_dask_arguments(g)
+    mode = g.add_mutually_exclusive_group()
+    mode.add_argument("--processes", dest="processes", action="store_true", default=None,
+                      help="a LocalCluster of worker processes")
+    mode.add_argument("--threads", dest="processes", action="store_false",
+                      help="a LocalCluster of worker threads in this command")
     g.add_argument("--retry-errors", action="store_true",
                    help="run again the scenarios whose recorded result is an error")
     g = p.add_argument_group("output")
@@ -73,7 +83,7 @@ def _cmd_sweep(args) -> int:
         study.profiles = True
     report = run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers,
                        batch=args.batch, progress=args.progress, retry_errors=args.retry_errors,
-                       write_scenarios=args.write_scenarios)
+                       write_scenarios=args.write_scenarios, processes=args.processes)
     print(f"{study.name or args.study}: {report.line()}")
     if report.errors or report.failed:
         from torcreep.studies.sweep import read_results

@@ -586,6 +586,7 @@ class _Builder:
         self._by_text: dict = {}  # canonical JSON -> MetricSettings
         self._keep = []  # the payloads keyed by identity stay alive while the task runs
         self._ids: dict = {}  # id(table) -> (table, _identity(table)): a shared table once
+        self._by_ids: dict = {}  # catalogue and ids of a payload's tables -> its kind
 
     def identity(self, table):
         """:func:`_identity` of a table, once per table object (the scenarios of a task
@@ -619,12 +620,15 @@ class _Builder:
         from torcreep.studies._recording import first_lines, recorded
         from torcreep.studies.scenario import study_from_dict, with_application
 
-        key = (payload["catalogue"],) + tuple(
-            (sec, self.identity(tab)) for sec, tab in payload["scenario"].items()
-            if sec != "application")
+        tables = [(sec, tab) for sec, tab in payload["scenario"].items() if sec != "application"]
+        ids = (payload["catalogue"],) + tuple((sec, id(tab)) for sec, tab in tables)
+        hit = self._by_ids.get(ids)  # the tables of a kind seen before (shared objects)
+        if hit is not None:
+            return hit
+        self._keep.append(payload)  # its tables' ids stay theirs while the task runs
+        key = (payload["catalogue"],) + tuple((sec, self.identity(tab)) for sec, tab in tables)
         if key not in self._kinds:
             doc = doc or _scenario_doc(payload, self.catalogue(payload["catalogue"]))
-            self._keep.append(payload)
             with recorded() as caught:
                 try:
                     template = study_from_dict(dict(doc, application={}))
@@ -632,6 +636,7 @@ class _Builder:
                 except ValueError:
                     template = None
                 self._kinds[key] = (template, first_lines(caught))
+        self._by_ids[ids] = self._kinds[key]
         return self._kinds[key]
 
     def study(self, payload: dict):
@@ -781,7 +786,9 @@ def run_batch(specs: list, profiles=False, engine: str = "auto", out=None, token
         row, prof = (fast[k], None) if k in fast else run_scenario(spec.payload, profiles, engine,
                                                                    builder)
         done.append((spec, row, prof))
-    if shared:
+    # the run that sent this task still runs (its marker is there): a task that outlived
+    # it (a worker thread of an interrupted command's cluster) writes nothing
+    if shared and (Path(out) / token).exists():
         _store_part(Path(out), part, done)
         return [(s.hash, row["status"], None, "written") for s, row, _ in done]
     return [(s.hash, row, prof, "returned") for s, row, prof in done]
@@ -1437,6 +1444,9 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
             stack.callback(bar.close)
             if session is None:
                 session = stack.enter_context(DaskSession(scheduler, workers, processes))
+            # removed first on the way out, before the cluster closes: a task still running
+            # then (a worker thread) writes nothing (run_batch)
+            stack.callback(lambda: (out / token).unlink(missing_ok=True))
             client = session.client(len(todo), todo[0].payload, todo, study.profiles)
             where = session.where
             n_threads = sum(client.nthreads().values()) or 1
