@@ -9,16 +9,20 @@ mu_clean values beyond 1000; 100 passes over 300 m each, 104 track points), run 
 - a plain Python loop over the library, what a user would write instead of a study:
   FieldScenario + simulate_field + the mean friction over a zone, scenario after
   scenario in this process;
-- ``torcreep sweep``'s path (run_sweep) on a fresh LocalCluster of ``--workers`` worker
-  processes, cluster start included (warming numba's cache in this process, the workers
-  loading the kernels), writing the Parquet dataset and results.parquet, with every
-  metric of a row (friction, reach, ledger, T-gamma, FI_surf).
+- ``torcreep sweep``'s path (run_sweep) on a fresh LocalCluster of ``--workers`` workers,
+  threads of this process or worker processes as ``torcreep sweep`` chooses
+  (``--threads``, ``--processes`` force one), cluster start included (warming numba's
+  cache in this process, worker processes loading the kernels), writing the Parquet
+  dataset and results.parquet, with every metric of a row (friction, reach, ledger,
+  T-gamma, FI_surf).
 
 Printed: both wall times, their ratio (plain / sweep: above 1, the sweep is faster) and
 the overhead per scenario, (workers x sweep wall - plain loop) / scenarios: the core
 time a scenario costs in the sweep beyond what the plain loop spends on it. With
 ``--profile``: the CPU time per scenario of a worker's task (run_batch: building,
-simulating, metrics, the task's Parquet file) against the compiled kernel's alone.
+simulating, metrics, the task's Parquet file) against the compiled kernels' alone (the
+scenario lanes the task runs), and against the field engine's kernel a scenario on its
+own runs (simulate_field's wavefront).
 
 Timings on a shared machine are noisy: the load average is printed with them.
 """

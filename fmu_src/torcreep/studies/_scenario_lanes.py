@@ -51,6 +51,10 @@ def _compile(func, inline="never", **bind):
 
 @functools.cache
 def _kernel(lanes: int):
+    """The compiled loop for ``lanes`` scenario lanes. The tor functions are bound as
+    torcreep.sim._wavefront._kernel binds them (the same lane numpy, vexp, the tabulated
+    decay): one helper for both once the wavefront's module can expose its bindings
+    (it is being rewritten with a lane dimension; kept apart here meanwhile)."""
     from torcreep.sim import _lanes
 
     g = {"np": _lanes.lane_numpy(exp=_vexp.compiled())}

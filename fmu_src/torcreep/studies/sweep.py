@@ -944,24 +944,28 @@ def _conform(table):
     return pa.Table.from_arrays(cols, schema=_schema())
 
 
-def _read_rows(index: dict, hashes):
-    """The stored rows of those of ``hashes`` in ``index`` as one Table of the result
-    schema, each file read once."""
-    import pyarrow as pa
+def _folder_rows(folder: Path, wanted):
+    """The rows stored in ``folder`` (results/ or failed/) whose hash is in ``wanted`` (an
+    Arrow array), as one Table of the result schema; each file read once, in name order
+    (a file that cannot be read is left out, as :func:`_index` does)."""
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    by_file: dict = {}
-    for h in hashes:
-        if h in index:
-            by_file.setdefault(index[h][0], set()).add(h)
     tables = []
-    for p, hs in by_file.items():
+    for p in sorted(folder.glob("*.parquet")) if folder.is_dir() else ():
         try:
-            t = pq.read_table(p)
-        except Exception:  # removed or damaged since it was indexed: missing
+            t = pq.read_table(p, use_threads=False)  # small files: no thread pool
+        except Exception:  # a foreign or damaged file: its scenarios count as not done
             continue
-        tables.append(_conform(t.filter(pc.is_in(t.column("hash"), value_set=_pa_strings(hs)))))
+        if "hash" in t.column_names:
+            tables.append(_conform(t.filter(pc.is_in(t.column("hash"), value_set=wanted))))
+    return _concat(tables)
+
+
+def _concat(tables: list):
+    """Tables of the result schema as one (an empty one for none)."""
+    import pyarrow as pa
+
     return pa.concat_tables(tables) if tables else _schema().empty_table()
 
 
@@ -999,11 +1003,9 @@ def read_results(out, study: SweepStudy | None = None):
     else:
         man = json.loads((out / "manifest.json").read_text())
         rows = [(r["hash"], r["labels"]) for r in man["rows"]]
-    wanted = {h for h, _ in rows}
-    failed = _index(out / "failed")
-    stored = _index(out / "results")
-    found = pa.concat_tables([_read_rows(failed, wanted - set(stored)),
-                              _read_rows(stored, wanted)])
+    wanted = _pa_strings({h for h, _ in rows})
+    found = pa.concat_tables([_folder_rows(out / "failed", wanted),
+                              _folder_rows(out / "results", wanted)])
     pos = {h: i for i, h in enumerate(found.column("hash").to_pylist())}  # a finished row
     at = [pos.get(h) for h, _ in rows]  # over an older failure; None: not stored
     table = found.take(pa.array(at, type=pa.int64())) if found.num_rows else \
