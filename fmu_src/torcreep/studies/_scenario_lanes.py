@@ -16,7 +16,7 @@ table of Table 8's decay and the pass loop are shared by W scenarios.
 The physics is not written again: the kernel calls :func:`torcreep.physics.tor.interaction_kernel`
 compiled by the kernel factory (:func:`torcreep._kernels.compile_kernel`, its cache
 entry tagged with the hash of every source it binds) for Lanes, with ``np`` bound to
-:func:`torcreep.sim._lanes.lane_numpy` and :func:`torcreep.sim._vexp.compiled`'s exp:
+:func:`torcreep.sim._lanes.lane_numpy` and :func:`torcreep.physics._vmath.compiled`'s exp:
 the bindings of the field engine's wavefront, so each lane computes, operation for
 operation, what the wavefront computes for that interaction (the rail a pass meets,
 its wheel, e_N, m_0, f_p, f_c are the same numbers), and the ledger's compensated
@@ -35,8 +35,8 @@ import functools
 import numpy as np
 
 from torcreep import _kernels
+from torcreep.physics import _vmath as _vexp
 from torcreep.physics import tor
-from torcreep.sim import _vexp
 
 __all__ = ["LANES", "run_lanes", "load"]
 

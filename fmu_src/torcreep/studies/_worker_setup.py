@@ -12,7 +12,7 @@ land in the first task.
 
 from __future__ import annotations
 
-__all__ = ["dask_setup", "parquet_writer"]
+__all__ = ["dask_setup"]
 
 
 def dask_setup(worker=None) -> None:
@@ -20,18 +20,8 @@ def dask_setup(worker=None) -> None:
     import threading
 
     from torcreep.sim._fastloop import import_numba_without_scipy
-    from torcreep.studies.sweep import warm
+    from torcreep.studies.sweep import parquet_writer, warm
 
     import_numba_without_scipy()
     warm()
     threading.Thread(target=parquet_writer, name="torcreep-parquet-import", daemon=True).start()
-
-
-def parquet_writer() -> None:
-    """Write a one-cell table to memory: imports what the first Parquet file needs."""
-    import io
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    pq.write_table(pa.table({"x": pa.array([0.0])}), io.BytesIO())

@@ -1190,7 +1190,6 @@ def _local_cluster(distributed, n: int, processes: bool):
     if not processes:  # threads of this process: the kernels warm() loaded, no copies
         import threading
 
-        from torcreep.studies._worker_setup import parquet_writer
 
         # pyarrow's Parquet writer (and pandas, which its first table imports) loaded while
         # the cluster starts, as a worker process's preload does
@@ -1221,6 +1220,18 @@ def _shared_numba_cache() -> None:
         return
     if not os.access(Path(torcreep.__file__).parent, os.W_OK):
         os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "torcreep-numba")
+
+
+def parquet_writer() -> None:
+    """Write a one-cell table to memory: imports what the first Parquet file needs (a
+    worker's preload, :mod:`torcreep.studies._worker_setup`, and a threaded cluster's
+    start run it in a thread)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"x": pa.array([0.0])}), io.BytesIO())
 
 
 def warm(engine: str = "auto", payload: dict | None = None) -> None:
@@ -1350,6 +1361,33 @@ def _failed_rows(group, msg: str) -> list:
             for s in group]
 
 
+def _task_rows(out, fut, finished, part, group, specs, no_workers_timeout):
+    """(results, status per scenario) of one finished (or given up) task, its batch stored."""
+    lost = False
+    if not finished:  # given up: no worker to run it
+        results = _failed_rows(group, f"no Dask worker for {no_workers_timeout:g} s "
+                                     "(workers died or never started)")
+        lost = True
+    else:
+        try:
+            results = fut.result()
+        except Exception as exc:  # the task could not be run (workers died, ...)
+            msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            results = _failed_rows(group, msg)
+            lost = True
+    states = {state for *_, state in results}
+    if "returned" in states:  # this process stores the batch
+        _store_part(out, part, [(specs[h], row, prof) for h, row, prof, _ in results],
+                    failed=lost)
+        status = [row["status"] for _, row, _, _ in results]
+    elif "exists" in states:  # stored by an earlier run of this task
+        stored_now = _index_file(_part(out, part))
+        status = [stored_now.get(h) for h, *_ in results]
+    else:
+        status = [row for _, row, _, _ in results]
+    return results, status
+
+
 def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: int | None = None,
               batch: int | None = None, progress: bool | None = None, retry_errors: bool = False,
               write_scenarios: bool = False, engine: str = "auto",
@@ -1466,29 +1504,8 @@ def run_sweep(study: SweepStudy, out, *, scheduler: str | None = None, workers: 
             try:
                 for fut, finished in _completed(client, futures, no_workers_timeout):
                     part, group = by_key[fut.key]
-                    lost = False
-                    if not finished:  # given up: no worker to run it
-                        results = _failed_rows(group, f"no Dask worker for {no_workers_timeout:g} s "
-                                                     "(workers died or never started)")
-                        lost = True
-                    else:
-                        try:
-                            results = fut.result()
-                        except Exception as exc:  # the task could not be run (workers died, ...)
-                            msg = (f"{type(exc).__name__}: "
-                                   f"{str(exc).splitlines()[0] if str(exc) else ''}")
-                            results = _failed_rows(group, msg)
-                            lost = True
-                    states = {state for *_, state in results}
-                    if "returned" in states:  # this process stores the batch
-                        _store_part(out, part, [(specs[h], row, prof) for h, row, prof, _ in results],
-                                    failed=lost)
-                        status = [row["status"] for _, row, _, _ in results]
-                    elif "exists" in states:  # stored by an earlier run of this task
-                        stored_now = _index_file(_part(out, part))
-                        status = [stored_now.get(h) for h, *_ in results]
-                    else:
-                        status = [row for _, row, _, _ in results]
+                    results, status = _task_rows(out, fut, finished, part, group, specs,
+                                                 no_workers_timeout)
                     errors += status.count("error")
                     failed += status.count("failed")
                     computed += len(status) - status.count("failed")
