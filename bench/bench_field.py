@@ -218,25 +218,27 @@ def lane_section(P: int, rounds: int) -> None:
     runs = {}
     for engine in ("compiled", "numpy"):
         simulate_lanes(sc, study.lanes, engine=engine)  # compile / warm up
-        best = math.inf
+        best, cpu = math.inf, math.inf
         for _ in range(rounds if engine == "compiled" else 1):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             r = simulate_lanes(sc, study.lanes, engine=engine)
             best = min(best, time.perf_counter() - t)
-        runs[engine] = (r, best)
+            cpu = min(cpu, time.thread_time() - c)
+        runs[engine] = (r, best, cpu)
     small = FieldScenario(sc.product, sc.applicator, Traffic(3, cx=0.005), sc.track_length)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.thread_time()
     ref = simulate_lanes_reference(small, study.lanes)
-    runs["reference"] = (ref, time.perf_counter() - t)
+    runs["reference"] = (ref, time.perf_counter() - t, time.thread_time() - c)
     print(f"\nLanes (issue 10): curve_reach layout, {P} passes x {sc.n_points} points x "
           f"{study.lanes.edges.size - 1} lanes; a lane-interaction is one covered lane's "
-          "Eq. 3-9")
-    print(f"{'engine':<38}{'passes':>7}{'lane-inter./s':>16}{'interactions/s':>16}"
-          f"{'lanes/contact':>15}")
-    for engine, (r, dt) in runs.items():
+          f"Eq. 3-9; best of {rounds} (wall and the thread's CPU time)")
+    print(f"{'engine':<30}{'passes':>7}{'lane-inter./s':>15}{'CPU lane-i./s':>15}"
+          f"{'interactions/s':>16}{'lanes/contact':>15}")
+    for engine, (r, dt, cpu) in runs.items():
         n_pass = 3 if engine == "reference" else P
-        print(f"{engine:<38}{n_pass:>7}{r.lane_interactions / dt:>16.3g}"
-              f"{n_pass * sc.n_points / dt:>16.3g}{r.lane_interactions / (n_pass * sc.n_points):>15.2f}")
+        print(f"{engine:<30}{n_pass:>7}{r.lane_interactions / dt:>15.3g}"
+              f"{r.lane_interactions / cpu:>15.3g}{n_pass * sc.n_points / dt:>16.3g}"
+              f"{r.lane_interactions / (n_pass * sc.n_points):>15.2f}")
     rate = runs["compiled"][0].lane_interactions / runs["compiled"][1]
     print(f"target (issue 10): >= {LANE_TARGET:.0e} lane-interactions/s: "
           f"{'met' if rate >= LANE_TARGET else 'NOT met'} ({rate:.3g}/s)")

@@ -134,10 +134,10 @@ def test_fingerprint_covers_bindings_constants_and_options():
     from torcreep.physics import tor
     from torcreep.sim import _wavefront
 
-    base = _kernels.fingerprint(_wavefront._lanes_source, {"W": 32})
-    assert _kernels.fingerprint(_wavefront._lanes_source, {"W": 32}) == base
-    assert _kernels.fingerprint(_wavefront._lanes_source, {"W": 16}) != base
-    assert _kernels.fingerprint(_wavefront._lanes_source, {"W": 32}, inline="always") != base
+    base = _kernels.fingerprint(_wavefront._staircase_source, {"W": 32})
+    assert _kernels.fingerprint(_wavefront._staircase_source, {"W": 32}) == base
+    assert _kernels.fingerprint(_wavefront._staircase_source, {"W": 16}) != base
+    assert _kernels.fingerprint(_wavefront._staircase_source, {"W": 32}, inline="always") != base
     inter = _kernels.fingerprint(tor.interaction_kernel)
     # a callee rebound to another function (a copy of the same code under another name)
     # changes it; bound to the function it already calls, it does not

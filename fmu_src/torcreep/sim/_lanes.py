@@ -2,7 +2,8 @@
 
 :class:`Lanes` is a numba type held as one LLVM vector ``<W x double>``. The
 arithmetic operators, and the numpy functions the tor module uses
-(``minimum``, ``maximum``, ``sign``; ``exp`` comes from :mod:`torcreep.sim._vexp`),
+(``minimum``, ``maximum``, ``sign``; ``exp`` comes from :mod:`torcreep.sim._vexp`;
+``floor`` for the lane field's windows),
 are defined on it lane by lane, so numba compiles the unchanged source of
 :func:`torcreep.physics.tor.interaction_kernel` for W independent interactions at once.
 
@@ -23,15 +24,17 @@ field simulator, whose masses are finite and >= 0).
 from __future__ import annotations
 
 import functools
+import math
 import operator
 import types as types_module
 
 import numpy as np
 from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic, models, overload, register_model
 
-__all__ = ["Lanes", "lane_numpy", "lane_ops", "maximum", "minimum", "sign"]
+__all__ = ["Lanes", "floor", "lane_numpy", "lane_ops", "maximum", "minimum", "sign"]
 
 
 class Lanes(types.Type):
@@ -181,6 +184,32 @@ def _ov_sign(a):
         return lambda a: 1.0 if a > 0.0 else (-1.0 if a < 0.0 else a)
 
 
+def floor(a):
+    """Elementwise floor, for :class:`Lanes` in compiled code (numpy's in Python)."""
+    return np.floor(a)
+
+
+@intrinsic
+def _floor(typingctx, a):
+    if not isinstance(a, Lanes):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vty = args[0].type
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty]),
+                                            f"llvm.floor.v{a.width}f64")
+        return builder.call(fn, [args[0]])
+    return a(a), codegen
+
+
+@overload(floor)
+def _ov_floor(a):
+    if isinstance(a, Lanes):
+        return lambda a: _floor(a)
+    if _scalars(a):
+        return lambda a: math.floor(a)
+
+
 class _LaneNumpy(types_module.ModuleType):
     """numpy as the tor functions see it when compiled for lanes."""
 
@@ -208,10 +237,12 @@ def _data_pointer(context, builder, aryty, ary, start, vty):
 
 @functools.cache
 def lane_ops(width: int):
-    """Intrinsics for W lanes: ``load(a, k)`` (a[k:k+W] into lanes), ``store(a, k, v)``
-    and ``select(mask, x, y)`` (x where mask != 0, else y).
+    """Intrinsics for W lanes: ``load(a, k)`` (a[k:k+W] into lanes), ``store(a, k, v)``,
+    ``select(mask, x, y)`` (x where mask != 0, else y), ``gather(a, idx)`` (a[idx[q]]
+    into lane q) and ``scatter(a, idx, v)`` (a[idx[q]] = v[q], in lane order).
 
-    The arrays must be C-contiguous float64 with k + W <= a.size (not checked).
+    The arrays must be C-contiguous float64 with k + W <= a.size and 0 <= idx < a.size,
+    idx whole numbers (not checked).
     """
     lt = Lanes(width)
     vty = ir.VectorType(ir.DoubleType(), width)
@@ -253,4 +284,42 @@ def lane_ops(width: int):
             return builder.select(builder.fcmp_unordered("!=", args[0], zero), vx, vy)
         return lt(mask, x, y), codegen
 
-    return load, store, select
+    def _element_pointers(context, builder, aryty, ary, idx):
+        # the addresses a[idx[q]], q = 0 .. W-1 (idx: Lanes of whole numbers)
+        data = context.make_array(aryty)(context, builder, ary).data
+        iv = builder.fptosi(idx, ir.VectorType(ir.IntType(64), width))
+        return [builder.gep(data, [builder.extract_element(iv, ir.Constant(ir.IntType(32), q))])
+                for q in range(width)]
+
+    @intrinsic
+    def gather(typingctx, a, idx):
+        if not (isinstance(a, types.Array) and a.dtype == types.float64 and idx == lt):
+            return None
+
+        def codegen(context, builder, sig, args):
+            out = ir.Constant(vty, ir.Undefined)
+            for q, ptr in enumerate(_element_pointers(context, builder, sig.args[0], args[0],
+                                                      args[1])):
+                try:
+                    x = builder.load(ptr, align=8, typ=ir.DoubleType())
+                except TypeError:  # older llvmlite: typed pointers
+                    x = builder.load(ptr, align=8)
+                out = builder.insert_element(out, x, ir.Constant(ir.IntType(32), q))
+            return out
+        return lt(a, idx), codegen
+
+    @intrinsic
+    def scatter(typingctx, a, idx, v):
+        if not (isinstance(a, types.Array) and a.dtype == types.float64 and idx == lt
+                and v == lt):
+            return None
+
+        def codegen(context, builder, sig, args):
+            for q, ptr in enumerate(_element_pointers(context, builder, sig.args[0], args[0],
+                                                      args[1])):
+                builder.store(builder.extract_element(args[2], ir.Constant(ir.IntType(32), q)),
+                              ptr, align=8)
+            return context.get_dummy_value()
+        return types.none(a, idx, v), codegen
+
+    return load, store, select, gather, scatter

@@ -44,7 +44,8 @@ from torcreep import _kernels
 from torcreep.physics import tor
 from torcreep.sim import _vexp
 
-__all__ = ["LANES", "FieldArrays", "available", "load", "wavefront_loop"]
+__all__ = ["LANES", "FieldArrays", "LaneGeometry", "available", "load", "wavefront_loop",
+           "lane_wavefront"]
 
 #: Passes advanced together (one block of the staircase): one Lanes vector of
 #: 32 doubles, i.e. 4 AVX-512 or 8 AVX2 registers of independent chains per
@@ -112,8 +113,51 @@ def _jit_rebound(func, inline="never", **compiled):
     return _kernels.compile_kernel(func, compiled, error_model="numpy", inline=inline)
 
 
+class LaneGeometry(NamedTuple):
+    """The lateral lanes of a lane field run (:func:`torcreep.sim.lateral.simulate_lanes`).
+
+    Attributes
+    ----------
+    edges : ndarray, shape (L + 1,)
+        Lane edges across the rail head, (l - L/2) ``width`` as
+        :func:`torcreep.physics.lanes.lane_edges` gives them. [m]
+    width : float
+        The lane width those edges were made with. [m]
+    b : ndarray, shape (P,)
+        Lateral semi-axis of each pass's patch, > 0. [m]
+    yp, sin_p, cos_p : ndarray, shape (P,)
+        Each pass's wander offset [m] and the sine and cosine of its sway phase [-].
+    y0, amp, sin_a, cos_a : ndarray, shape (n,)
+        Band position of the layout [m], sway amplitude [m] and the sine and cosine of
+        the sway angle [-] at each point. The band centre of pass j at point i is
+        y0 + yp + amp (sin_a cos_p + cos_a sin_p), sin(angle + phase) by the addition
+        theorem (``lateral._band_y`` to ~1e-16 m).
+    out_y : ndarray, shape (K, n)
+        The kept passes' band centres. [m]
+    count : ndarray, shape (1,)
+        Covered-lane interactions evaluated, added to. [-]
+    """
+
+    edges: np.ndarray
+    width: float
+    b: np.ndarray
+    yp: np.ndarray
+    sin_p: np.ndarray
+    cos_p: np.ndarray
+    y0: np.ndarray
+    amp: np.ndarray
+    sin_a: np.ndarray
+    cos_a: np.ndarray
+    out_y: np.ndarray
+    count: np.ndarray
+
+
 @functools.cache
-def _kernel(lanes: int):
+def _kernel(lanes: int, geometry: bool):
+    """The staircase of W = ``lanes`` passes; ``geometry``: over lateral lanes (Hertz
+    shares, edge transfer), else the one-lane field (L = 1, share 1: the same source
+    with the share arithmetic compiled out, so the same bits as the report's loop)."""
+    from torcreep.physics.lanes import load_primitive, outer_lane
     from torcreep.sim import _lanes
 
     g = {"np": _lanes.lane_numpy(exp=_vexp.compiled())}
@@ -127,44 +171,87 @@ def _kernel(lanes: int):
     cons = _jit_rebound(tor.consumption_kernel, "always", interaction_factor=f_i, **g)
     inter = _jit_rebound(tor.interaction_kernel, "always", tor_friction_coefficient=fric,
                          consumption_kernel=cons, distribution_ratio=dist, **g)
-    load, store, select = _lanes.lane_ops(lanes)
-    return _jit_rebound(_lanes_source, interaction_kernel=inter, cycle_decay=decay, W=lanes,
-                        _load=load, _store=store, _select=select, _minimum=_lanes.minimum)
+    load, store, select, gather, scatter = _lanes.lane_ops(lanes)
+    # the Hertz primitive and the outer-lane rule of physics.lanes, compiled from their
+    # source (scalars and Lanes alike)
+    prim = _jit_rebound(load_primitive, "always", **g)
+    outer = _jit_rebound(outer_lane)
+    return _jit_rebound(_staircase_source, interaction_kernel=inter, cycle_decay=decay, W=lanes,
+                        GEOMETRY=geometry, _load=load, _store=store, _select=select,
+                        _gather=gather, _scatter=scatter,
+                        _minimum=_lanes.minimum, _maximum=_lanes.maximum, _floor=_lanes.floor,
+                        _G=prim,
+                        _outer_lane=outer, TINY=tor.TINY)
 
 
-def _lanes_source(j0, j1, n, arrays, p, mu_clean, kptr, summaries):
+def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_share):
     apply, band, m0, f_p, f_c, loaded = (arrays.apply, arrays.band, arrays.m0, arrays.f_p,
                                          arrays.f_c, arrays.loaded)
     rail, kept, out_mu, out_rail, out_wheel = (arrays.rail, arrays.kept, arrays.out_mu,
                                                arrays.out_rail, arrays.out_wheel)
     mu_sum, mu_min, mu_end, cons, off, acc = (arrays.mu_sum, arrays.mu_min, arrays.mu_end,
                                               arrays.cons, arrays.off, arrays.acc)
-    # W, interaction_kernel (compiled for Lanes), cycle_decay, _load, _store, _select are
-    # bound by _jit_rebound. Lane q of a block is pass b + W-1-q; at step s it is at
-    # point s - (W-1) + q, which is ext[s + q]: the rail seen by the block at
-    # step s is the contiguous ext[s:s+W]. ext pads the rail with W-1 points on
-    # either side, where lanes before their start or past the end compute on
-    # dummies whose results are discarded (masks), so that every step is the
-    # same W-lane vector step.
+    edges = geom.edges
+    # W, GEOMETRY, interaction_kernel (compiled for Lanes), cycle_decay, _G, _load, _store,
+    # _select are bound by _jit_rebound. Lane q of a block is pass b + W-1-q; at step s
+    # it is at point s - (W-1) + q, which is ext[s + q]: the rail of lateral lane l seen
+    # by the block at step s is the contiguous ext[l*M + s : l*M + s + W]. ext pads each
+    # lane's rail with W-1 points on either side, where lanes before their start or past
+    # the end compute on dummies whose results are discarded (masks), so that every step
+    # is the same W-lane vector step. The wheel of pass b + W-1-q in lateral lane l is
+    # wl[l*W + q].
+    n = rail.shape[0]
+    L = rail.shape[1] if GEOMETRY else 1  # noqa: F821
     E = W - 1  # noqa: F821
-    ext = np.zeros(n + 2 * E)
-    real = np.zeros(n + 2 * E)  # 1 at the track's points, 0 at the pads
+    M = n + 2 * E
+    ext = np.zeros(L * M + 1)  # + a spare element for masked scatters
+    real = np.zeros(M)  # 1 at the track's points, 0 at the pads
     # N = i + 1 (R11.5), 1 at the pads, then Table 8's exp(-(N - 1)/Nk) in its place,
     # W points at a time (the array rounded up to whole vectors)
-    N = np.ones((n + 2 * E + W - 1) // W * W)  # noqa: F821
+    N = np.ones((M + W - 1) // W * W)  # noqa: F821
     for i in range(n):
-        ext[E + i] = rail[i]
+        for l in range(L):
+            ext[l * M + E + i] = rail[i, l]
         real[E + i] = 1.0
         N[E + i] = i + 1.0
     for k in range(0, N.size, W):  # noqa: F821
         _store(N, k, cycle_decay(_load(N, k), p))  # noqa: F821
-    lane = np.zeros((9, W))  # noqa: F821  per-lane scalars in and out of the vectors
+    lane = np.zeros((20, W))  # noqa: F821  per-lane scalars in and out of the vectors
     row = np.zeros(W, dtype=np.int64)  # noqa: F821  kept row of the lane's pass, -1 if none
+    wl = np.zeros(L * W + 1)  # noqa: F821
+    # the window of edges a patch may reach (every loaded pass's, with a margin of one
+    # lane either side and one for the floor), G at them in gl
+    e0, width = edges[0], geom.width
+    ilw = 1.0 / width
+    half_l = L / 2.0
+    span = 2
+    if GEOMETRY:  # noqa: F821
+        for j in range(j0, j1):
+            if loaded[j]:
+                span = max(span, int(2.0 * geom.b[j] * ilw) + 6)
+    gl = np.zeros((span + 1) * W)  # noqa: F821
+    # point tables in the ext layout (pads: y 0, no sway)
+    y0e, ampe, sae, cae = (np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0),  # noqa: F821
+                           np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0))  # noqa: F821
+    if GEOMETRY:  # noqa: F821
+        for i in range(n):
+            y0e[E + i], ampe[E + i] = geom.y0[i], geom.amp[i]
+            sae[E + i], cae[E + i] = geom.sin_a[i], geom.cos_a[i]
+    app = np.zeros(L)
     zero = _load(lane[0], 0)  # noqa: F821
+    lane[0, :] = 1.0
+    one = _load(lane[0], 0)  # noqa: F821
     lane[0, :] = mu_clean
     clean = _load(lane[0], 0)  # noqa: F821
     lane[0, :] = np.inf
     inf = _load(lane[0], 0)  # noqa: F821
+    lane[19, :] = span * 1.0
+    for q in range(W):  # noqa: F821
+        lane[0, q] = q
+    qv = _load(lane[0], 0)  # noqa: F821  0 .. W-1
+    trash_r, trash_w = L * M * 1.0, L * W * 1.0  # noqa: F821
+    n_cov = zero  # covered-lane interactions per lane
+    keep = 1.0 - edge_share
     consumed, c_comp, carried, w_comp = acc[0], acc[1], acc[2], acc[3]
     for b in range(j0, j1, W):  # noqa: F821
         nb = min(W, j1 - b)  # noqa: F821  real passes in this block
@@ -172,11 +259,15 @@ def _lanes_source(j0, j1, n, arrays, p, mu_clean, kptr, summaries):
         for l in range(W):  # noqa: F821  l: pass b + l, lane q
             q = W - 1 - l  # noqa: F821
             row[q] = -1
+            lane[9, q], lane[10, q], lane[11, q], lane[12, q] = 1.0, 0.0, 0.0, 1.0
             if l < nb:
                 j = b + l
                 lane[0, q], lane[1, q], lane[2, q] = m0[j], f_p[j], f_c[j]
                 lane[3, q] = 1.0
                 lane[4, q] = 1.0 if loaded[j] else 0.0
+                if GEOMETRY:  # noqa: F821
+                    lane[9, q], lane[10, q] = geom.b[j], geom.yp[j]
+                    lane[11, q], lane[12, q] = geom.sin_p[j], geom.cos_p[j]
                 if kptr < kept.size and kept[kptr] == j:
                     row[q] = kptr
                     kptr += 1
@@ -185,65 +276,192 @@ def _lanes_source(j0, j1, n, arrays, p, mu_clean, kptr, summaries):
                 lane[0, q], lane[1, q], lane[2, q], lane[3, q], lane[4, q] = 0.0, 1.0, 1.0, 0.0, 0.0
         vm0, vfp, vfc = _load(lane[0], 0), _load(lane[1], 0), _load(lane[2], 0)  # noqa: F821
         vpass, vld = _load(lane[3], 0), _load(lane[4], 0)  # noqa: F821
-        w = zero  # every wheel arrives clean at the applicator (R12)
+        vb, vyp = _load(lane[9], 0), _load(lane[10], 0)  # noqa: F821
+        vsp, vcp = _load(lane[11], 0), _load(lane[12], 0)  # noqa: F821
+        vib = 1.0 / vb
+        wl[:] = 0.0  # every wheel arrives clean at the applicator (R12)
+        vncov, vfirst, vfwin, sq = zero, zero, zero, zero
         mu_last, s_mu, s_min, s_dm, k_sum, k_comp = clean, zero, inf, zero, zero, zero
         for s in range(n + E):
-            if s < nb and apply[b + s]:
-                ext[E] += band[b + s]  # just before pass b + s reaches x_0 (R13)
-            r_in = _load(ext, s)  # noqa: F821
+            if s < nb and apply[b + s]:  # just before pass b + s reaches x_0 (R13)
+                j = b + s
+                if GEOMETRY:  # noqa: F821
+                    # its load shares at x_0, or the outer lane on its side if it covers
+                    # none (sim.lateral.application_shares)
+                    ya = geom.y0[0] + geom.yp[j] + geom.amp[0] * (
+                        geom.sin_a[0] * geom.cos_p[j] + geom.cos_a[0] * geom.sin_p[j])
+                    ib = 1.0 / geom.b[j]
+                    total = _maximum(_G((edges[L] - ya) * ib) - _G((edges[0] - ya) * ib),  # noqa: F821
+                                     TINY)  # noqa: F821
+                    g0 = _G((edges[0] - ya) * ib)  # noqa: F821
+                    some = False
+                    for l in range(L):
+                        g1 = _G((edges[l + 1] - ya) * ib)  # noqa: F821
+                        app[l] = (g1 - g0) / total
+                        g0 = g1
+                        some = some or app[l] > 0.0
+                    if some:
+                        for l in range(L):
+                            ext[l * M + E] += band[j] * app[l]
+                    else:
+                        ext[_outer_lane(ya, L) * M + E] += band[j]  # noqa: F821
+                else:
+                    ext[E] += band[j]
             here = _load(real, s) * vpass  # noqa: F821  lane is at a track point
             act = here * vld  # ... and its wheel is loaded
-            r, w_out, dm, mu = interaction_kernel(r_in, w, _load(N, s), vm0, p,  # noqa: F821
-                                            mu_clean, vfp, vfc)  # N: e_N, see above
-            r = _select(act, r, r_in)  # noqa: F821  an unloaded wheel does not interact
-            w = _select(act, w_out, w)  # noqa: F821
-            dm = _select(act, dm, 0.0)  # noqa: F821
-            mu = _select(act, mu, clean)  # noqa: F821
-            _store(ext, s, r)  # noqa: F821
+            e_n = _load(N, s)  # noqa: F821
+            slots = 1
+            y, itot = zero, one
+            if GEOMETRY:  # noqa: F821
+                # band centres; G at the edges of each pass's window (edges lo .. lo +
+                # span - 1, beyond the last edge the last), kept in gl for the shares
+                y = _load(y0e, s) + vyp + _load(ampe, s) * (  # noqa: F821
+                    _load(sae, s) * vcp + _load(cae, s) * vsp)  # noqa: F821
+                lo = _minimum(_maximum(_floor((y - vb - e0) * ilw) - 1.0, 0.0), L - 1.0)  # noqa: F821
+                first_m, last_m = _load(lane[19], 0), _load(lane[19], 0) - span - 1.0  # noqa: F821
+                g0 = _G(((lo - half_l) * width - y) * vib)  # noqa: F821
+                _store(gl, 0, g0)  # noqa: F821
+                for m in range(span - 1):
+                    g1 = _G(((_minimum(lo + (m + 1.0), L * 1.0) - half_l) * width - y)  # noqa: F821
+                            * vib)
+                    _store(gl, (m + 1) * W, g1)  # noqa: F821
+                    cov = _maximum(g1 - g0, 0.0)  # noqa: F821  share > 0: lane lo + m covered
+                    first_m = _select(cov, _minimum(first_m, m * 1.0), first_m)  # noqa: F821
+                    last_m = _select(cov, m * 1.0, last_m)  # noqa: F821
+                    g0 = g1
+                vfirst, vfwin = lo + first_m, first_m  # covered lanes from first, ncov
+                vncov = _select(act, _maximum(last_m - first_m + 1.0, 0.0), zero)  # noqa: F821
+                _store(lane[18], 0, vncov)  # noqa: F821
+                slots = 0
+                for q in range(W):  # noqa: F821
+                    slots = max(slots, int(lane[18, q]))
+                if edge_share > 0.0:  # the squeezed share of what enters the covered lanes
+                    sq = zero
+                    for k in range(slots):
+                        valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
+                        lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
+                        sq = sq + _select(valid, _gather(ext, _select(valid, lidx * M + s + qv,  # noqa: F821
+                                                                      trash_r))
+                                          + _gather(wl, _select(valid, lidx * W + qv, trash_w)),  # noqa: F821
+                                          0.0)
+                    sq = sq * edge_share
+                total = _maximum(_G((edges[L] - y) * vib) - _G((edges[0] - y) * vib), TINY)  # noqa: F821
+                itot = 1.0 / total
+            mu_acc, dm_acc, cov_any = zero, zero, zero
+            for k in range(slots):
+                if GEOMETRY:  # noqa: F821
+                    # slot k of each pass: its lateral lane first + k, gathered (lanes
+                    # with fewer covered lanes read and write a spare element)
+                    valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
+                    lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
+                    mw = _select(valid, vfwin + k, 0.0) * W + qv  # noqa: F821
+                    i_r = _select(valid, lidx * M + s + qv, trash_r)  # noqa: F821
+                    i_w = _select(valid, lidx * W + qv, trash_w)  # noqa: F821
+                    r_in, w_in = _gather(ext, i_r), _gather(wl, i_w)  # noqa: F821
+                    # the lane's share (G at its edges from the coverage test above)
+                    sh = (_gather(gl, mw + W) - _gather(gl, mw)) * itot  # noqa: F821
+                    cov = _select(valid, one, zero)  # noqa: F821
+                    ss = _select(cov, sh, one)  # noqa: F821
+                    inv = 1.0 / ss
+                    a_r, a_w = r_in * keep * inv, w_in * keep * inv
+                else:
+                    r_in, w_in = _load(ext, s), _load(wl, 0)  # noqa: F821
+                    cov, ss = act, one
+                    a_r, a_w = r_in, w_in
+                r, w_out, dm, mu = interaction_kernel(a_r, a_w, e_n, vm0, p,  # noqa: F821
+                                                      mu_clean, vfp, vfc)  # N: e_N, see above
+                if GEOMETRY:  # noqa: F821  the lane's masses per unit share, scaled back
+                    r, w_out, dm, mu = r * ss, w_out * ss, dm * ss, mu * ss
+                r = _select(cov, r, r_in)  # noqa: F821  an unloaded wheel does not interact
+                w_out = _select(cov, w_out, w_in)  # noqa: F821
+                dm_acc = dm_acc + _select(cov, dm, 0.0)  # noqa: F821
+                mu_acc = mu_acc + _select(cov, mu, 0.0)  # noqa: F821
+                cov_any = cov
+                if GEOMETRY:  # noqa: F821  scattered back
+                    _scatter(ext, i_r, r)  # noqa: F821
+                    _scatter(wl, i_w, w_out)  # noqa: F821
+                    n_cov = n_cov + cov
+                else:
+                    _store(ext, s, r)  # noqa: F821
+                    _store(wl, 0, w_out)  # noqa: F821
+            if GEOMETRY:  # noqa: F821
+                cov_any = vncov
+                if edge_share > 0.0:
+                    # to the first lane outside the patch on either side (edge_lanes), one
+                    # side after the other
+                    put = _select(vncov, _maximum(sq, 0.0), zero)  # noqa: F821
+                    for side in range(2):
+                        lane_e = (_maximum(vfirst - 1.0, 0.0) if side == 0  # noqa: F821
+                                  else _minimum(vfirst + vncov, L - 1.0))  # noqa: F821
+                        i_e = _select(put, lane_e * W + qv, trash_w)  # noqa: F821
+                        _scatter(wl, i_e, _gather(wl, i_e) + 0.5 * sq)  # noqa: F821
+            mu = _select(cov_any, mu_acc, clean)  # noqa: F821  no lane met: clean friction
+            dm = dm_acc
             mu_last = _select(here, mu, mu_last)  # noqa: F821
             s_mu = _select(here, s_mu + mu, s_mu)  # noqa: F821
             s_min = _select(here, _minimum(s_min, mu), s_min)  # noqa: F821
             s_dm = _select(here, s_dm + dm, s_dm)  # noqa: F821
-            y = dm - k_comp  # Kahan sum of the pass's consumption (R15 ledger)
-            t = k_sum + y
-            k_comp = _select(here, (t - k_sum) - y, k_comp)  # noqa: F821
+            y_ = dm - k_comp  # Kahan sum of the pass's consumption (R15 ledger)
+            t = k_sum + y_
+            k_comp = _select(here, (t - k_sum) - y_, k_comp)  # noqa: F821
             k_sum = _select(here, t, k_sum)  # noqa: F821
             if out:
                 _store(lane[5], 0, mu)  # noqa: F821
-                _store(lane[6], 0, r)  # noqa: F821
-                _store(lane[7], 0, w)  # noqa: F821
+                _store(lane[13], 0, y)  # noqa: F821
                 for q in range(W):  # noqa: F821
                     i = s - E + q
                     if row[q] >= 0 and 0 <= i < n:
                         out_mu[row[q], i] = lane[5, q]
-                        out_rail[row[q], i] = lane[6, q]
-                        out_wheel[row[q], i] = lane[7, q]
+                        if GEOMETRY:  # noqa: F821
+                            geom.out_y[row[q], i] = lane[13, q]
+                        for l in range(L):
+                            out_rail[row[q], i, l] = ext[l * M + s + q]
+                            out_wheel[row[q], i, l] = wl[l * W + q]  # noqa: F821
         _store(lane[2], 0, s_mu)  # noqa: F821
         _store(lane[3], 0, s_min)  # noqa: F821
         _store(lane[4], 0, mu_last)  # noqa: F821
         _store(lane[5], 0, s_dm)  # noqa: F821
-        _store(lane[6], 0, w)  # noqa: F821
         _store(lane[7], 0, k_sum)  # noqa: F821
         _store(lane[8], 0, k_comp)  # noqa: F821
         for l in range(nb):
             q = W - 1 - l  # noqa: F821
             j = b + l
+            w_off = 0.0  # the wheel's mass past the last point, summed over its lanes
+            for ll in range(L):
+                w_off += wl[ll * W + q]  # noqa: F821
             if summaries:
                 mu_sum[j], mu_min[j], mu_end[j] = lane[2, q], lane[3, q], lane[4, q]
-                cons[j], off[j] = lane[5, q], lane[6, q]
+                cons[j], off[j] = lane[5, q], w_off
             # ledger: the passes' compensated sums into one Kahan sum each (R15)
-            y = (lane[7, q] - lane[8, q]) - c_comp
-            t = consumed + y
-            c_comp = (t - consumed) - y
+            y_ = (lane[7, q] - lane[8, q]) - c_comp
+            t = consumed + y_
+            c_comp = (t - consumed) - y_
             consumed = t
-            y = lane[6, q] - w_comp
-            t = carried + y
-            w_comp = (t - carried) - y
+            y_ = w_off - w_comp
+            t = carried + y_
+            w_comp = (t - carried) - y_
             carried = t
     for i in range(n):
-        rail[i] = ext[E + i]
+        for l in range(L):
+            rail[i, l] = ext[l * M + E + i]
     acc[0], acc[1], acc[2], acc[3] = consumed, c_comp, carried, w_comp
+    _store(lane[0], 0, n_cov)  # noqa: F821
+    for q in range(W):  # noqa: F821
+        geom.count[0] += lane[0, q]
     return kptr
+
+
+def _with_lane_axis(a, shape):
+    """A view of ``a`` with ``shape`` (a trailing lane axis of 1); never a copy."""
+    v = a.view()
+    v.shape = shape  # raises AttributeError rather than copy
+    return v
+
+
+@functools.cache
+def _no_geometry() -> LaneGeometry:
+    z = np.zeros(2)
+    return LaneGeometry(z, 1.0, z, z, z, z, z, z, z, z, np.zeros((0, 1)), np.zeros(1))
 
 
 def wavefront_loop(j0: int, j1: int, arrays: FieldArrays, params, mu_clean: float,
@@ -251,14 +469,16 @@ def wavefront_loop(j0: int, j1: int, arrays: FieldArrays, params, mu_clean: floa
     """Run passes j0..j1-1 of one field run as a staircase, in place on ``arrays``.
 
     The field simulator's compiled engine (:func:`torcreep.sim.field.simulate_field`
-    calls it in chunks of whole blocks); the entry point for running it directly.
+    calls it in chunks of whole blocks); the entry point for running it directly. One
+    lateral lane (L = 1): the kernel of :func:`lane_wavefront` compiled with its share
+    arithmetic left out.
 
     Parameters
     ----------
     j0, j1 : int
         First and one past the last pass (0-based) of this call. [-]
     arrays : FieldArrays
-        The run's inputs, rail and outputs (their lengths give P, n and K).
+        The run's inputs, rail (n,) and outputs (K, n) (their lengths give P, n and K).
     params : ProductParams
         The product's parameters (``Product.params``).
     mu_clean : float
@@ -275,12 +495,49 @@ def wavefront_loop(j0: int, j1: int, arrays: FieldArrays, params, mu_clean: floa
     int
         ``kptr`` after pass ``j1 - 1`` (to pass to the next call).
     """
-    return _kernel(lanes or LANES)(j0, j1, arrays.rail.size, arrays, params, mu_clean, kptr,
-                                   summaries)
+    n, K = arrays.rail.size, arrays.kept.size
+    one_lane = arrays._replace(rail=_with_lane_axis(arrays.rail, (n, 1)),
+                               out_rail=_with_lane_axis(arrays.out_rail, (K, n, 1)),
+                               out_wheel=_with_lane_axis(arrays.out_wheel, (K, n, 1)))
+    return _kernel(lanes or LANES, False)(j0, j1, one_lane, _no_geometry(), params, mu_clean,
+                                          kptr, summaries, 0.0)
+
+
+def lane_wavefront(arrays: FieldArrays, geometry: LaneGeometry, params, mu_clean: float,
+                   edge_share: float, *, lanes=None) -> None:
+    """Run every pass of a lane field run as a staircase, in place on the arrays.
+
+    Each interaction is :func:`torcreep.physics.lanes.lane_interaction` over the lateral
+    lanes its patch covers, as :func:`torcreep.sim.lateral.simulate_lanes_reference`
+    evaluates it: the Hertz load shares (:func:`torcreep.physics.lanes.load_primitive`),
+    each covered lane's Eq. 3-9 per unit share, the edge transfer. A block's passes are
+    at different points, so they cover different lanes: slot k of a step is the k-th
+    covered lane of each pass, gathered into one vector (no vector work on lanes a
+    pass does not cover).
+
+    Parameters
+    ----------
+    arrays : FieldArrays
+        As :func:`wavefront_loop`, with a lateral axis: ``rail`` (n, L), ``out_rail`` and
+        ``out_wheel`` (K, n, L); the summaries have shape (P,).
+    geometry : LaneGeometry
+        Lane edges, patch widths, band positions; the kept band centres and the count of
+        covered-lane interactions are written into it.
+    params : ProductParams
+        The product's parameters.
+    mu_clean : float
+        Clean friction coefficient. [-]
+    edge_share : float
+        :func:`torcreep.physics.lanes.lane_interaction`'s edge transfer, 0 to 1. [-]
+    lanes : int, optional
+        Passes per block; default :data:`LANES`. [-]
+    """
+    _kernel(lanes or LANES, True)(0, arrays.apply.size, arrays, geometry, params, mu_clean, 0,
+                                  True, float(edge_share))
 
 
 def load(params) -> None:
-    """Compile or load from numba's cache the kernel (no passes run).
+    """Compile or load from numba's cache the one-lane kernel (no passes run).
 
     Parameters
     ----------

@@ -618,7 +618,7 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
 
 
 def _simulate_lanes_compiled(sc, lanes, keep):
-    from torcreep.sim._lanefield import LaneArrays, lane_loop
+    from torcreep.sim import _wavefront
 
     P, n = sc.traffic.n_passes, sc.n_points
     kept = _keep_list(keep, P)
@@ -628,19 +628,28 @@ def _simulate_lanes_compiled(sc, lanes, keep):
     rail = np.zeros((n, nl))
     out = dict(mu=np.zeros((len(kept), n)), band_y=np.zeros((len(kept), n)),
                m_rail=np.zeros((len(kept), n, nl)), m_wheel=np.zeros((len(kept), n, nl)))
-    summ = dict(mu_mean=np.zeros(P), mu_end=np.zeros(P), consumed_kg=np.zeros(P),
+    mu_sum, mu_min = np.zeros(P), np.full(P, np.inf)
+    summ = dict(mu_mean=None, mu_end=np.zeros(P), consumed_kg=np.zeros(P),
                 carried_off_kg=np.zeros(P))
-    acc = np.zeros(4)
+    acc, count = np.zeros(4), np.zeros(1)
     c = lambda k: np.ascontiguousarray(np.broadcast_to(np.asarray(pre[k]), (P,)))  # noqa: E731
-    amp, ang, ph = (np.ascontiguousarray(v, dtype=float) for v in sway)
-    arrays = LaneArrays(
-        edges=edges, apply=c("apply"), band=c("band"), m0=c("m0"), f_p=c("f_p").astype(float),
-        f_c=c("f_c").astype(float), loaded=c("loaded"), b=np.ascontiguousarray(b),
-        y0=np.ascontiguousarray(y0, dtype=float), yp=np.ascontiguousarray(yp), amp=amp,
-        ang=ang, ph=ph, rail=rail, kept=np.array(kept, dtype=np.int64) - 1, out_mu=out["mu"],
-        out_y=out["band_y"], out_rail=out["m_rail"], out_wheel=out["m_wheel"],
-        s_mu=summ["mu_mean"], s_end=summ["mu_end"], s_cons=summ["consumed_kg"],
-        s_off=summ["carried_off_kg"], acc=acc, s=np.zeros(nl), w=np.zeros(nl))
-    count = lane_loop(P, n, arrays, sc.product.params, sc.polach.mu0, float(lanes.edge_share))
+    f = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731
+    amp, ang, ph = sway
+    arrays = _wavefront.FieldArrays(
+        apply=c("apply"), band=f(c("band")), m0=f(c("m0")), f_p=f(c("f_p")), f_c=f(c("f_c")),
+        loaded=c("loaded"), rail=rail, kept=np.array(kept, dtype=np.int64) - 1,
+        out_mu=out["mu"], out_rail=out["m_rail"], out_wheel=out["m_wheel"], mu_sum=mu_sum,
+        mu_min=mu_min, mu_end=summ["mu_end"], cons=summ["consumed_kg"],
+        off=summ["carried_off_kg"], acc=acc)
+    width = float(lanes.lane_width)
+    if not np.array_equal(edges, (np.arange(nl + 1) - nl / 2.0) * width):  # the kernel's edges
+        raise RuntimeError("lane edges are not lane_edges(head_width, lane_width)")
+    geometry = _wavefront.LaneGeometry(
+        edges=edges, width=width, b=f(b), yp=f(yp), sin_p=f(np.sin(ph)), cos_p=f(np.cos(ph)), y0=f(y0),
+        amp=f(amp), sin_a=f(np.sin(ang)), cos_a=f(np.cos(ang)), out_y=out["band_y"],
+        count=count)
+    _wavefront.lane_wavefront(arrays, geometry, sc.product.params, sc.polach.mu0,
+                              float(lanes.edge_share))
+    summ["mu_mean"] = mu_sum / n
     return _lane_result(sc, pre, kept, edges, rail, out, summ, float(acc[0]), float(acc[2]),
-                        int(count))
+                        int(count[0]))
