@@ -465,7 +465,7 @@ def test_model_description_declares_the_lane_interface(fmu_path):
 
 
 def test_the_fmu_path_imports_no_numba_with_lanes():
-    # the FMU's lanes use the numpy reference path (sim/_lanefield.py is numba)
+    # the FMU's lanes use the numpy path (the compiled lane engine, sim/_wavefront.py, is numba)
     import subprocess
     from pathlib import Path
 

@@ -176,7 +176,7 @@ def outer_lane(y, n_lanes):
     applicator's product is not lost but lies on the rail head's outermost
     lane on that side, so that the mass ledger closes. Every lane engine of
     the field simulator (:mod:`torcreep.sim.lateral`, the compiled
-    :mod:`torcreep.sim._lanefield`, which compiles this very function) and
+    :mod:`torcreep.sim._wavefront`, which compiles this very function) and
     the FMU's rail (:mod:`torcreep.sim.rail`) call it; scalar Python only, so
     that numba compiles it.
     """

@@ -1,12 +1,15 @@
 """The twin-disc rig's compiled mass history (numba), built from the library's own physics.
 
-numba compiles the same Python source as :mod:`torcreep.physics.tor` through the kernel
-factory (:func:`torcreep._kernels.compile_kernel`), so there is one implementation of
-the physics: :func:`compiled_interaction` (Eq. 3-9, also run by the lane engine,
-:mod:`torcreep.sim._lanefield`) and the Eq. 10 loop of
-:func:`torcreep.sim.twindisc.mass_history`. The field simulator's compiled engine is
-:mod:`torcreep.sim._wavefront` (the plain compiled pass-by-pass loop that was here was
-removed in issue 22: 1.7e7 interactions/s against the wavefront's 1.1e8).
+numba compiles :func:`torcreep.physics.tor.consumption_kernel` from its own source
+through the kernel factory (:func:`torcreep._kernels.compile_kernel`) for the Eq. 10
+loop of :func:`torcreep.sim.twindisc.mass_history` (R14). That loop is not the field
+model on a one-point track: one mass stays in the contact and only consumption takes
+from it, where the field's wheel arrives clean and carries its share of the mass off
+(docs/model.md, "Engines"); and a single repeated contact is one dependent chain, with
+nothing for the wavefront's staircase to run side by side. It stays for a measured
+need: the calibration and the diagnosis evaluate it in every residual, and it runs
+4.8e7 cycles/s against the Python loop's 1.9e5. The field simulator's and the lane
+field's compiled engine is :mod:`torcreep.sim._wavefront`.
 """
 
 from __future__ import annotations
@@ -62,34 +65,11 @@ def import_numba_without_scipy() -> None:
             pass
 
 
-def _jit_rebound(func, **compiled):
-    return compile_kernel(func, compiled)
-
-
-@functools.lru_cache(maxsize=1)
-def compiled_interaction():
-    """The compiled interaction of Eq. 3-9 (R11) and consumption rate, from tor.py's source.
-
-    Returns
-    -------
-    (interaction, consumption_rate)
-        numba functions of :func:`torcreep.physics.tor.interaction_kernel` and
-        :func:`torcreep.physics.tor.consumption_kernel` with their callees compiled.
-    """
-    fric = _jit_rebound(tor.tor_friction_coefficient)
-    f_i = _jit_rebound(tor.interaction_factor)
-    dist = _jit_rebound(tor.distribution_ratio, cycle_decay=_jit_rebound(tor.cycle_decay),
-                        distribution_share=_jit_rebound(tor.distribution_share))
-    cons = _jit_rebound(tor.consumption_kernel, interaction_factor=f_i)
-    inter = _jit_rebound(tor.interaction_kernel, tor_friction_coefficient=fric,
-                         consumption_kernel=cons, distribution_ratio=dist)
-    return inter, cons
-
-
 @functools.lru_cache(maxsize=1)
 def _kernels():
-    inter, cons = compiled_interaction()
-    return _jit_rebound(_mass_history_source, consumption_kernel=cons)
+    f_i = compile_kernel(tor.interaction_factor)
+    cons = compile_kernel(tor.consumption_kernel, {"interaction_factor": f_i})
+    return compile_kernel(_mass_history_source, {"consumption_kernel": cons})
 
 
 def _mass_history_source(applied, f_p, f_c, p, m_init, mass, consumed):
@@ -101,7 +81,7 @@ def _mass_history_source(applied, f_p, f_c, p, m_init, mass, consumed):
             m += applied[j]
             m0 = applied[j]
         mass[j] = m
-        dm = consumption_kernel(m, m0, p, f_p[j], f_c[j])  # noqa: F821 (bound by _jit_rebound)
+        dm = consumption_kernel(m, m0, p, f_p[j], f_c[j])  # noqa: F821 (bound by _kernels)
         consumed[j] = dm
         m -= dm
 

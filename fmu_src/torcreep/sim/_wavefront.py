@@ -1,4 +1,4 @@
-"""The field simulator's wavefront engine (numba): several passes advanced together.
+"""The wavefront engine (numba): several passes advanced together, one lateral lane or many.
 
 Interaction (pass j, point i) needs the rail mass left by pass j-1 at point i
 and the wheel mass pass j left at point i-1. A plain loop
@@ -28,6 +28,21 @@ the plain compiled loop were removed in issue 22: 3.8e7 and 1.7e7 interactions/s
 against this one's 1.1e8, docs/model.md.) Table 8's decay exp(-(N-1)/Nk) depends on the
 point alone and is tabulated once per point (:func:`torcreep.physics.tor.cycle_decay`,
 the same bits; +21 % of CPU time measured side by side, issue 22).
+
+The same kernel runs the lane field (:func:`lane_wavefront`, for
+:func:`torcreep.sim.lateral.simulate_lanes`): the rail mass per (point, lateral lane),
+the wheel's per lateral lane, and interaction (j, i) is
+:func:`torcreep.physics.lanes.lane_interaction` over the lateral lanes its Hertz patch
+covers; the anti-diagonal independence holds for the lanes of a pass as a whole. The
+passes of a step are at different points with different band positions, so they cover
+different lateral lanes: a step finds each pass's covered lanes (G of
+:func:`torcreep.physics.lanes.load_primitive` at the edges near its patch, one vector
+per edge), then runs slot k = 0, 1, ... as one vector step, slot k holding each pass's
+k-th covered lane (its rail, wheel and share gathered, the results scattered back).
+The one-lane field is this source compiled with ``GEOMETRY = False`` (L = 1, share 1,
+the share arithmetic compiled out), so it is the staircase as before, to the bit.
+(In this module "lanes" are the W SIMD lanes, i.e. passes; "lateral lanes" are the
+rail head's.)
 
 No ``fastmath``: it lets the compiler reorder the arithmetic and changes the
 results (issue 14 measured relative errors up to 1).

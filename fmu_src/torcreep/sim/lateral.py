@@ -7,10 +7,12 @@ of each pass sits at the layout's lateral position of the simulated rail plus
 the pass's wander; each interaction is
 :func:`torcreep.physics.lanes.lane_interaction`.
 
-Two engines: :func:`simulate_lanes_reference` (the plain double loop over
-passes and points, one lane interaction at a time) and
-:func:`simulate_lanes` (numpy, one call per anti-diagonal over all its
-interactions and lanes, as :func:`torcreep.sim.field.simulate_field`).
+Engines: :func:`simulate_lanes_reference` (the plain double loop over passes
+and points, one lane interaction at a time: the specification) and
+:func:`simulate_lanes`: the field simulator's compiled wavefront kernel with the
+lateral lanes as a dimension (:func:`torcreep.sim._wavefront.lane_wavefront`), or
+without numba numpy, one call per anti-diagonal over all its interactions and
+lanes, as :func:`torcreep.sim.field.simulate_field`.
 """
 
 from __future__ import annotations
@@ -404,7 +406,7 @@ def application_shares(shares, y):
     The one rule "which lanes receive an application" (docs/model.md, "Lanes
     and curves"), called by :func:`simulate_lanes_reference`, the numpy
     engine of :func:`simulate_lanes` and the FMU's rail
-    (:mod:`torcreep.sim.rail`); the compiled engine (:mod:`torcreep.sim._lanefield`)
+    (:mod:`torcreep.sim.rail`); the compiled engine (:mod:`torcreep.sim._wavefront`)
     tests "covers no lane" on the shares it computes and calls the compiled
     :func:`~torcreep.physics.lanes.outer_lane`. It sums to 1 in both cases,
     so no application is lost and the mass ledger closes.
@@ -542,8 +544,10 @@ def simulate_lanes(sc: FieldScenario, lanes: Lanes, keep=None, engine: str = "au
     ``engine``: ``"numpy"`` evaluates all interactions of one anti-diagonal
     j + i = d and all their lanes in one numpy call (their inputs are
     independent, as in :func:`torcreep.sim.field.simulate_field`);
-    ``"compiled"`` is the reference loop compiled by numba
-    (:mod:`torcreep.sim._lanefield`), covered lanes only; ``"auto"``:
+    ``"compiled"`` is the field simulator's wavefront kernel over the lanes
+    (:func:`torcreep.sim._wavefront.lane_wavefront`: 32 passes side by side, each
+    pass's covered lanes gathered into one vector, equal to the reference to
+    round-off), covered lanes only; ``"auto"``:
     ``"compiled"`` where numba is installed. The result's ``lane_interactions``
     counts the covered-lane interactions evaluated (compiled engine; the
     numpy engine evaluates every lane and counts the covered ones).
