@@ -1,10 +1,10 @@
 """The lane field through the compiled wavefront kernel (issue 22 point 2): equal to the
 reference loop, over several blocks of passes, on seeded scenarios.
 
-The kernel (:func:`torcreep.sim._wavefront.lane_wavefront`) advances 32 passes at once
-as a staircase, each pass's covered lanes gathered into the same vector, so what these
-tests add to tests/test_lanes.py is runs longer than one block (P > 32: the staircase's
-hand-over of the rail from block to block), unloaded wheels in the middle of a block,
+The kernel (:func:`torcreep.sim._wavefront.lane_wavefront`) advances a block of passes
+(16, ``LANE_BLOCK``) at once as a staircase, each pass's covered lanes gathered into the
+same vector, so what these tests add to tests/test_lanes.py is runs longer than one
+block (the staircase's hand-over of the rail from block to block), another block width, unloaded wheels in the middle of a block,
 kept passes in several blocks, bands that leave the lanes at some applications,
 the edge transfer, sway and wander, one lateral lane, and the one-lane field through
 the same source. Each is compared with :func:`torcreep.sim.lateral.simulate_lanes_reference`
@@ -75,11 +75,15 @@ def _compare(got, ref):
     assert got.lane_interactions == ref.lane_interactions
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_lane_kernel_equals_the_reference_loop_over_several_blocks(seed):
-    # 70 passes = 2 full blocks of 32 and one of 6; every 3rd wheel unloaded from pass
-    # 20 on (an unloaded wheel does not interact, inside a block); kept passes in each
-    # block; edge transfer drawn per seed
+@pytest.mark.parametrize("seed, block", [(1, None), (2, None), (3, None), (1, 32)])
+def test_lane_kernel_equals_the_reference_loop_over_several_blocks(seed, block, monkeypatch):
+    # 70 passes = 4 full blocks of 16 and one of 6 (2 of 32 and one of 6); every 3rd
+    # wheel unloaded from pass 20 on (an unloaded wheel does not interact, inside a
+    # block); kept passes in each block; edge transfer drawn per seed
+    from torcreep.sim import _wavefront
+
+    if block is not None:
+        monkeypatch.setattr(_wavefront, "LANE_BLOCK", block)
     rng = np.random.default_rng(100 + seed)
     Q = np.where((np.arange(70) >= 20) & (np.arange(70) % 3 == 0), 0.0, 80e3)
     sc = FieldScenario(FMA, Applicator(DOSE, every=int(rng.integers(1, 4))), Traffic(70, Q=Q),

@@ -59,7 +59,7 @@ from torcreep import _kernels
 from torcreep.physics import tor
 from torcreep.sim import _vexp
 
-__all__ = ["LANES", "FieldArrays", "LaneGeometry", "available", "load", "wavefront_loop",
+__all__ = ["LANES", "LANE_BLOCK", "FieldArrays", "LaneGeometry", "available", "load", "wavefront_loop",
            "lane_wavefront"]
 
 #: Passes advanced together (one block of the staircase): one Lanes vector of
@@ -67,6 +67,12 @@ __all__ = ["LANES", "FieldArrays", "LaneGeometry", "available", "load", "wavefro
 #: operation. Measured at 10 000 x 500 (bench/bench_field.py): 8, 16, 32, 64
 #: lanes gave 3.6, 5.8, 7.0, 6.0 times the plain loop. [-]
 LANES = 32
+#: Passes advanced together by the lane field's kernel (:func:`lane_wavefront`): a
+#: step's slots run to the most covered lanes of any of its passes, which grows with
+#: the block. Measured on curve_reach's layout (bench/bench_field.py --lanes-only, CPU
+#: time): 8, 12, 16, 20, 24, 32 passes gave 4.1, 3.1, 4.8, 3.2, 3.0, 4.0e7
+#: lane-interactions/s. [-]
+LANE_BLOCK = 16
 
 
 class FieldArrays(NamedTuple):
@@ -235,7 +241,7 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
     row = np.zeros(W, dtype=np.int64)  # noqa: F821  kept row of the lane's pass, -1 if none
     wl = np.zeros(L * W + 1)  # noqa: F821
     # the window of edges a patch may reach (every loaded pass's, with a margin of one
-    # lane either side and one for the floor), G at them in gl
+    # lane either side and one for the floor)
     e0, width = edges[0], geom.width
     ilw = 1.0 / width
     half_l = L / 2.0
@@ -244,7 +250,6 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
         for j in range(j0, j1):
             if loaded[j]:
                 span = max(span, int(2.0 * geom.b[j] * ilw) + 6)
-    gl = np.zeros((span + 1) * W)  # noqa: F821
     # point tables in the ext layout (pads: y 0, no sway)
     y0e, ampe, sae, cae = (np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0),  # noqa: F821
                            np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0))  # noqa: F821
@@ -295,7 +300,7 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
         vsp, vcp = _load(lane[11], 0), _load(lane[12], 0)  # noqa: F821
         vib = 1.0 / vb
         wl[:] = 0.0  # every wheel arrives clean at the applicator (R12)
-        vncov, vfirst, vfwin, sq = zero, zero, zero, zero
+        vncov, vfirst, sq, g_lo = zero, zero, zero, zero
         mu_last, s_mu, s_min, s_dm, k_sum, k_comp = clean, zero, inf, zero, zero, zero
         for s in range(n + E):
             if s < nb and apply[b + s]:  # just before pass b + s reaches x_0 (R13)
@@ -329,22 +334,20 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
             y, itot = zero, one
             if GEOMETRY:  # noqa: F821
                 # band centres; G at the edges of each pass's window (edges lo .. lo +
-                # span - 1, beyond the last edge the last), kept in gl for the shares
+                # span - 1, beyond the last edge the last): which lanes it covers
                 y = _load(y0e, s) + vyp + _load(ampe, s) * (  # noqa: F821
                     _load(sae, s) * vcp + _load(cae, s) * vsp)  # noqa: F821
                 lo = _minimum(_maximum(_floor((y - vb - e0) * ilw) - 1.0, 0.0), L - 1.0)  # noqa: F821
                 first_m, last_m = _load(lane[19], 0), _load(lane[19], 0) - span - 1.0  # noqa: F821
                 g0 = _G(((lo - half_l) * width - y) * vib)  # noqa: F821
-                _store(gl, 0, g0)  # noqa: F821
                 for m in range(span - 1):
                     g1 = _G(((_minimum(lo + (m + 1.0), L * 1.0) - half_l) * width - y)  # noqa: F821
                             * vib)
-                    _store(gl, (m + 1) * W, g1)  # noqa: F821
                     cov = _maximum(g1 - g0, 0.0)  # noqa: F821  share > 0: lane lo + m covered
                     first_m = _select(cov, _minimum(first_m, m * 1.0), first_m)  # noqa: F821
                     last_m = _select(cov, m * 1.0, last_m)  # noqa: F821
                     g0 = g1
-                vfirst, vfwin = lo + first_m, first_m  # covered lanes from first, ncov
+                vfirst = lo + first_m  # covered lanes: vfirst .. vfirst + vncov - 1
                 vncov = _select(act, _maximum(last_m - first_m + 1.0, 0.0), zero)  # noqa: F821
                 _store(lane[18], 0, vncov)  # noqa: F821
                 slots = 0
@@ -362,6 +365,9 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
                     sq = sq * edge_share
                 total = _maximum(_G((edges[L] - y) * vib) - _G((edges[0] - y) * vib), TINY)  # noqa: F821
                 itot = 1.0 / total
+                # G at each pass's first covered lane's lower edge (the same operations
+                # as above, so the same bits), then at each slot's upper edge
+                g_lo = _G(((_minimum(vfirst, L * 1.0) - half_l) * width - y) * vib)  # noqa: F821
             mu_acc, dm_acc, cov_any = zero, zero, zero
             for k in range(slots):
                 if GEOMETRY:  # noqa: F821
@@ -369,12 +375,14 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
                     # with fewer covered lanes read and write a spare element)
                     valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
                     lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
-                    mw = _select(valid, vfwin + k, 0.0) * W + qv  # noqa: F821
                     i_r = _select(valid, lidx * M + s + qv, trash_r)  # noqa: F821
                     i_w = _select(valid, lidx * W + qv, trash_w)  # noqa: F821
                     r_in, w_in = _gather(ext, i_r), _gather(wl, i_w)  # noqa: F821
-                    # the lane's share (G at its edges from the coverage test above)
-                    sh = (_gather(gl, mw + W) - _gather(gl, mw)) * itot  # noqa: F821
+                    # the lane's share, G at its upper edge, its lower one carried
+                    g_hi = _G(((_minimum(vfirst + (k + 1.0), L * 1.0) - half_l) * width  # noqa: F821
+                               - y) * vib)
+                    sh = (g_hi - g_lo) * itot
+                    g_lo = g_hi
                     cov = _select(valid, one, zero)  # noqa: F821
                     ss = _select(cov, sh, one)  # noqa: F821
                     inv = 1.0 / ss
@@ -545,9 +553,9 @@ def lane_wavefront(arrays: FieldArrays, geometry: LaneGeometry, params, mu_clean
     edge_share : float
         :func:`torcreep.physics.lanes.lane_interaction`'s edge transfer, 0 to 1. [-]
     lanes : int, optional
-        Passes per block; default :data:`LANES`. [-]
+        Passes per block; default :data:`LANE_BLOCK`. [-]
     """
-    _kernel(lanes or LANES, True)(0, arrays.apply.size, arrays, geometry, params, mu_clean, 0,
+    _kernel(lanes or LANE_BLOCK, True)(0, arrays.apply.size, arrays, geometry, params, mu_clean, 0,
                                   True, float(edge_share))
 
 
