@@ -34,7 +34,8 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic, models, overload, register_model
 
-__all__ = ["Lanes", "floor", "lane_numpy", "lane_ops", "maximum", "minimum", "sign"]
+__all__ = ["Lanes", "floor", "lane_gather_ops", "lane_numpy", "lane_ops", "maximum", "minimum",
+           "sign"]
 
 
 class Lanes(types.Type):
@@ -237,12 +238,10 @@ def _data_pointer(context, builder, aryty, ary, start, vty):
 
 @functools.cache
 def lane_ops(width: int):
-    """Intrinsics for W lanes: ``load(a, k)`` (a[k:k+W] into lanes), ``store(a, k, v)``,
-    ``select(mask, x, y)`` (x where mask != 0, else y), ``gather(a, idx)`` (a[idx[q]]
-    into lane q) and ``scatter(a, idx, v)`` (a[idx[q]] = v[q], in lane order).
+    """Intrinsics for W lanes: ``load(a, k)`` (a[k:k+W] into lanes), ``store(a, k, v)``
+    and ``select(mask, x, y)`` (x where mask != 0, else y).
 
-    The arrays must be C-contiguous float64 with k + W <= a.size and 0 <= idx < a.size,
-    idx whole numbers (not checked).
+    The arrays must be C-contiguous float64 with k + W <= a.size (not checked).
     """
     lt = Lanes(width)
     vty = ir.VectorType(ir.DoubleType(), width)
@@ -284,6 +283,20 @@ def lane_ops(width: int):
             return builder.select(builder.fcmp_unordered("!=", args[0], zero), vx, vy)
         return lt(mask, x, y), codegen
 
+    return load, store, select
+
+
+@functools.cache
+def lane_gather_ops(width: int):
+    """Intrinsics for W lanes: ``gather(a, idx)`` (a[idx[q]] into lane q) and
+    ``scatter(a, idx, v)`` (a[idx[q]] = v[q], in lane order), element by element.
+
+    ``a`` must be a C-contiguous float64 array, ``idx`` :class:`Lanes` of whole numbers
+    with 0 <= idx < a.size (not checked).
+    """
+    lt = Lanes(width)
+    vty = ir.VectorType(ir.DoubleType(), width)
+
     def _element_pointers(context, builder, aryty, ary, idx):
         # the addresses a[idx[q]], q = 0 .. W-1 (idx: Lanes of whole numbers)
         data = context.make_array(aryty)(context, builder, ary).data
@@ -322,4 +335,4 @@ def lane_ops(width: int):
             return context.get_dummy_value()
         return types.none(a, idx, v), codegen
 
-    return load, store, select, gather, scatter
+    return gather, scatter

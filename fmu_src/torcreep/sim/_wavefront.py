@@ -192,7 +192,8 @@ def _kernel(lanes: int, geometry: bool):
     cons = _jit_rebound(tor.consumption_kernel, "always", interaction_factor=f_i, **g)
     inter = _jit_rebound(tor.interaction_kernel, "always", tor_friction_coefficient=fric,
                          consumption_kernel=cons, distribution_ratio=dist, **g)
-    load, store, select, gather, scatter = _lanes.lane_ops(lanes)
+    load, store, select = _lanes.lane_ops(lanes)
+    gather, scatter = _lanes.lane_gather_ops(lanes)
     # the Hertz primitive and the outer-lane rule of physics.lanes, compiled from their
     # source (scalars and Lanes alike)
     prim = _jit_rebound(load_primitive, "always", **g)
