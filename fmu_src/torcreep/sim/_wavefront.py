@@ -198,66 +198,48 @@ def _kernel(lanes: int, geometry: bool):
     # source (scalars and Lanes alike)
     prim = _jit_rebound(load_primitive, "always", **g)
     outer = _jit_rebound(outer_lane)
-    return _jit_rebound(_staircase_source, interaction_kernel=inter, cycle_decay=decay, W=lanes,
-                        GEOMETRY=geometry, _load=load, _store=store, _select=select,
-                        _gather=gather, _scatter=scatter,
-                        _minimum=_lanes.minimum, _maximum=_lanes.maximum, _floor=_lanes.floor,
-                        _G=prim,
-                        _outer_lane=outer, TINY=tor.TINY)
+    bound = dict(interaction_kernel=inter, cycle_decay=decay, W=lanes, GEOMETRY=geometry,
+                 _load=load, _store=store, _select=select, _gather=gather, _scatter=scatter,
+                 _minimum=_lanes.minimum, _maximum=_lanes.maximum, _floor=_lanes.floor,
+                 _G=prim, _outer_lane=outer, TINY=tor.TINY)
+    # the steps of the kernel, each inlined into it in numba's IR (no calls at run time)
+    for name, func in (("_tables", _tables), ("_apply_at_x0", _apply_at_x0),
+                       ("_block_start", _block_start), ("_covered", _covered),
+                       ("_edge_transfer", _edge_transfer), ("_kept_profiles", _kept_profiles),
+                       ("_block_end", _block_end)):
+        bound[name] = _jit_rebound(func, "always", **bound)
+    return _jit_rebound(_staircase_source, **bound)
 
+
+# The kernel and its steps. W, GEOMETRY, interaction_kernel (compiled for Lanes),
+# cycle_decay, _G, _load, _store, _select, _gather, _scatter, ... are bound by _kernel.
+# Lane q of a block is pass b + W-1-q; at step s it is at point s - (W-1) + q, which is
+# ext[s + q]: the rail of lateral lane l seen by the block at step s is the contiguous
+# ext[l*M + s : l*M + s + W]. ext pads each lane's rail with W-1 points on either side,
+# where lanes before their start or past the end compute on dummies whose results are
+# discarded (masks), so that every step is the same W-lane vector step. The wheel of
+# pass b + W-1-q in lateral lane l is wl[l*W + q]. ext and wl end in a spare element
+# that masked scatters write to. lane[r] rows hold per-lane scalars in and out of the
+# vectors: 0-4 the pass's m0, f_p, f_c, "is a pass", "is loaded"; 9-12 its patch
+# half-width, wander, sin and cos of its sway phase; the others scratch.
 
 def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_share):
-    apply, band, m0, f_p, f_c, loaded = (arrays.apply, arrays.band, arrays.m0, arrays.f_p,
-                                         arrays.f_c, arrays.loaded)
-    rail, kept, out_mu, out_rail, out_wheel = (arrays.rail, arrays.kept, arrays.out_mu,
-                                               arrays.out_rail, arrays.out_wheel)
-    mu_sum, mu_min, mu_end, cons, off, acc = (arrays.mu_sum, arrays.mu_min, arrays.mu_end,
-                                              arrays.cons, arrays.off, arrays.acc)
-    edges = geom.edges
-    # W, GEOMETRY, interaction_kernel (compiled for Lanes), cycle_decay, _G, _load, _store,
-    # _select are bound by _jit_rebound. Lane q of a block is pass b + W-1-q; at step s
-    # it is at point s - (W-1) + q, which is ext[s + q]: the rail of lateral lane l seen
-    # by the block at step s is the contiguous ext[l*M + s : l*M + s + W]. ext pads each
-    # lane's rail with W-1 points on either side, where lanes before their start or past
-    # the end compute on dummies whose results are discarded (masks), so that every step
-    # is the same W-lane vector step. The wheel of pass b + W-1-q in lateral lane l is
-    # wl[l*W + q].
+    apply, band, rail, loaded = arrays.apply, arrays.band, arrays.rail, arrays.loaded
     n = rail.shape[0]
     L = rail.shape[1] if GEOMETRY else 1  # noqa: F821
     E = W - 1  # noqa: F821
     M = n + 2 * E
-    ext = np.zeros(L * M + 1)  # + a spare element for masked scatters
-    real = np.zeros(M)  # 1 at the track's points, 0 at the pads
-    # N = i + 1 (R11.5), 1 at the pads, then Table 8's exp(-(N - 1)/Nk) in its place,
-    # W points at a time (the array rounded up to whole vectors)
-    N = np.ones((M + W - 1) // W * W)  # noqa: F821
-    for i in range(n):
-        for l in range(L):
-            ext[l * M + E + i] = rail[i, l]
-        real[E + i] = 1.0
-        N[E + i] = i + 1.0
-    for k in range(0, N.size, W):  # noqa: F821
-        _store(N, k, cycle_decay(_load(N, k), p))  # noqa: F821
-    lane = np.zeros((20, W))  # noqa: F821  per-lane scalars in and out of the vectors
+    ext, real, N, y0e, ampe, sae, cae = _tables(arrays, geom, p, L, E, M)  # noqa: F821
+    lane = np.zeros((20, W))  # noqa: F821
     row = np.zeros(W, dtype=np.int64)  # noqa: F821  kept row of the lane's pass, -1 if none
     wl = np.zeros(L * W + 1)  # noqa: F821
     # the window of edges a patch may reach (every loaded pass's, with a margin of one
     # lane either side and one for the floor)
-    e0, width = edges[0], geom.width
-    ilw = 1.0 / width
-    half_l = L / 2.0
     span = 2
     if GEOMETRY:  # noqa: F821
         for j in range(j0, j1):
             if loaded[j]:
-                span = max(span, int(2.0 * geom.b[j] * ilw) + 6)
-    # point tables in the ext layout (pads: y 0, no sway)
-    y0e, ampe, sae, cae = (np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0),  # noqa: F821
-                           np.zeros(M if GEOMETRY else 0), np.zeros(M if GEOMETRY else 0))  # noqa: F821
-    if GEOMETRY:  # noqa: F821
-        for i in range(n):
-            y0e[E + i], ampe[E + i] = geom.y0[i], geom.amp[i]
-            sae[E + i], cae[E + i] = geom.sin_a[i], geom.cos_a[i]
+                span = max(span, int(2.0 * geom.b[j] / geom.width) + 6)
     app = np.zeros(L)
     zero = _load(lane[0], 0)  # noqa: F821
     lane[0, :] = 1.0
@@ -266,122 +248,45 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
     clean = _load(lane[0], 0)  # noqa: F821
     lane[0, :] = np.inf
     inf = _load(lane[0], 0)  # noqa: F821
-    lane[19, :] = span * 1.0
     for q in range(W):  # noqa: F821
         lane[0, q] = q
     qv = _load(lane[0], 0)  # noqa: F821  0 .. W-1
     trash_r, trash_w = L * M * 1.0, L * W * 1.0  # noqa: F821
     n_cov = zero  # covered-lane interactions per lane
     keep = 1.0 - edge_share
-    consumed, c_comp, carried, w_comp = acc[0], acc[1], acc[2], acc[3]
+    totals = (arrays.acc[0], arrays.acc[1], arrays.acc[2], arrays.acc[3])
     for b in range(j0, j1, W):  # noqa: F821
         nb = min(W, j1 - b)  # noqa: F821  real passes in this block
-        out = False
-        for l in range(W):  # noqa: F821  l: pass b + l, lane q
-            q = W - 1 - l  # noqa: F821
-            row[q] = -1
-            lane[9, q], lane[10, q], lane[11, q], lane[12, q] = 1.0, 0.0, 0.0, 1.0
-            if l < nb:
-                j = b + l
-                lane[0, q], lane[1, q], lane[2, q] = m0[j], f_p[j], f_c[j]
-                lane[3, q] = 1.0
-                lane[4, q] = 1.0 if loaded[j] else 0.0
-                if GEOMETRY:  # noqa: F821
-                    lane[9, q], lane[10, q] = geom.b[j], geom.yp[j]
-                    lane[11, q], lane[12, q] = geom.sin_p[j], geom.cos_p[j]
-                if kptr < kept.size and kept[kptr] == j:
-                    row[q] = kptr
-                    kptr += 1
-                    out = True
-            else:  # padding beyond the last pass: never active
-                lane[0, q], lane[1, q], lane[2, q], lane[3, q], lane[4, q] = 0.0, 1.0, 1.0, 0.0, 0.0
+        kptr, out = _block_start(b, nb, arrays, geom, lane, row, kptr)  # noqa: F821
         vm0, vfp, vfc = _load(lane[0], 0), _load(lane[1], 0), _load(lane[2], 0)  # noqa: F821
         vpass, vld = _load(lane[3], 0), _load(lane[4], 0)  # noqa: F821
-        vb, vyp = _load(lane[9], 0), _load(lane[10], 0)  # noqa: F821
-        vsp, vcp = _load(lane[11], 0), _load(lane[12], 0)  # noqa: F821
-        vib = 1.0 / vb
         wl[:] = 0.0  # every wheel arrives clean at the applicator (R12)
-        vncov, vfirst, sq, g_lo = zero, zero, zero, zero
+        vncov, vfirst, sq, g_lo, y, itot, vib = zero, zero, zero, zero, zero, one, one
         mu_last, s_mu, s_min, s_dm, k_sum, k_comp = clean, zero, inf, zero, zero, zero
         for s in range(n + E):
             if s < nb and apply[b + s]:  # just before pass b + s reaches x_0 (R13)
-                j = b + s
-                if GEOMETRY:  # noqa: F821
-                    # its load shares at x_0, or the outer lane on its side if it covers
-                    # none (sim.lateral.application_shares)
-                    ya = geom.y0[0] + geom.yp[j] + geom.amp[0] * (
-                        geom.sin_a[0] * geom.cos_p[j] + geom.cos_a[0] * geom.sin_p[j])
-                    ib = 1.0 / geom.b[j]
-                    total = _maximum(_G((edges[L] - ya) * ib) - _G((edges[0] - ya) * ib),  # noqa: F821
-                                     TINY)  # noqa: F821
-                    g0 = _G((edges[0] - ya) * ib)  # noqa: F821
-                    some = False
-                    for l in range(L):
-                        g1 = _G((edges[l + 1] - ya) * ib)  # noqa: F821
-                        app[l] = (g1 - g0) / total
-                        g0 = g1
-                        some = some or app[l] > 0.0
-                    if some:
-                        for l in range(L):
-                            ext[l * M + E] += band[j] * app[l]
-                    else:
-                        ext[_outer_lane(ya, L) * M + E] += band[j]  # noqa: F821
-                else:
-                    ext[E] += band[j]
+                _apply_at_x0(ext, b + s, band[b + s], geom, L, M, E, app)  # noqa: F821
             here = _load(real, s) * vpass  # noqa: F821  lane is at a track point
             act = here * vld  # ... and its wheel is loaded
             e_n = _load(N, s)  # noqa: F821
             slots = 1
-            y, itot = zero, one
             if GEOMETRY:  # noqa: F821
-                # band centres; G at the edges of each pass's window (edges lo .. lo +
-                # span - 1, beyond the last edge the last): which lanes it covers
-                y = _load(y0e, s) + vyp + _load(ampe, s) * (  # noqa: F821
-                    _load(sae, s) * vcp + _load(cae, s) * vsp)  # noqa: F821
-                lo = _minimum(_maximum(_floor((y - vb - e0) * ilw) - 1.0, 0.0), L - 1.0)  # noqa: F821
-                first_m, last_m = _load(lane[19], 0), _load(lane[19], 0) - span - 1.0  # noqa: F821
-                g0 = _G(((lo - half_l) * width - y) * vib)  # noqa: F821
-                for m in range(span - 1):
-                    g1 = _G(((_minimum(lo + (m + 1.0), L * 1.0) - half_l) * width - y)  # noqa: F821
-                            * vib)
-                    cov = _maximum(g1 - g0, 0.0)  # noqa: F821  share > 0: lane lo + m covered
-                    first_m = _select(cov, _minimum(first_m, m * 1.0), first_m)  # noqa: F821
-                    last_m = _select(cov, m * 1.0, last_m)  # noqa: F821
-                    g0 = g1
-                vfirst = lo + first_m  # covered lanes: vfirst .. vfirst + vncov - 1
-                vncov = _select(act, _maximum(last_m - first_m + 1.0, 0.0), zero)  # noqa: F821
-                _store(lane[18], 0, vncov)  # noqa: F821
-                slots = 0
-                for q in range(W):  # noqa: F821
-                    slots = max(slots, int(lane[18, q]))
-                if edge_share > 0.0:  # the squeezed share of what enters the covered lanes
-                    sq = zero
-                    for k in range(slots):
-                        valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
-                        lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
-                        sq = sq + _select(valid, _gather(ext, _select(valid, lidx * M + s + qv,  # noqa: F821
-                                                                      trash_r))
-                                          + _gather(wl, _select(valid, lidx * W + qv, trash_w)),  # noqa: F821
-                                          0.0)
-                    sq = sq * edge_share
-                total = _maximum(_G((edges[L] - y) * vib) - _G((edges[0] - y) * vib), TINY)  # noqa: F821
-                itot = 1.0 / total
-                # G at each pass's first covered lane's lower edge (the same operations
-                # as above, so the same bits), then at each slot's upper edge
-                g_lo = _G(((_minimum(vfirst, L * 1.0) - half_l) * width - y) * vib)  # noqa: F821
+                y, vfirst, vncov, slots, sq, itot, g_lo, vib = _covered(  # noqa: F821
+                    s, (y0e, ampe, sae, cae), geom, lane, act, ext, wl, qv, span, L, M,
+                    edge_share, trash_r, trash_w)
             mu_acc, dm_acc, cov_any = zero, zero, zero
             for k in range(slots):
                 if GEOMETRY:  # noqa: F821
-                    # slot k of each pass: its lateral lane first + k, gathered (lanes
-                    # with fewer covered lanes read and write a spare element)
+                    # slot k of each pass: its lateral lane first + k, gathered (passes
+                    # with fewer covered lanes read and write the spare element)
                     valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
                     lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
                     i_r = _select(valid, lidx * M + s + qv, trash_r)  # noqa: F821
                     i_w = _select(valid, lidx * W + qv, trash_w)  # noqa: F821
                     r_in, w_in = _gather(ext, i_r), _gather(wl, i_w)  # noqa: F821
                     # the lane's share, G at its upper edge, its lower one carried
-                    g_hi = _G(((_minimum(vfirst + (k + 1.0), L * 1.0) - half_l) * width  # noqa: F821
-                               - y) * vib)
+                    g_hi = _G(((_minimum(vfirst + (k + 1.0), L * 1.0) - L / 2.0)  # noqa: F821
+                               * geom.width - y) * vib)
                     sh = (g_hi - g_lo) * itot
                     g_lo = g_hi
                     cov = _select(valid, one, zero)  # noqa: F821
@@ -411,14 +316,7 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
             if GEOMETRY:  # noqa: F821
                 cov_any = vncov
                 if edge_share > 0.0:
-                    # to the first lane outside the patch on either side (edge_lanes), one
-                    # side after the other
-                    put = _select(vncov, _maximum(sq, 0.0), zero)  # noqa: F821
-                    for side in range(2):
-                        lane_e = (_maximum(vfirst - 1.0, 0.0) if side == 0  # noqa: F821
-                                  else _minimum(vfirst + vncov, L - 1.0))  # noqa: F821
-                        i_e = _select(put, lane_e * W + qv, trash_w)  # noqa: F821
-                        _scatter(wl, i_e, _gather(wl, i_e) + 0.5 * sq)  # noqa: F821
+                    _edge_transfer(wl, vfirst, vncov, sq, qv, L, trash_w)  # noqa: F821
             mu = _select(cov_any, mu_acc, clean)  # noqa: F821  no lane met: clean friction
             dm = dm_acc
             mu_last = _select(here, mu, mu_last)  # noqa: F821
@@ -430,49 +328,194 @@ def _staircase_source(j0, j1, arrays, geom, p, mu_clean, kptr, summaries, edge_s
             k_comp = _select(here, (t - k_sum) - y_, k_comp)  # noqa: F821
             k_sum = _select(here, t, k_sum)  # noqa: F821
             if out:
-                _store(lane[5], 0, mu)  # noqa: F821
-                _store(lane[13], 0, y)  # noqa: F821
-                for q in range(W):  # noqa: F821
-                    i = s - E + q
-                    if row[q] >= 0 and 0 <= i < n:
-                        out_mu[row[q], i] = lane[5, q]
-                        if GEOMETRY:  # noqa: F821
-                            geom.out_y[row[q], i] = lane[13, q]
-                        for l in range(L):
-                            out_rail[row[q], i, l] = ext[l * M + s + q]
-                            out_wheel[row[q], i, l] = wl[l * W + q]  # noqa: F821
-        _store(lane[2], 0, s_mu)  # noqa: F821
-        _store(lane[3], 0, s_min)  # noqa: F821
-        _store(lane[4], 0, mu_last)  # noqa: F821
-        _store(lane[5], 0, s_dm)  # noqa: F821
-        _store(lane[7], 0, k_sum)  # noqa: F821
-        _store(lane[8], 0, k_comp)  # noqa: F821
-        for l in range(nb):
-            q = W - 1 - l  # noqa: F821
-            j = b + l
-            w_off = 0.0  # the wheel's mass past the last point, summed over its lanes
-            for ll in range(L):
-                w_off += wl[ll * W + q]  # noqa: F821
-            if summaries:
-                mu_sum[j], mu_min[j], mu_end[j] = lane[2, q], lane[3, q], lane[4, q]
-                cons[j], off[j] = lane[5, q], w_off
-            # ledger: the passes' compensated sums into one Kahan sum each (R15)
-            y_ = (lane[7, q] - lane[8, q]) - c_comp
-            t = consumed + y_
-            c_comp = (t - consumed) - y_
-            consumed = t
-            y_ = w_off - w_comp
-            t = carried + y_
-            w_comp = (t - carried) - y_
-            carried = t
+                _kept_profiles(s, n, L, M, lane, row, arrays, geom, ext, wl, mu, y)  # noqa: F821
+        totals = _block_end(b, nb, L, lane, wl, arrays, summaries, totals,  # noqa: F821
+                            (s_mu, s_min, mu_last, s_dm, k_sum, k_comp))
     for i in range(n):
         for l in range(L):
             rail[i, l] = ext[l * M + E + i]
-    acc[0], acc[1], acc[2], acc[3] = consumed, c_comp, carried, w_comp
+    arrays.acc[0], arrays.acc[1], arrays.acc[2], arrays.acc[3] = totals
     _store(lane[0], 0, n_cov)  # noqa: F821
     for q in range(W):  # noqa: F821
         geom.count[0] += lane[0, q]
     return kptr
+
+
+def _tables(arrays, geom, p, L, E, M):
+    # the rail per lateral lane in the ext layout, 1 at the track's points (0 at the
+    # pads), N = i + 1 (R11.5, 1 at the pads) replaced by Table 8's exp(-(N - 1)/Nk), W
+    # points at a time (the array rounded up to whole vectors), and the lane field's
+    # point tables in the ext layout (pads: y 0, no sway)
+    n = arrays.rail.shape[0]
+    ext = np.zeros(L * M + 1)
+    real = np.zeros(M)
+    N = np.ones((M + W - 1) // W * W)  # noqa: F821
+    for i in range(n):
+        for l in range(L):
+            ext[l * M + E + i] = arrays.rail[i, l]
+        real[E + i] = 1.0
+        N[E + i] = i + 1.0
+    for k in range(0, N.size, W):  # noqa: F821
+        _store(N, k, cycle_decay(_load(N, k), p))  # noqa: F821
+    size = M if GEOMETRY else 0  # noqa: F821
+    y0e, ampe, sae, cae = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(size)
+    if GEOMETRY:  # noqa: F821
+        for i in range(n):
+            y0e[E + i], ampe[E + i] = geom.y0[i], geom.amp[i]
+            sae[E + i], cae[E + i] = geom.sin_a[i], geom.cos_a[i]
+    return ext, real, N, y0e, ampe, sae, cae
+
+
+def _apply_at_x0(ext, j, dose, geom, L, M, E, app):
+    # the band of pass j into the rail at x_0: by its load shares there, or into the
+    # outer lane on its side if it covers none (sim.lateral.application_shares)
+    if not GEOMETRY:  # noqa: F821
+        ext[E] += dose
+        return
+    edges = geom.edges
+    ya = geom.y0[0] + geom.yp[j] + geom.amp[0] * (
+        geom.sin_a[0] * geom.cos_p[j] + geom.cos_a[0] * geom.sin_p[j])
+    ib = 1.0 / geom.b[j]
+    total = _maximum(_G((edges[L] - ya) * ib) - _G((edges[0] - ya) * ib), TINY)  # noqa: F821
+    g0 = _G((edges[0] - ya) * ib)  # noqa: F821
+    some = False
+    for l in range(L):
+        g1 = _G((edges[l + 1] - ya) * ib)  # noqa: F821
+        app[l] = (g1 - g0) / total
+        g0 = g1
+        some = some or app[l] > 0.0
+    if some:
+        for l in range(L):
+            ext[l * M + E] += dose * app[l]
+    else:
+        ext[_outer_lane(ya, L) * M + E] += dose  # noqa: F821
+
+
+def _block_start(b, nb, arrays, geom, lane, row, kptr):
+    # the block's passes into the lane rows (lane q: pass b + W-1-q), their kept rows
+    out = False
+    for l in range(W):  # noqa: F821  l: pass b + l, lane q
+        q = W - 1 - l  # noqa: F821
+        row[q] = -1
+        lane[9, q], lane[10, q], lane[11, q], lane[12, q] = 1.0, 0.0, 0.0, 1.0
+        if l < nb:
+            j = b + l
+            lane[0, q], lane[1, q], lane[2, q] = arrays.m0[j], arrays.f_p[j], arrays.f_c[j]
+            lane[3, q] = 1.0
+            lane[4, q] = 1.0 if arrays.loaded[j] else 0.0
+            if GEOMETRY:  # noqa: F821
+                lane[9, q], lane[10, q] = geom.b[j], geom.yp[j]
+                lane[11, q], lane[12, q] = geom.sin_p[j], geom.cos_p[j]
+            if kptr < arrays.kept.size and arrays.kept[kptr] == j:
+                row[q] = kptr
+                kptr += 1
+                out = True
+        else:  # padding beyond the last pass: never active
+            lane[0, q], lane[1, q], lane[2, q], lane[3, q], lane[4, q] = 0.0, 1.0, 1.0, 0.0, 0.0
+    return kptr, out
+
+
+def _covered(s, tables, geom, lane, act, ext, wl, qv, span, L, M, edge_share, trash_r,
+             trash_w):
+    # band centres y of the step's passes; G at the edges of each pass's window (edges
+    # lo .. lo + span - 1, beyond the last edge the last): its covered lanes vfirst ..
+    # vfirst + vncov - 1 (share > 0; a patch covers adjacent lanes); the slots to run;
+    # the squeezed share of what enters them (edge transfer); 1 / total share; G at
+    # each pass's first covered lane's lower edge (the same operations as the window's,
+    # so the same bits); 1 / b
+    y0e, ampe, sae, cae = tables
+    zero = act * 0.0
+    vb, vyp = _load(lane[9], 0), _load(lane[10], 0)  # noqa: F821
+    vsp, vcp = _load(lane[11], 0), _load(lane[12], 0)  # noqa: F821
+    vib = 1.0 / vb
+    edges, width, half_l = geom.edges, geom.width, L / 2.0
+    ilw = 1.0 / width
+    y = _load(y0e, s) + vyp + _load(ampe, s) * (_load(sae, s) * vcp + _load(cae, s) * vsp)  # noqa: F821
+    lo = _minimum(_maximum(_floor((y - vb - edges[0]) * ilw) - 1.0, 0.0), L - 1.0)  # noqa: F821
+    first_m, last_m = zero + span, zero - 1.0
+    g0 = _G(((lo - half_l) * width - y) * vib)  # noqa: F821
+    for m in range(span - 1):
+        g1 = _G(((_minimum(lo + (m + 1.0), L * 1.0) - half_l) * width - y) * vib)  # noqa: F821
+        cov = _maximum(g1 - g0, 0.0)  # noqa: F821  share > 0: lane lo + m covered
+        first_m = _select(cov, _minimum(first_m, m * 1.0), first_m)  # noqa: F821
+        last_m = _select(cov, m * 1.0, last_m)  # noqa: F821
+        g0 = g1
+    vfirst = lo + first_m
+    vncov = _select(act, _maximum(last_m - first_m + 1.0, 0.0), zero)  # noqa: F821
+    _store(lane[18], 0, vncov)  # noqa: F821
+    slots = 0
+    for q in range(W):  # noqa: F821
+        slots = max(slots, int(lane[18, q]))
+    sq = zero
+    if edge_share > 0.0:
+        for k in range(slots):
+            valid = _maximum(vncov - k, 0.0)  # noqa: F821  k < ncov
+            lidx = _select(valid, vfirst + k, 0.0)  # noqa: F821
+            sq = sq + _select(valid, _gather(ext, _select(valid, lidx * M + s + qv, trash_r))  # noqa: F821
+                              + _gather(wl, _select(valid, lidx * W + qv, trash_w)), 0.0)  # noqa: F821
+        sq = sq * edge_share
+    total = _maximum(_G((edges[L] - y) * vib) - _G((edges[0] - y) * vib), TINY)  # noqa: F821
+    g_lo = _G(((_minimum(vfirst, L * 1.0) - half_l) * width - y) * vib)  # noqa: F821
+    return y, vfirst, vncov, slots, sq, 1.0 / total, g_lo, vib
+
+
+def _edge_transfer(wl, vfirst, vncov, sq, qv, L, trash_w):
+    # the squeezed product to the first lane outside the patch on either side
+    # (lanes.edge_lanes), one side after the other
+    zero = vncov * 0.0
+    put = _select(vncov, _maximum(sq, 0.0), zero)  # noqa: F821
+    for side in range(2):
+        lane_e = (_maximum(vfirst - 1.0, 0.0) if side == 0  # noqa: F821
+                  else _minimum(vfirst + vncov, L - 1.0))  # noqa: F821
+        i_e = _select(put, lane_e * W + qv, trash_w)  # noqa: F821
+        _scatter(wl, i_e, _gather(wl, i_e) + 0.5 * sq)  # noqa: F821
+
+
+def _kept_profiles(s, n, L, M, lane, row, arrays, geom, ext, wl, mu, y):
+    # the kept passes' friction, band centre and masses at their points of step s
+    E = W - 1  # noqa: F821
+    _store(lane[5], 0, mu)  # noqa: F821
+    _store(lane[13], 0, y)  # noqa: F821
+    for q in range(W):  # noqa: F821
+        i = s - E + q
+        if row[q] >= 0 and 0 <= i < n:
+            arrays.out_mu[row[q], i] = lane[5, q]
+            if GEOMETRY:  # noqa: F821
+                geom.out_y[row[q], i] = lane[13, q]
+            for l in range(L):
+                arrays.out_rail[row[q], i, l] = ext[l * M + s + q]
+                arrays.out_wheel[row[q], i, l] = wl[l * W + q]  # noqa: F821
+
+
+def _block_end(b, nb, L, lane, wl, arrays, summaries, totals, sums):
+    # the block's per-pass summaries, and its passes' compensated sums into the run's
+    # Kahan sums of the consumed and the carried-off mass (R15 ledger)
+    s_mu, s_min, mu_last, s_dm, k_sum, k_comp = sums
+    consumed, c_comp, carried, w_comp = totals
+    _store(lane[2], 0, s_mu)  # noqa: F821
+    _store(lane[3], 0, s_min)  # noqa: F821
+    _store(lane[4], 0, mu_last)  # noqa: F821
+    _store(lane[5], 0, s_dm)  # noqa: F821
+    _store(lane[7], 0, k_sum)  # noqa: F821
+    _store(lane[8], 0, k_comp)  # noqa: F821
+    for l in range(nb):
+        q = W - 1 - l  # noqa: F821
+        j = b + l
+        w_off = 0.0  # the wheel's mass past the last point, summed over its lanes
+        for ll in range(L):
+            w_off += wl[ll * W + q]  # noqa: F821
+        if summaries:
+            arrays.mu_sum[j], arrays.mu_min[j] = lane[2, q], lane[3, q]
+            arrays.mu_end[j], arrays.cons[j], arrays.off[j] = lane[4, q], lane[5, q], w_off
+        y_ = (lane[7, q] - lane[8, q]) - c_comp
+        t = consumed + y_
+        c_comp = (t - consumed) - y_
+        consumed = t
+        y_ = w_off - w_comp
+        t = carried + y_
+        w_comp = (t - carried) - y_
+        carried = t
+    return consumed, c_comp, carried, w_comp
 
 
 def _with_lane_axis(a, shape):
