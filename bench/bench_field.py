@@ -17,6 +17,11 @@ Where a C compiler is present, the C yardstick of the same loop
 exp) runs in the same rounds on the same inputs; its table gives each
 engine's rate as a ratio to the C loop (issue 22's goal: >= 0.9x), its
 agreement with the compiled engine and the load average when it was timed.
+
+The lane section (``--lanes-only`` runs it alone) times the lane engines on
+curve_reach's layout: ``compiled`` is the same wavefront kernel with the lateral lanes
+as a dimension (the pass-by-pass compiled lane loop, 1.2e7 lane-interactions/s, is
+gone), with the wall and the thread's CPU time (the machine is shared).
 """
 
 from __future__ import annotations
