@@ -177,7 +177,7 @@ class LaneGeometry(NamedTuple):
 def _kernel(lanes: int, geometry: bool):
     """The staircase of W = ``lanes`` passes; ``geometry``: over lateral lanes (Hertz
     shares, edge transfer), else the one-lane field (L = 1, share 1: the same source
-    with the share arithmetic compiled out, so the same bits as the report's loop)."""
+    with the share arithmetic compiled out, the one-lane staircase to the bit)."""
     from torcreep.physics.lanes import load_primitive, outer_lane
     from torcreep.sim import _lanes
 
