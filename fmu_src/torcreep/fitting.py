@@ -37,12 +37,31 @@ __all__ = ["BIC_THRESHOLD", "aic", "bic", "forward_jacobian", "forward_differenc
            "gauss_newton_covariance", "correlation", "lag1_autocorrelation",
            "profile_t_target", "profile_side", "bartlett_bandwidth", "long_run_covariance",
            "hac_covariance", "hac_inflation", "discrepancy_inflation", "boundary_lr_pvalue",
-           "systematic_inflation", "BOUNDARY_LEVEL"]
+           "systematic_inflation", "BOUNDARY_LEVEL", "one_blas_thread"]
 
 #: Level of the likelihood-ratio test that lets a parameter be fixed at a bound: fixed only
 #: when the chi-bar-squared p-value of freeing it is above 1 - BOUNDARY_LEVEL. [-]
 BOUNDARY_LEVEL = 0.95
 
+
+def one_blas_thread():
+    """Context manager that limits BLAS to one thread while fitting (a no-op without
+    threadpoolctl).
+
+    least_squares works on tall, thin matrices (rows x a few parameters: its
+    trust-region step takes an SVD of the Jacobian every iteration); OpenBLAS's
+    threads cost more than they bring there. Measured on the 2-core target: one
+    thread takes 7x less CPU for a 50 000-row diagnosis fit, and 25.5 -> 10.6 s of
+    CPU for bench/bench_calibrate.py (the SVDs alone 11.6 s -> under 1 s), with the
+    same numbers.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a core dependency, but never required
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def aic(rss: float, n: int, k: int) -> float:

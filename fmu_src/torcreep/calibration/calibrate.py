@@ -91,7 +91,7 @@ from torcreep.calibration.search import hop_basins, reference_group, search_star
 from torcreep.calibration.uncertainty import fit_statistics, staircase_roughness, valley_profile
 from torcreep.defaults import DEFAULTS
 from torcreep.errors import TorcreepInputError
-from torcreep.fitting import BIC_THRESHOLD
+from torcreep.fitting import BIC_THRESHOLD, one_blas_thread
 from torcreep.products.catalogue import PRODUCT_KEYS, Product, get_product
 
 __all__ = ["calibrate", "calibrate_plan", "catalogue_entry", "adopt_lower"]
@@ -149,6 +149,13 @@ def calibrate(logs, name: str, *, rig_factor: float = DEFAULTS.rig_factor,
         A field survey among the logs, no application in any log, a fixed or
         start value outside its bounds or of an unknown name, no start at all.
     """
+    with one_blas_thread():  # tall, thin least-squares problems: threads cost CPU
+        return _calibrate(logs, name, rig_factor, fit_rig_factor, fixed, starts, search,
+                          profiles, valley, distribution, description, type, progress)
+
+
+def _calibrate(logs, name, rig_factor, fit_rig_factor, fixed, starts, search, profiles,
+               valley, distribution, description, type, progress) -> CalibrationResult:
     say = progress or (lambda msg: None)
     logs = list(logs)
     if logs and not isinstance(logs[0], RigLog):

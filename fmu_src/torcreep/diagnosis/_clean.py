@@ -57,6 +57,13 @@ class LongitudinalCleanCurve:
                               / (4.0 * np.where(self.loaded, Q, 1.0)), 0.0)
         self.slip_velocity = v * s
 
+    def subset(self, rows) -> LongitudinalCleanCurve:
+        """The curve of the rows ``rows`` only (row indices)."""
+        sub = LongitudinalCleanCurve.__new__(LongitudinalCleanCurve)
+        sub.loaded, sub.k = self.loaded[rows], self.k[rows]
+        sub.slip_velocity = self.slip_velocity[rows]
+        return sub
+
     def adhesion(self, mu_clean, polach) -> np.ndarray:
         """T/N of the clean curve at ``mu_clean`` (scalar or per row) with Polach's kA, kS, A, B.
 

@@ -120,6 +120,7 @@ from torcreep.fitting import (
     forward_jacobian,
     gauss_newton_covariance,
     hac_inflation,
+    one_blas_thread,
     profile_side,
     profile_t_target,
     systematic_inflation,
@@ -199,14 +200,40 @@ class RepeatedContactPredictor:
                                                   m["E"], m["nu"])
         self._clean_cache: dict = {}
         self._mass_cache: dict = {}
+        self._parent = None  # a predictor of some rows only: the one of every row
+        self._rows = None
+
+    def subset(self, rows) -> RepeatedContactPredictor:
+        """A predictor of the rows ``rows`` only (row indices), for fits on a thinned log.
+
+        The product's mass history still runs over every cycle (it is the same one:
+        taken from this predictor, and its cache); the per-row work (the clean curve,
+        Eq. 8, the measurement) is done on those rows only.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        sub = copy.copy(self)
+        for name in ("obs", "cx", "v", "N", "Q", "a", "b", "p_mean"):
+            setattr(sub, name, getattr(self, name)[rows])
+        sub.cov_rows = {c: x[rows] for c, x in self.cov_rows.items()}
+        sub.clean_curve = self.clean_curve.subset(rows)
+        sub._clean_cache, sub._mass_cache = {}, {}
+        sub._parent, sub._rows = self, rows
+        return sub
 
     def _capped_mass(self, knobs: Knobs) -> np.ndarray:
         """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs
-        and the product (which a calibration changes between predictions)."""
-        key = (self.product.params, knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage,
-               knobs.cov_consumption)
+        and the product's parameters that enter Eq. 10 and 4 (a calibration changes the
+        product between predictions; mu_TOR and km enter Eq. 8 only)."""
+        params = self.product.params
+        key = (params._replace(mu_TOR=0.0, km=0.0), knobs.mass_scale, knobs.exp_pressure,
+               knobs.exp_creepage, knobs.cov_consumption)
         m_c = self._mass_cache.get(key)
-        if m_c is None:
+        if m_c is None and self._parent is not None:
+            m_c = self._parent._capped_mass(knobs)[self._rows]
+            if len(self._mass_cache) > 256:
+                self._mass_cache.clear()
+            self._mass_cache[key] = m_c
+        elif m_c is None:
             p = self.product
             applied = self.weighed * self.rig_factor * knobs.mass_scale
             law = ConsumptionLaw.of(p, knobs.consumption_exponents)
@@ -404,6 +431,8 @@ class _Problem:
     loss: str = "linear"
     f_scale: float = 1.0
     max_starts: int = 3  # local fits per candidate (large logs: the two lowest-cost starts)
+    thin: tuple | None = None  # (predictor of some rows, their indices): see thinned_rows
+
 
     def cost(self, r) -> float:
         """Twice least_squares' cost: the RSS for the linear loss. [-]"""
@@ -411,6 +440,40 @@ class _Problem:
             return float(np.sum(r ** 2))
         rho, _ = _rho((r / self.f_scale) ** 2, self.loss)
         return float(self.f_scale ** 2 * np.sum(rho))
+
+
+#: Logs with at least this many rows in the fit search each candidate's starts, and fit
+#: from them, on a thinned subset of the rows (:func:`thinned_rows`), then polish the
+#: best on every row: the same optimum, for a fraction of the per-row work. [-]
+THIN_FROM = PARALLEL_ROWS
+#: Rows of the thinned subset. [-]
+THIN_ROWS = 5000
+#: least_squares' ftol and xtol of the fits on the thinned subset (the polish on every row
+#: takes its default, 1e-8): the optimum of a subset is only near that of every row. [-]
+THIN_TOL = 1e-4
+
+
+def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0):
+    """A predictor of about ``rows`` of the rows in the fit, for the start search of a long log.
+
+    The used rows, in order, are cut into runs of ``len // rows`` consecutive
+    rows and one row is drawn (seeded) from each run: every part of the log is
+    there, and no regular schedule of the conditions is aliased by a fixed
+    stride. None when fewer than :data:`THIN_FROM` rows are used (or fewer than
+    twice ``rows``), or the predictor cannot predict a subset (field surveys).
+
+    Returns
+    -------
+    (predictor, ndarray of int) or None
+        ``pred.subset(idx)`` and the row indices ``idx``.
+    """
+    idx = np.nonzero(use)[0]
+    step = idx.size // rows
+    if idx.size < THIN_FROM or step < 2 or not hasattr(pred, "subset"):
+        return None
+    runs = idx.size // step
+    pick = np.arange(runs) * step + np.random.default_rng(seed).integers(0, step, runs)
+    return pred.subset(idx[pick]), idx[pick]
 
 
 def _split(chain, x):
@@ -443,18 +506,29 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
     f_scale = problem.f_scale if problem is not None else 1.0
     y_tr = y[train]
 
-    def resid(x):
-        with np.errstate(all="ignore"):
-            r = pred.predict(knobs_from_fits(_split(chain, x)))[train] - y_tr
-        return np.where(np.isfinite(r), r, 1e3)
+    def residual_of(predict, y_rows, rows=None):
+        def resid(x):
+            with np.errstate(all="ignore"):
+                p = predict(knobs_from_fits(_split(chain, x)))
+                r = (p if rows is None else p[rows]) - y_rows
+            return np.where(np.isfinite(r), r, 1e3)
+        return resid
 
-    def local(start_new):
-        x0 = np.clip(np.concatenate([prior, np.array(start_new, dtype=float)]), lo_b + 1e-12,
-                     hi_b - 1e-12)
+    resid = residual_of(pred.predict, y_tr, train)
+    # a long log: the starts are searched and fitted on a thinned subset of its rows, and
+    # the best of them is polished on every row (thinned_rows)
+    thin = problem.thin if problem is not None and train is problem.use else None
+    resid_s = resid if thin is None else residual_of(thin[0].predict, y[thin[1]])
+
+    def local(x0, fun, tol=1e-8):
+        x0 = np.clip(x0, lo_b + 1e-12, hi_b - 1e-12)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return least_squares(resid, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
-                                 loss=loss, f_scale=f_scale, max_nfev=400)
+            return least_squares(fun, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
+                                 loss=loss, f_scale=f_scale, max_nfev=400, ftol=tol, xtol=tol)
+
+    def good(r):
+        return r.success and np.all(np.isfinite(r.x)) and np.isfinite(r.cost)
 
     runs, starts = [], {}
     max_starts = problem.max_starts if problem is not None else 3
@@ -462,28 +536,33 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
         if start is not None:
             labelled = [("given", start)]
         else:
-            grid = _grid_start(lambda xn: resid(np.concatenate([prior, xn])), spec)
+            grid = _grid_start(lambda xn: resid_s(np.concatenate([prior, xn])), spec)
             labelled = [(lb, st) for lb, st in (("near", spec.near), ("far", spec.far),
                                                 ("grid", grid)) if st is not None]
         if len(labelled) > max_starts:  # the starts with the lowest cost
             def start_cost(st):
                 x0 = np.clip(np.concatenate([prior, np.array(st, dtype=float)]), lo_b, hi_b)
-                return float(np.sum(resid(x0) ** 2))
+                return float(np.sum(resid_s(x0) ** 2))
 
             labelled = sorted(labelled, key=lambda ls: start_cost(ls[1]))[:max_starts]
         for label, start in labelled:
-            r = local(start)
+            r = local(np.concatenate([prior, np.array(start, dtype=float)]), resid_s,
+                      THIN_TOL if thin is not None else 1e-8)
             starts[label] = r
             runs.append(r)
+        polish = None
+        if thin is not None and any(good(r) for r in runs):
+            polish = local(min((r for r in runs if good(r)), key=lambda r: r.cost).x, resid)
     except Exception as exc:  # an optimiser failure is reported, never a finding
         return FitResult(spec.name, spec.form, spec.description, {}, math.inf, math.inf,
                          math.nan, math.nan, False, f"optimiser failed: {exc}", spec=spec)
-    ok = [r for r in runs if r.success and np.all(np.isfinite(r.x)) and np.isfinite(r.cost)]
-    if not ok:
-        msg = "; ".join(r.message for r in runs)
+    ok = [r for r in runs if good(r)]
+    if not ok or (polish is not None and not good(polish)):
+        msg = "; ".join(r.message for r in runs + ([polish] if polish is not None else []))
         return FitResult(spec.name, spec.form, spec.description, {}, math.inf, math.inf,
                          math.nan, math.nan, False, f"optimiser failed: {msg}", spec=spec)
-    best = min(ok, key=lambda r: r.cost)
+    best_start = min(ok, key=lambda r: r.cost)
+    best = best_start if polish is None else polish
     rss = 2.0 * best.cost
     bic = _bic(rss, n_tr, k_total)
     full = pred.predict(knobs_from_fits(_split(chain, best.x)))
@@ -512,7 +591,7 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
         r = starts.get(label)
         if r is None:
             return None  # not run (a large log runs the lowest-cost starts only)
-        return bool(r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
+        return bool(r.success and r.cost <= best_start.cost * (1 + 1e-6) + 1e-14)
 
     flags = {"at_bound": at_bound, "near_start_reached_optimum": reached("near"),
              "far_start_reached_optimum": reached("far")}
@@ -743,23 +822,6 @@ def _work_with(task_current):
     return _work(task)
 
 
-def _one_blas_thread():
-    """Limit BLAS to one thread while fitting (a no-op without threadpoolctl).
-
-    least_squares works on tall, thin matrices (rows x a few parameters);
-    OpenBLAS's threads cost more than they bring there: measured on the
-    2-core target, one thread takes 7x less CPU for a 50 000-row fit, and
-    the two fitting processes do not fight over the cores.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - a core dependency, but never required
-        import contextlib
-
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 # --- the diagnosis ------------------------------------------------------------------------
 
 def _auto_workers(rows: int) -> int:
@@ -852,7 +914,7 @@ def diagnose(exp: Experiment, progress=None, options: DiagnoseOptions | None = N
     import dataclasses
 
     opts = dataclasses.replace(options or DiagnoseOptions(), **overrides)
-    with _one_blas_thread():
+    with one_blas_thread():
         return _diagnose(exp, progress, opts)
 
 
@@ -896,6 +958,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
         f_scale = ROBUST_SCALES * float(np.std(y[use] - base[use]))
     problem = _Problem(pred, y, use, score, folds, opts.loss, f_scale,
                        max_starts=2 if n >= PARALLEL_ROWS else 3)
+    problem.thin = thinned_rows(pred, use)
     r0 = base - y
     n_fit = int(use.sum())
     base_bic = _bic(problem.cost(r0[use]), n_fit, 0)
