@@ -117,6 +117,8 @@ class Knobs:
 
     def polach(self, base):
         """``base`` (PolachParameters) with this prediction's falling-friction A and B."""
+        if self.polach_A is None and self.polach_B is None:
+            return base  # the meta file's, as it is (no copy to check)
         return dataclasses.replace(base, A=base.A if self.polach_A is None else self.polach_A,
                                    B=base.B if self.polach_B is None else self.polach_B)
 

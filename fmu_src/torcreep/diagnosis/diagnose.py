@@ -202,6 +202,11 @@ class RepeatedContactPredictor:
         self._mass_cache: dict = {}
         self._parent = None  # a predictor of some rows only: the one of every row
         self._rows = None
+        # Eq. 5 and 6 are taken on each distinct pressure and creepage of the cycle grid
+        # (a rig log holds a few test conditions): the same values, for a fraction of the
+        # powers, and cached by the law (a fit of a mass knob keeps kp, kc)
+        self._levels = tuple(_distinct(x) for x in (self.p_grid, self.cx_grid))
+        self._factor_cache: dict = {}
 
     def subset(self, rows) -> RepeatedContactPredictor:
         """A predictor of the rows ``rows`` only (row indices), for fits on a thinned log.
@@ -236,8 +241,7 @@ class RepeatedContactPredictor:
         elif m_c is None:
             p = self.product
             applied = self.weighed * self.rig_factor * knobs.mass_scale
-            law = ConsumptionLaw.of(p, knobs.consumption_exponents)
-            f_p, f_c = law.factors(self.p_grid, self.cx_grid, 0.0)
+            f_p, f_c = self._factors(ConsumptionLaw.of(p, knobs.consumption_exponents))
             for entry in knobs.cov_consumption:
                 f_c = f_c * np.exp(covariate_term(entry, self.cov_grid))
             mass, _ = mass_history(p, applied, f_p, f_c)
@@ -246,6 +250,18 @@ class RepeatedContactPredictor:
                 self._mass_cache.clear()
             self._mass_cache[key] = m_c
         return m_c
+
+    def _factors(self, law: ConsumptionLaw) -> tuple:
+        """(f_p, f_c) of Eq. 5 and 6 (or the power law) at every cycle of the grid."""
+        out = self._factor_cache.get(law)
+        if out is None:
+            (p_lv, p_at), (c_lv, c_at) = self._levels
+            f_p, f_c = law.factors(p_lv, c_lv, 0.0)
+            out = (_spread(f_p, p_lv, p_at), _spread(f_c, c_lv, c_at))
+            if len(self._factor_cache) > 64:
+                self._factor_cache.clear()
+            self._factor_cache[law] = out
+        return out
 
     def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
         """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
@@ -268,6 +284,19 @@ class RepeatedContactPredictor:
             self._clean_cache[key] = adh_clean
         mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
         return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
+
+
+def _distinct(x):
+    """(distinct values, index of each element) of ``x`` when it has few distinct values
+    (at most a quarter of its size), else (x, None)."""
+    levels, where = np.unique(x, return_inverse=True)
+    return (levels, where) if levels.size <= x.size // 4 else (x, None)
+
+
+def _spread(f, levels, where):
+    """An elementwise function's values on the distinct levels, back at every element."""
+    f = np.broadcast_to(np.asarray(f, dtype=float), levels.shape)
+    return f if where is None else f[where]
 
 
 def predictor_for(exp: Experiment):
@@ -433,6 +462,21 @@ class _Problem:
     max_starts: int = 3  # local fits per candidate (large logs: the two lowest-cost starts)
     thin: tuple | None = None  # (predictor of some rows, their indices): see thinned_rows
 
+
+    def used_rows(self) -> np.ndarray:
+        """Indices of the rows in the fit."""
+        if getattr(self, "_used", None) is None:
+            self._used = np.nonzero(self.use)[0]
+        return self._used
+
+    def fold_rows(self) -> list:
+        """Per fold: (indices of its rows, positions of its used rows in :meth:`used_rows`)."""
+        if getattr(self, "_fold_rows", None) is None:
+            u = self.used_rows()
+            self._fold_rows = [(np.nonzero(self.folds == k)[0],
+                                np.nonzero(self.folds[u] == k)[0])
+                               for k in range(int(self.folds.max()) + 1)]
+        return self._fold_rows
 
     def cost(self, r) -> float:
         """Twice least_squares' cost: the RSS for the linear loss. [-]"""
@@ -630,26 +674,22 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
     over its training rows, with least_squares' robust weights W; its rows
     are then predicted at x + delta (clipped to the bounds).
     """
-    pred, y, use, folds = problem.pred, problem.y, problem.use, problem.folds
-    if jac is not None:  # least_squares' Jacobian on the used rows (linear loss)
-        J = np.zeros((full.size, x.size))
-        J[use] = np.asarray(jac)
-    else:
-        J = _jacobian(pred, chain, x, full, lo, hi)
-    r = np.where(use, full - y, 0.0)
+    pred, y = problem.pred, problem.y
+    u = problem.used_rows()
+    # on the used rows only (u, in order): the same arrays as masked by ``use``
+    J = np.asarray(jac) if jac is not None else _jacobian(pred, chain, x, full, lo, hi)[u]
+    r = full[u] - y[u]
     _, w = _rho((r / problem.f_scale) ** 2, problem.loss)
     sw = np.sqrt(w)
     A_all = J * sw[:, None]
     b_all = -r * sw
-    H_all = A_all[use].T @ A_all[use]  # each fold's system: all used rows minus its own
-    g_all = A_all[use].T @ b_all[use]
-    cost_all = problem.cost(r[use])
+    H_all = A_all.T @ A_all  # each fold's system: all used rows minus its own
+    g_all = A_all.T @ b_all
+    cost_all = problem.cost(r)
+    y_u = y[u]
     out = np.full(full.size, np.nan)
-    for k in range(int(folds.max()) + 1):
-        held = folds == k
-        mine = held & use
-        tr = use & ~held
-        if not held.any() or not tr.any():
+    for held, mine in problem.fold_rows():  # held: rows of the fold; mine: its used ones in u
+        if not held.size or mine.size == u.size:
             continue
         A, b = A_all[mine], b_all[mine]
         H = H_all - A.T @ A
@@ -666,8 +706,8 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
             xk = np.clip(x + delta, lo, hi)
             with np.errstate(all="ignore"):
                 pk = pred.predict(knobs_from_fits(_split(chain, xk)))
-                rk = pk - y
-                cost_k = problem.cost(rk[use]) - problem.cost(rk[mine])
+                rk = pk[u] - y_u
+                cost_k = problem.cost(rk) - problem.cost(rk[mine])
             if np.isfinite(cost_k) and cost_k <= cost0 * (1 + 1e-9) + 1e-300:
                 break
             delta = 0.25 * delta
