@@ -1,4 +1,5 @@
-"""Calibration of a four-condition, 40 000-row twin-disc test set (goal: within 60 s).
+"""Calibration of a four-condition, 40 000-row twin-disc test set (goal, issue 20 point 5:
+at most 10 s of CPU).
 
     python bench/bench_calibrate.py [--product FM-A] [--rows 40000] [--out DIR]
 
@@ -7,7 +8,9 @@ revolution logged: 1000 clean, then applications 3000 revolutions apart), seeded
 a start a factor of 3 from the truth in every mass parameter. Prints the time of each
 step (wall clock, and the calibration's CPU time: the machine is shared), the recovered
 parameters against the truth (in standard errors), each condition's RMSE against the
-noise, and the valley profile where Eq. 7 acts.
+noise, and the valley profile where Eq. 7 acts. The calibration runs in this process
+(no workers): its CPU time is this process's; on a loaded 2-core machine it rises by
+some 10-20 % (the load average is printed with it).
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from torcreep.calibration.synthetic import NOISE, suros_log, table6_conditions
 from torcreep.products.catalogue import get_product
 
 MASS = ("k0", "km1", "km2", "ki2", "km", "kx", "kx0")
+#: Issue 20 point 5: CPU seconds of the calibration of the four logs.
+GOAL_CPU = 10.0
 
 
 def main() -> None:
@@ -77,8 +82,10 @@ def main() -> None:
         print(f"valley profile in km: {len(vl['points'])} points, threshold "
               f"{vl['threshold']:.3g}, {len(vl['basins'])} basin(s), errors widened: "
               + ", ".join(f"{k} x {f:.2g}" for k, f in vl["widened"].items()))
-    print(f"calibration {t2 - t1:.1f} s wall, {c2 - c1:.1f} s CPU (goal: within 60 s; issue 20 "
-          f"point 5: 10 s CPU); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    cpu = c2 - c1
+    print(f"calibration {t2 - t1:.1f} s wall, {cpu:.1f} s CPU: "
+          f"{'within' if cpu <= GOAL_CPU else 'OVER'} the {GOAL_CPU:g} s goal (issue 20 point 5); "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Diagnosis of a 50 000-row twin-disc log (goal: within 10 s on the 2-core target).
+"""Diagnosis of a 50 000-row twin-disc log (goal, issue 20 point 5: at most 2 s of CPU).
 
     python bench/bench_diagnose.py [--rows 50000] [--repeat 1]
 
@@ -8,7 +8,13 @@ the time goes: the clean Polach
 curve with its per-row constants computed once (Kalker's c11 once per distinct
 a/b) against the general vectorised force, the contact-mass cache, and BLAS
 held to one thread while fitting. Wall times depend on what else the machine
-runs; CPU seconds of one process do not, much.
+runs; CPU seconds of one process do not, much (on a loaded 2-core machine they
+rise by some 10-20 %: the load average is printed with them).
+
+What keeps a long log within the goal (diagnosis/diagnose.py): each candidate's
+starts are searched and fitted on a thinned subset of 5000 rows (thinned_rows)
+and the best polished on every row; Eq. 5 and 6 are taken on the distinct test
+conditions; the contact mass is cached by what Eq. 10 and 4 use.
 """
 
 from __future__ import annotations
@@ -23,6 +29,9 @@ import numpy as np
 
 from torcreep.diagnosis.diagnose import RepeatedContactPredictor, diagnose
 from torcreep.diagnosis.synthetic import make_experiment
+
+#: Issue 20 point 5: CPU seconds of one diagnosis of the 50 000-row log.
+GOAL_CPU = 2.0
 
 
 def _cpu() -> float:
@@ -82,11 +91,12 @@ def main() -> None:
     print(f"{'clean curve, per-row constants once':<44}{fast:>9.2f}")
     print(f"{'predict, contact mass from the cache':<44}{cached:>9.2f}")
     print(f"{'predict, nothing cached':<44}{fresh:>9.2f}")
-    wall = min(r[0] for r in results.values())
+    cpu = results["diagnose, one process"][1]
     print()
     print(f"cause: {d.cause}; verdict {d.adequacy['verdict']}; held-out RMSE "
-          f"{d.baseline_heldout_rmse:.5f} -> {d.extended_heldout_rmse:.5f}; "
-          f"{'within' if wall <= 10.0 else 'OVER'} the 10 s goal ({wall:.1f} s)")
+          f"{d.baseline_heldout_rmse:.5f} -> {d.extended_heldout_rmse:.5f}; one process "
+          f"{cpu:.2f} s CPU: {'within' if cpu <= GOAL_CPU else 'OVER'} the {GOAL_CPU:g} s goal "
+          f"(issue 20 point 5); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

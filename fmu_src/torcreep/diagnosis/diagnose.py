@@ -497,13 +497,13 @@ THIN_ROWS = 5000
 THIN_TOL = 1e-4
 
 
-def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0):
+def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0, min_rows: int = THIN_FROM):
     """A predictor of about ``rows`` of the rows in the fit, for the start search of a long log.
 
     The used rows, in order, are cut into runs of ``len // rows`` consecutive
     rows and one row is drawn (seeded) from each run: every part of the log is
     there, and no regular schedule of the conditions is aliased by a fixed
-    stride. None when fewer than :data:`THIN_FROM` rows are used (or fewer than
+    stride. None when fewer than ``min_rows`` rows are used (or fewer than
     twice ``rows``), or the predictor cannot predict a subset (field surveys).
 
     Returns
@@ -513,7 +513,7 @@ def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0):
     """
     idx = np.nonzero(use)[0]
     step = idx.size // rows
-    if idx.size < THIN_FROM or step < 2 or not hasattr(pred, "subset"):
+    if idx.size < min_rows or step < 2 or not hasattr(pred, "subset"):
         return None
     runs = idx.size // step
     pick = np.arange(runs) * step + np.random.default_rng(seed).integers(0, step, runs)
