@@ -268,22 +268,29 @@ class RepeatedContactPredictor:
         knobs = Knobs.of(knobs)
         p, pol = self.product, self.polach
         m_c = self._capped_mass(knobs)
-        mu_clean = np.full(len(self.obs), pol.mu0)
-        if knobs.drift is not None:
-            mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift, knobs.drift_cycles)
-        for entry in knobs.cov_mu_clean:
-            mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
-        mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         polach = knobs.polach(pol)
-        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, polach.A, polach.B)
-        adh_clean = self._clean_cache.get(key)
-        if adh_clean is None:  # the clean curve does not depend on the product mass
-            adh_clean = self.clean_curve.adhesion(mu_clean, polach)
+        # the clean friction and curve do not depend on the product mass: cached (never
+        # changed in place) by what they depend on
+        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, polach.A, polach.B,
+               p.mu_TOR)
+        hit = self._clean_cache.get(key)
+        if hit is None:
+            mu_clean = np.full(len(self.obs), pol.mu0)
+            if knobs.drift is not None:
+                mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift,
+                                                knobs.drift_cycles)
+            for entry in knobs.cov_mu_clean:
+                mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
+            mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
+            hit = (mu_clean, self.clean_curve.adhesion(mu_clean, polach))
             if len(self._clean_cache) > 256:
                 self._clean_cache.clear()
-            self._clean_cache[key] = adh_clean
+            self._clean_cache[key] = hit
+        mu_clean, adh_clean = hit
         mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
-        return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
+        true = np.multiply(adh_clean, mu, out=mu)  # adh_clean mu / mu_clean, in place
+        true /= mu_clean
+        return measured_from_true(true, knobs, self.cov_rows)
 
 
 def _distinct(x):
