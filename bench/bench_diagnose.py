@@ -20,6 +20,7 @@ conditions; the contact mass is cached by what Eq. 10 and 4 use.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import resource
 import time
@@ -82,8 +83,10 @@ def main() -> None:
     general = _per_call(lambda: clean_adhesion(pred.cx, pred.Q, pred.a, pred.b, pred.v, mu_c,
                                                pred.polach, 210e9, 0.3), 5)
     fast = _per_call(lambda: pred.clean_curve.adhesion(mu_c, pred.polach))
-    cached = _per_call(lambda: pred.predict({"drift": 0.05, "drift_cycles": 100.0}))
+    n_cycles = itertools.count(100)  # a new clean friction each call: the mass from the cache
+    cached = _per_call(lambda: pred.predict({"drift": 0.05, "drift_cycles": next(n_cycles)}))
     fresh = _per_call(lambda: (pred._mass_cache.clear(), pred._clean_cache.clear(),
+                               pred._true_cache.clear(),
                                pred.predict({"mass_scale": 1.3})), 10)
     print()
     print(f"{'one prediction of the log':<44}{'ms':>9}")

@@ -200,6 +200,8 @@ class RepeatedContactPredictor:
                                                   m["E"], m["nu"])
         self._clean_cache: dict = {}
         self._mass_cache: dict = {}
+        self._true_cache: dict = {}
+        self._params_of = None  # (product, its parameters in the mass key)
         self._parent = None  # a predictor of some rows only: the one of every row
         self._rows = None
         # Eq. 5 and 6 are taken on each distinct pressure and creepage of the cycle grid
@@ -221,7 +223,7 @@ class RepeatedContactPredictor:
             setattr(sub, name, getattr(self, name)[rows])
         sub.cov_rows = {c: x[rows] for c, x in self.cov_rows.items()}
         sub.clean_curve = self.clean_curve.subset(rows)
-        sub._clean_cache, sub._mass_cache = {}, {}
+        sub._clean_cache, sub._mass_cache, sub._true_cache = {}, {}, {}
         sub._parent, sub._rows = self, rows
         return sub
 
@@ -229,9 +231,7 @@ class RepeatedContactPredictor:
         """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs
         and the product's parameters that enter Eq. 10 and 4 (a calibration changes the
         product between predictions; mu_TOR and km enter Eq. 8 only)."""
-        params = self.product.params
-        key = (params._replace(mu_TOR=0.0, km=0.0), knobs.mass_scale, knobs.exp_pressure,
-               knobs.exp_creepage, knobs.cov_consumption)
+        key = self._mass_key(knobs)
         m_c = self._mass_cache.get(key)
         if m_c is None and self._parent is not None:
             m_c = self._parent._capped_mass(knobs)[self._rows]
@@ -250,6 +250,16 @@ class RepeatedContactPredictor:
                 self._mass_cache.clear()
             self._mass_cache[key] = m_c
         return m_c
+
+    def _mass_key(self, knobs: Knobs) -> tuple:
+        """What the contact mass depends on: the product's parameters but mu_TOR and km, and
+        the mass and consumption knobs."""
+        known = self._params_of
+        if known is None or known[0] is not self.product:  # a calibration sets another
+            known = self._params_of = (self.product,
+                                       self.product.params._replace(mu_TOR=0.0, km=0.0))
+        return (known[1], knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage,
+                knobs.cov_consumption)
 
     def _factors(self, law: ConsumptionLaw) -> tuple:
         """(f_p, f_c) of Eq. 5 and 6 (or the power law) at every cycle of the grid."""
@@ -271,8 +281,8 @@ class RepeatedContactPredictor:
         polach = knobs.polach(pol)
         # the clean friction and curve do not depend on the product mass: cached (never
         # changed in place) by what they depend on
-        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, polach.A, polach.B,
-               p.mu_TOR)
+        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, pol.mu0, polach.kA,
+               polach.kS, polach.A, polach.B, p.mu_TOR)
         hit = self._clean_cache.get(key)
         if hit is None:
             mu_clean = np.full(len(self.obs), pol.mu0)
@@ -287,10 +297,19 @@ class RepeatedContactPredictor:
                 self._clean_cache.clear()
             self._clean_cache[key] = hit
         mu_clean, adh_clean = hit
-        mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
-        true = np.multiply(adh_clean, mu, out=mu)  # adh_clean mu / mu_clean, in place
-        true /= mu_clean
-        return measured_from_true(true, knobs, self.cov_rows)
+        # the true adhesion, cached by the mass and clean friction it is made of: a fit of
+        # the measurement alone (gain, offset, the smooth fallback) changes nothing above
+        true_key = (self._mass_key(knobs), key, p.km)
+        true = self._true_cache.get(true_key)
+        if true is None:
+            mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
+            true = np.multiply(adh_clean, mu, out=mu)  # adh_clean mu / mu_clean, in place
+            true /= mu_clean
+            if len(self._true_cache) > 16:
+                self._true_cache.clear()
+            self._true_cache[true_key] = true
+        out = measured_from_true(true, knobs, self.cov_rows)
+        return out.copy() if out is true else out  # the cached array is never handed out
 
 
 def _distinct(x):
