@@ -519,8 +519,11 @@ THIN_FROM = PARALLEL_ROWS
 #: Rows of the thinned subset. [-]
 THIN_ROWS = 5000
 #: least_squares' ftol and xtol of the fits on the thinned subset (the polish on every row
-#: takes its default, 1e-8): the optimum of a subset is only near that of every row. [-]
-THIN_TOL = 1e-4
+#: takes its default, 1e-8): the optimum of a subset is only near that of every row.
+#: Measured on six 24 000-row cases against fits on every row (one to two causes): the
+#: same verdicts, values within 5e-5 and interval ends within 1e-4 standard errors;
+#: 1e-3 against 1e-4 takes 10 % less CPU on bench/bench_diagnose.py. [-]
+THIN_TOL = 1e-3
 
 
 def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0, min_rows: int = THIN_FROM):
