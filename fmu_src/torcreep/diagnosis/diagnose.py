@@ -235,9 +235,7 @@ class RepeatedContactPredictor:
         m_c = self._mass_cache.get(key)
         if m_c is None and self._parent is not None:
             m_c = self._parent._capped_mass(knobs)[self._rows]
-            if len(self._mass_cache) > 256:
-                self._mass_cache.clear()
-            self._mass_cache[key] = m_c
+            _remember(self._mass_cache, key, m_c, MASS_CACHE_SIZE)
         elif m_c is None:
             p = self.product
             applied = self.weighed * self.rig_factor * knobs.mass_scale
@@ -246,9 +244,7 @@ class RepeatedContactPredictor:
                 f_c = f_c * np.exp(covariate_term(entry, self.cov_grid))
             mass, _ = mass_history(p, applied, f_p, f_c)
             m_c = capped_mass(mass[self.obs], p.kx)
-            if len(self._mass_cache) > 256:
-                self._mass_cache.clear()
-            self._mass_cache[key] = m_c
+            _remember(self._mass_cache, key, m_c, MASS_CACHE_SIZE)
         return m_c
 
     def _mass_key(self, knobs: Knobs) -> tuple:
@@ -268,9 +264,7 @@ class RepeatedContactPredictor:
             (p_lv, p_at), (c_lv, c_at) = self._levels
             f_p, f_c = law.factors(p_lv, c_lv, 0.0)
             out = (_spread(f_p, p_lv, p_at), _spread(f_c, c_lv, c_at))
-            if len(self._factor_cache) > 64:
-                self._factor_cache.clear()
-            self._factor_cache[law] = out
+            _remember(self._factor_cache, law, out, CACHE_SIZE)
         return out
 
     def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
@@ -293,9 +287,7 @@ class RepeatedContactPredictor:
                 mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
             mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
             hit = (mu_clean, self.clean_curve.adhesion(mu_clean, polach))
-            if len(self._clean_cache) > 256:
-                self._clean_cache.clear()
-            self._clean_cache[key] = hit
+            _remember(self._clean_cache, key, hit, CACHE_SIZE)
         mu_clean, adh_clean = hit
         # the true adhesion, cached by the mass and clean friction it is made of: a fit of
         # the measurement alone (gain, offset, the smooth fallback) changes nothing above
@@ -305,11 +297,26 @@ class RepeatedContactPredictor:
             mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
             true = np.multiply(adh_clean, mu, out=mu)  # adh_clean mu / mu_clean, in place
             true /= mu_clean
-            if len(self._true_cache) > 16:
-                self._true_cache.clear()
-            self._true_cache[true_key] = true
+            _remember(self._true_cache, true_key, true, CACHE_SIZE // 4)
         out = measured_from_true(true, knobs, self.cov_rows)
         return out.copy() if out is true else out  # the cached array is never handed out
+
+
+#: Entries of a predictor's clean-friction and Eq. 5/6 caches (the oldest dropped first):
+#: a fit reuses what it computed a few predictions before (a Jacobian's columns, the folds
+#: of one optimum). 256 held some 200 MB of 50 000-row arrays in bench/bench_diagnose.py,
+#: whose fresh pages cost a tenth of a second of system CPU. [-]
+CACHE_SIZE = 32
+#: Entries of the contact-mass cache: the grid and the starts of a mass candidate come
+#: back in every round (32 would compute a quarter more mass histories). [-]
+MASS_CACHE_SIZE = 256
+
+
+def _remember(cache: dict, key, value, size: int) -> None:
+    """Put ``value`` in ``cache``, dropping its oldest entries beyond ``size``."""
+    cache[key] = value
+    while len(cache) > size:
+        del cache[next(iter(cache))]
 
 
 def _distinct(x):
