@@ -528,9 +528,10 @@ THIN_ROWS = 5000
 #: least_squares' ftol and xtol of the fits on the thinned subset (the polish on every row
 #: takes its default, 1e-8): the optimum of a subset is only near that of every row.
 #: Measured on six 24 000-row cases against fits on every row (one to two causes): the
-#: same verdicts, values within 5e-5 and interval ends within 1e-4 standard errors;
-#: 1e-3 against 1e-4 takes 10 % less CPU on bench/bench_diagnose.py. [-]
-THIN_TOL = 1e-3
+#: same verdicts, values within 5e-5 and interval ends within 1e-4 standard errors, at
+#: 1e-4, 1e-3 and 1e-2 alike; 1e-2 takes 8 % fewer predictions than 1e-4 on
+#: bench/bench_diagnose.py (1456 against 1579). [-]
+THIN_TOL = 1e-2
 
 
 def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0, min_rows: int = THIN_FROM):
