@@ -120,6 +120,7 @@ from torcreep.fitting import (
     forward_jacobian,
     gauss_newton_covariance,
     hac_inflation,
+    one_blas_thread,
     profile_side,
     profile_t_target,
     systematic_inflation,
@@ -199,48 +200,136 @@ class RepeatedContactPredictor:
                                                   m["E"], m["nu"])
         self._clean_cache: dict = {}
         self._mass_cache: dict = {}
+        self._true_cache: dict = {}
+        self._params_of = None  # (product, its parameters in the mass key)
+        self._parent = None  # a predictor of some rows only: the one of every row
+        self._rows = None
+        # Eq. 5 and 6 are taken on each distinct pressure and creepage of the cycle grid
+        # (a rig log holds a few test conditions): the same values, for a fraction of the
+        # powers, and cached by the law (a fit of a mass knob keeps kp, kc)
+        self._levels = tuple(_distinct(x) for x in (self.p_grid, self.cx_grid))
+        self._factor_cache: dict = {}
+
+    def subset(self, rows) -> RepeatedContactPredictor:
+        """A predictor of the rows ``rows`` only (row indices), for fits on a thinned log.
+
+        The product's mass history still runs over every cycle (it is the same one:
+        taken from this predictor, and its cache); the per-row work (the clean curve,
+        Eq. 8, the measurement) is done on those rows only.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        sub = copy.copy(self)
+        for name in ("obs", "cx", "v", "N", "Q", "a", "b", "p_mean"):
+            setattr(sub, name, getattr(self, name)[rows])
+        sub.cov_rows = {c: x[rows] for c, x in self.cov_rows.items()}
+        sub.clean_curve = self.clean_curve.subset(rows)
+        sub._clean_cache, sub._mass_cache, sub._true_cache = {}, {}, {}
+        sub._parent, sub._rows = self, rows
+        return sub
 
     def _capped_mass(self, knobs: Knobs) -> np.ndarray:
         """Capped product mass in the contact at each row (Eq. 10, 4); cached by its knobs
-        and the product (which a calibration changes between predictions)."""
-        key = (self.product.params, knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage,
-               knobs.cov_consumption)
+        and the product's parameters that enter Eq. 10 and 4 (a calibration changes the
+        product between predictions; mu_TOR and km enter Eq. 8 only)."""
+        key = self._mass_key(knobs)
         m_c = self._mass_cache.get(key)
-        if m_c is None:
+        if m_c is None and self._parent is not None:
+            m_c = self._parent._capped_mass(knobs)[self._rows]
+            _remember(self._mass_cache, key, m_c, MASS_CACHE_SIZE)
+        elif m_c is None:
             p = self.product
             applied = self.weighed * self.rig_factor * knobs.mass_scale
-            law = ConsumptionLaw.of(p, knobs.consumption_exponents)
-            f_p, f_c = law.factors(self.p_grid, self.cx_grid, 0.0)
+            f_p, f_c = self._factors(ConsumptionLaw.of(p, knobs.consumption_exponents))
             for entry in knobs.cov_consumption:
                 f_c = f_c * np.exp(covariate_term(entry, self.cov_grid))
             mass, _ = mass_history(p, applied, f_p, f_c)
             m_c = capped_mass(mass[self.obs], p.kx)
-            if len(self._mass_cache) > 256:
-                self._mass_cache.clear()
-            self._mass_cache[key] = m_c
+            _remember(self._mass_cache, key, m_c, MASS_CACHE_SIZE)
         return m_c
+
+    def _mass_key(self, knobs: Knobs) -> tuple:
+        """What the contact mass depends on: the product's parameters but mu_TOR and km, and
+        the mass and consumption knobs."""
+        known = self._params_of
+        if known is None or known[0] is not self.product:  # a calibration sets another
+            known = self._params_of = (self.product,
+                                       self.product.params._replace(mu_TOR=0.0, km=0.0))
+        return (known[1], knobs.mass_scale, knobs.exp_pressure, knobs.exp_creepage,
+                knobs.cov_consumption)
+
+    def _factors(self, law: ConsumptionLaw) -> tuple:
+        """(f_p, f_c) of Eq. 5 and 6 (or the power law) at every cycle of the grid."""
+        out = self._factor_cache.get(law)
+        if out is None:
+            (p_lv, p_at), (c_lv, c_at) = self._levels
+            f_p, f_c = law.factors(p_lv, c_lv, 0.0)
+            out = (_spread(f_p, p_lv, p_at), _spread(f_c, c_lv, c_at))
+            _remember(self._factor_cache, law, out, CACHE_SIZE)
+        return out
 
     def predict(self, knobs: Knobs | dict | None = None) -> np.ndarray:
         """Measured adhesion at every row for a set of extension knobs (:class:`Knobs`)."""
         knobs = Knobs.of(knobs)
         p, pol = self.product, self.polach
         m_c = self._capped_mass(knobs)
-        mu_clean = np.full(len(self.obs), pol.mu0)
-        if knobs.drift is not None:
-            mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift, knobs.drift_cycles)
-        for entry in knobs.cov_mu_clean:
-            mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
-        mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
         polach = knobs.polach(pol)
-        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, polach.A, polach.B)
-        adh_clean = self._clean_cache.get(key)
-        if adh_clean is None:  # the clean curve does not depend on the product mass
-            adh_clean = self.clean_curve.adhesion(mu_clean, polach)
-            if len(self._clean_cache) > 256:
-                self._clean_cache.clear()
-            self._clean_cache[key] = adh_clean
-        mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
-        return measured_from_true(adh_clean * mu / mu_clean, knobs, self.cov_rows)
+        # the clean friction and curve do not depend on the product mass: cached (never
+        # changed in place) by what they depend on
+        key = (knobs.drift, knobs.drift_cycles, knobs.cov_mu_clean, pol.mu0, polach.kA,
+               polach.kS, polach.A, polach.B, p.mu_TOR)
+        hit = self._clean_cache.get(key)
+        if hit is None:
+            mu_clean = np.full(len(self.obs), pol.mu0)
+            if knobs.drift is not None:
+                mu_clean = clean_friction_drift(mu_clean, self.N, knobs.drift,
+                                                knobs.drift_cycles)
+            for entry in knobs.cov_mu_clean:
+                mu_clean = mu_clean * (1.0 + covariate_term(entry, self.cov_rows))
+            mu_clean = np.clip(mu_clean, p.mu_TOR + 1e-6, 2.0)
+            hit = (mu_clean, self.clean_curve.adhesion(mu_clean, polach))
+            _remember(self._clean_cache, key, hit, CACHE_SIZE)
+        mu_clean, adh_clean = hit
+        # the true adhesion, cached by the mass and clean friction it is made of: a fit of
+        # the measurement alone (gain, offset, the smooth fallback) changes nothing above
+        true_key = (self._mass_key(knobs), key, p.km)
+        true = self._true_cache.get(true_key)
+        if true is None:
+            mu = tor_friction_coefficient(m_c, mu_clean, p.mu_TOR, p.km)
+            true = np.multiply(adh_clean, mu, out=mu)  # adh_clean mu / mu_clean, in place
+            true /= mu_clean
+            _remember(self._true_cache, true_key, true, CACHE_SIZE // 4)
+        out = measured_from_true(true, knobs, self.cov_rows)
+        return out.copy() if out is true else out  # the cached array is never handed out
+
+
+#: Entries of a predictor's clean-friction and Eq. 5/6 caches (the oldest dropped first):
+#: a fit reuses what it computed a few predictions before (a Jacobian's columns, the folds
+#: of one optimum). 256 held some 200 MB of 50 000-row arrays in bench/bench_diagnose.py,
+#: whose fresh pages cost a tenth of a second of system CPU. [-]
+CACHE_SIZE = 32
+#: Entries of the contact-mass cache: the grid and the starts of a mass candidate come
+#: back in every round (32 would compute a quarter more mass histories). [-]
+MASS_CACHE_SIZE = 256
+
+
+def _remember(cache: dict, key, value, size: int) -> None:
+    """Put ``value`` in ``cache``, dropping its oldest entries beyond ``size``."""
+    cache[key] = value
+    while len(cache) > size:
+        del cache[next(iter(cache))]
+
+
+def _distinct(x):
+    """(distinct values, index of each element) of ``x`` when it has few distinct values
+    (at most a quarter of its size), else (x, None)."""
+    levels, where = np.unique(x, return_inverse=True)
+    return (levels, where) if levels.size <= x.size // 4 else (x, None)
+
+
+def _spread(f, levels, where):
+    """An elementwise function's values on the distinct levels, back at every element."""
+    f = np.broadcast_to(np.asarray(f, dtype=float), levels.shape)
+    return f if where is None else f[where]
 
 
 def predictor_for(exp: Experiment):
@@ -404,6 +493,23 @@ class _Problem:
     loss: str = "linear"
     f_scale: float = 1.0
     max_starts: int = 3  # local fits per candidate (large logs: the two lowest-cost starts)
+    thin: tuple | None = None  # (predictor of some rows, their indices): see thinned_rows
+
+
+    def used_rows(self) -> np.ndarray:
+        """Indices of the rows in the fit."""
+        if getattr(self, "_used", None) is None:
+            self._used = np.nonzero(self.use)[0]
+        return self._used
+
+    def fold_rows(self) -> list:
+        """Per fold: (indices of its rows, positions of its used rows in :meth:`used_rows`)."""
+        if getattr(self, "_fold_rows", None) is None:
+            u = self.used_rows()
+            self._fold_rows = [(np.nonzero(self.folds == k)[0],
+                                np.nonzero(self.folds[u] == k)[0])
+                               for k in range(int(self.folds.max()) + 1)]
+        return self._fold_rows
 
     def cost(self, r) -> float:
         """Twice least_squares' cost: the RSS for the linear loss. [-]"""
@@ -411,6 +517,44 @@ class _Problem:
             return float(np.sum(r ** 2))
         rho, _ = _rho((r / self.f_scale) ** 2, self.loss)
         return float(self.f_scale ** 2 * np.sum(rho))
+
+
+#: Logs with at least this many rows in the fit search each candidate's starts, and fit
+#: from them, on a thinned subset of the rows (:func:`thinned_rows`), then polish the
+#: best on every row: the same optimum, for a fraction of the per-row work. [-]
+THIN_FROM = PARALLEL_ROWS
+#: Rows of the thinned subset. [-]
+THIN_ROWS = 5000
+#: least_squares' ftol and xtol of the fits on the thinned subset (the polish on every row
+#: takes its default, 1e-8): the optimum of a subset is only near that of every row.
+#: Measured on six 24 000-row cases against fits on every row (one to two causes): the
+#: same verdicts, values within 5e-5 and interval ends within 1e-4 standard errors, at
+#: 1e-4, 1e-3 and 1e-2 alike; 1e-2 takes 8 % fewer predictions than 1e-4 on
+#: bench/bench_diagnose.py (1456 against 1579). [-]
+THIN_TOL = 1e-2
+
+
+def thinned_rows(pred, use, rows: int = THIN_ROWS, seed: int = 0, min_rows: int = THIN_FROM):
+    """A predictor of about ``rows`` of the rows in the fit, for the start search of a long log.
+
+    The used rows, in order, are cut into runs of ``len // rows`` consecutive
+    rows and one row is drawn (seeded) from each run: every part of the log is
+    there, and no regular schedule of the conditions is aliased by a fixed
+    stride. None when fewer than ``min_rows`` rows are used (or fewer than
+    twice ``rows``), or the predictor cannot predict a subset (field surveys).
+
+    Returns
+    -------
+    (predictor, ndarray of int) or None
+        ``pred.subset(idx)`` and the row indices ``idx``.
+    """
+    idx = np.nonzero(use)[0]
+    step = idx.size // rows
+    if idx.size < min_rows or step < 2 or not hasattr(pred, "subset"):
+        return None
+    runs = idx.size // step
+    pick = np.arange(runs) * step + np.random.default_rng(seed).integers(0, step, runs)
+    return pred.subset(idx[pick]), idx[pick]
 
 
 def _split(chain, x):
@@ -443,18 +587,29 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
     f_scale = problem.f_scale if problem is not None else 1.0
     y_tr = y[train]
 
-    def resid(x):
-        with np.errstate(all="ignore"):
-            r = pred.predict(knobs_from_fits(_split(chain, x)))[train] - y_tr
-        return np.where(np.isfinite(r), r, 1e3)
+    def residual_of(predict, y_rows, rows=None):
+        def resid(x):
+            with np.errstate(all="ignore"):
+                p = predict(knobs_from_fits(_split(chain, x)))
+                r = (p if rows is None else p[rows]) - y_rows
+            return np.where(np.isfinite(r), r, 1e3)
+        return resid
 
-    def local(start_new):
-        x0 = np.clip(np.concatenate([prior, np.array(start_new, dtype=float)]), lo_b + 1e-12,
-                     hi_b - 1e-12)
+    resid = residual_of(pred.predict, y_tr, train)
+    # a long log: the starts are searched and fitted on a thinned subset of its rows, and
+    # the best of them is polished on every row (thinned_rows)
+    thin = problem.thin if problem is not None and train is problem.use else None
+    resid_s = resid if thin is None else residual_of(thin[0].predict, y[thin[1]])
+
+    def local(x0, fun, tol=1e-8):
+        x0 = np.clip(x0, lo_b + 1e-12, hi_b - 1e-12)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return least_squares(resid, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
-                                 loss=loss, f_scale=f_scale, max_nfev=400)
+            return least_squares(fun, x0, bounds=(lo_b, hi_b), x_scale="jac", method="trf",
+                                 loss=loss, f_scale=f_scale, max_nfev=400, ftol=tol, xtol=tol)
+
+    def good(r):
+        return r.success and np.all(np.isfinite(r.x)) and np.isfinite(r.cost)
 
     runs, starts = [], {}
     max_starts = problem.max_starts if problem is not None else 3
@@ -462,28 +617,33 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
         if start is not None:
             labelled = [("given", start)]
         else:
-            grid = _grid_start(lambda xn: resid(np.concatenate([prior, xn])), spec)
+            grid = _grid_start(lambda xn: resid_s(np.concatenate([prior, xn])), spec)
             labelled = [(lb, st) for lb, st in (("near", spec.near), ("far", spec.far),
                                                 ("grid", grid)) if st is not None]
         if len(labelled) > max_starts:  # the starts with the lowest cost
             def start_cost(st):
                 x0 = np.clip(np.concatenate([prior, np.array(st, dtype=float)]), lo_b, hi_b)
-                return float(np.sum(resid(x0) ** 2))
+                return float(np.sum(resid_s(x0) ** 2))
 
             labelled = sorted(labelled, key=lambda ls: start_cost(ls[1]))[:max_starts]
         for label, start in labelled:
-            r = local(start)
+            r = local(np.concatenate([prior, np.array(start, dtype=float)]), resid_s,
+                      THIN_TOL if thin is not None else 1e-8)
             starts[label] = r
             runs.append(r)
+        polish = None
+        if thin is not None and any(good(r) for r in runs):
+            polish = local(min((r for r in runs if good(r)), key=lambda r: r.cost).x, resid)
     except Exception as exc:  # an optimiser failure is reported, never a finding
         return FitResult(spec.name, spec.form, spec.description, {}, math.inf, math.inf,
                          math.nan, math.nan, False, f"optimiser failed: {exc}", spec=spec)
-    ok = [r for r in runs if r.success and np.all(np.isfinite(r.x)) and np.isfinite(r.cost)]
-    if not ok:
-        msg = "; ".join(r.message for r in runs)
+    ok = [r for r in runs if good(r)]
+    if not ok or (polish is not None and not good(polish)):
+        msg = "; ".join(r.message for r in runs + ([polish] if polish is not None else []))
         return FitResult(spec.name, spec.form, spec.description, {}, math.inf, math.inf,
                          math.nan, math.nan, False, f"optimiser failed: {msg}", spec=spec)
-    best = min(ok, key=lambda r: r.cost)
+    best_start = min(ok, key=lambda r: r.cost)
+    best = best_start if polish is None else polish
     rss = 2.0 * best.cost
     bic = _bic(rss, n_tr, k_total)
     full = pred.predict(knobs_from_fits(_split(chain, best.x)))
@@ -512,7 +672,7 @@ def _fit(pred, y, train, held, accepted, spec: CandidateSpec, base_bic: float, *
         r = starts.get(label)
         if r is None:
             return None  # not run (a large log runs the lowest-cost starts only)
-        return bool(r.success and r.cost <= best.cost * (1 + 1e-6) + 1e-14)
+        return bool(r.success and r.cost <= best_start.cost * (1 + 1e-6) + 1e-14)
 
     flags = {"at_bound": at_bound,
              "pushed_past_bound": _pushed_past_bound(best, se_all, lo_b, hi_b, spec.params,
@@ -554,26 +714,22 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
     over its training rows, with least_squares' robust weights W; its rows
     are then predicted at x + delta (clipped to the bounds).
     """
-    pred, y, use, folds = problem.pred, problem.y, problem.use, problem.folds
-    if jac is not None:  # least_squares' Jacobian on the used rows (linear loss)
-        J = np.zeros((full.size, x.size))
-        J[use] = np.asarray(jac)
-    else:
-        J = _jacobian(pred, chain, x, full, lo, hi)
-    r = np.where(use, full - y, 0.0)
+    pred, y = problem.pred, problem.y
+    u = problem.used_rows()
+    # on the used rows only (u, in order): the same arrays as masked by ``use``
+    J = np.asarray(jac) if jac is not None else _jacobian(pred, chain, x, full, lo, hi)[u]
+    r = full[u] - y[u]
     _, w = _rho((r / problem.f_scale) ** 2, problem.loss)
     sw = np.sqrt(w)
     A_all = J * sw[:, None]
     b_all = -r * sw
-    H_all = A_all[use].T @ A_all[use]  # each fold's system: all used rows minus its own
-    g_all = A_all[use].T @ b_all[use]
-    cost_all = problem.cost(r[use])
+    H_all = A_all.T @ A_all  # each fold's system: all used rows minus its own
+    g_all = A_all.T @ b_all
+    cost_all = problem.cost(r)
+    y_u = y[u]
     out = np.full(full.size, np.nan)
-    for k in range(int(folds.max()) + 1):
-        held = folds == k
-        mine = held & use
-        tr = use & ~held
-        if not held.any() or not tr.any():
+    for held, mine in problem.fold_rows():  # held: rows of the fold; mine: its used ones in u
+        if not held.size or mine.size == u.size:
             continue
         A, b = A_all[mine], b_all[mine]
         H = H_all - A.T @ A
@@ -590,8 +746,8 @@ def _cv_predictions(problem: _Problem, chain, x, full, lo, hi, jac=None) -> np.n
             xk = np.clip(x + delta, lo, hi)
             with np.errstate(all="ignore"):
                 pk = pred.predict(knobs_from_fits(_split(chain, xk)))
-                rk = pk - y
-                cost_k = problem.cost(rk[use]) - problem.cost(rk[mine])
+                rk = pk[u] - y_u
+                cost_k = problem.cost(rk) - problem.cost(rk[mine])
             if np.isfinite(cost_k) and cost_k <= cost0 * (1 + 1e-9) + 1e-300:
                 break
             delta = 0.25 * delta
@@ -746,23 +902,6 @@ def _work_with(task_current):
     return _work(task)
 
 
-def _one_blas_thread():
-    """Limit BLAS to one thread while fitting (a no-op without threadpoolctl).
-
-    least_squares works on tall, thin matrices (rows x a few parameters);
-    OpenBLAS's threads cost more than they bring there: measured on the
-    2-core target, one thread takes 7x less CPU for a 50 000-row fit, and
-    the two fitting processes do not fight over the cores.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - a core dependency, but never required
-        import contextlib
-
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 # --- the diagnosis ------------------------------------------------------------------------
 
 def _auto_workers(rows: int) -> int:
@@ -855,7 +994,7 @@ def diagnose(exp: Experiment, progress=None, options: DiagnoseOptions | None = N
     import dataclasses
 
     opts = dataclasses.replace(options or DiagnoseOptions(), **overrides)
-    with _one_blas_thread():
+    with one_blas_thread():
         return _diagnose(exp, progress, opts)
 
 
@@ -899,6 +1038,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
         f_scale = ROBUST_SCALES * float(np.std(y[use] - base[use]))
     problem = _Problem(pred, y, use, score, folds, opts.loss, f_scale,
                        max_starts=2 if n >= PARALLEL_ROWS else 3)
+    problem.thin = thinned_rows(pred, use)
     r0 = base - y
     n_fit = int(use.sum())
     base_bic = _bic(problem.cost(r0[use]), n_fit, 0)
