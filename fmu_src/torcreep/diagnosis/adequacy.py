@@ -156,16 +156,17 @@ class NoiseEstimate:
             return white
         r = np.asarray(r, dtype=float)
         ks = np.arange(2, SERIAL_LAGS + 1)
-        if any(np.count_nonzero(self.lags == k) < MIN_LAG_TRIPLES for k in ks):
+        # the triples of each lag are contiguous (_lagged_triples): slices, no copies
+        edges = np.searchsorted(self.lags, np.append(ks, SERIAL_LAGS + 1))
+        if np.any(np.diff(edges) < MIN_LAG_TRIPLES):
             return white
         var, mean_c = [_robust_rms(self.pseudo_of(r)) ** 2], [_c_terms(self.weights)]
-        for k in ks:
-            at = self.lags == k
-            c, lo, hi = self.lag_rows[at, 0], self.lag_rows[at, 1], self.lag_rows[at, 2]
-            a, b = self.lag_weights[at, 0], self.lag_weights[at, 1]
-            e = (a * r[lo] + b * r[hi] - r[c]) / np.sqrt(a * a + b * b + 1.0)
+        for i0, i1 in zip(edges[:-1], edges[1:]):
+            rows, w = self.lag_rows[i0:i1], self.lag_weights[i0:i1]
+            a, b = w[:, 0], w[:, 1]
+            e = (a * r[rows[:, 1]] + b * r[rows[:, 2]] - r[rows[:, 0]]) / np.sqrt(a * a + b * b + 1.0)
             var.append(_robust_rms(e) ** 2)
-            mean_c.append(_c_terms(self.lag_weights[at]))
+            mean_c.append(_c_terms(w))
         var = np.array(var)
         if not (np.all(var > 0.0) and np.all(np.isfinite(var))):
             return white
