@@ -1016,6 +1016,14 @@ def _candidate_specs(exp: Experiment, pred, notes: list):
     return specs, level_candidates(forms=forms)
 
 
+def _f_scale(opts: DiagnoseOptions, sigma, y, base, use) -> float:
+    """least_squares' f_scale: ROBUST_SCALES noise scales under a robust loss (the baseline
+    residual's SD when the noise cannot be estimated), 1 for the linear loss."""
+    if opts.loss == "linear":
+        return 1.0
+    return ROBUST_SCALES * (sigma if sigma else float(np.std(y[use] - base[use])))
+
+
 def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
     pred = predictor_for(exp)
     y_raw = np.asarray(exp.data["mu"], dtype=float)
@@ -1033,10 +1041,7 @@ def _diagnose(exp: Experiment, progress, opts: DiagnoseOptions) -> Diagnosis:
         raise TorcreepInputError("the baseline simulation gave non-finite values; check the meta file")
     spikes = spike_rows(noise, n, y - base) & use
     score = use & ~spikes
-    f_scale = ROBUST_SCALES * sigma if (opts.loss != "linear" and sigma) else 1.0
-    if opts.loss != "linear" and not sigma:
-        f_scale = ROBUST_SCALES * float(np.std(y[use] - base[use]))
-    problem = _Problem(pred, y, use, score, folds, opts.loss, f_scale,
+    problem = _Problem(pred, y, use, score, folds, opts.loss, _f_scale(opts, sigma, y, base, use),
                        max_starts=2 if n >= PARALLEL_ROWS else 3)
     problem.thin = thinned_rows(pred, use)
     r0 = base - y

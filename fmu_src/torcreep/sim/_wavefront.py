@@ -174,6 +174,30 @@ class LaneGeometry(NamedTuple):
 
 
 @functools.cache
+def lane_interaction_kernels():
+    """(interaction_kernel, cycle_decay) of :mod:`torcreep.physics.tor` compiled for Lanes.
+
+    The unchanged tor functions, bound to the lane numpy (``sim._lanes.lane_numpy``, with
+    the arithmetic exp of :mod:`torcreep.physics._vmath`) and inlined. Table 8's e_N
+    depends on the point alone: a kernel tabulates ``cycle_decay(N)`` once per point and
+    hands it to ``interaction_kernel`` as its N, whose distribution_ratio is bound to
+    distribution_share (the same operations, so the same bits; +21 % measured). Used by
+    the wavefront and by the studies' scenario lanes (``studies._scenario_lanes``).
+    """
+    from torcreep.sim import _lanes
+
+    g = {"np": _lanes.lane_numpy(exp=_vexp.compiled())}
+    fric = _jit_rebound(tor.tor_friction_coefficient, "always", **g)
+    f_i = _jit_rebound(tor.interaction_factor, "always", **g)
+    dist = _jit_rebound(tor.distribution_share, "always", **g)
+    decay = _jit_rebound(tor.cycle_decay, "always", **g)
+    cons = _jit_rebound(tor.consumption_kernel, "always", interaction_factor=f_i, **g)
+    inter = _jit_rebound(tor.interaction_kernel, "always", tor_friction_coefficient=fric,
+                         consumption_kernel=cons, distribution_ratio=dist, **g)
+    return inter, decay
+
+
+@functools.cache
 def _kernel(lanes: int, geometry: bool):
     """The staircase of W = ``lanes`` passes; ``geometry``: over lateral lanes (Hertz
     shares, edge transfer), else the one-lane field (L = 1, share 1: the same source
@@ -182,16 +206,7 @@ def _kernel(lanes: int, geometry: bool):
     from torcreep.sim import _lanes
 
     g = {"np": _lanes.lane_numpy(exp=_vexp.compiled())}
-    fric = _jit_rebound(tor.tor_friction_coefficient, "always", **g)
-    f_i = _jit_rebound(tor.interaction_factor, "always", **g)
-    # Table 8's e_N depends on the point alone: the kernel tabulates cycle_decay(N) once
-    # per point and hands it to interaction_kernel as its N, whose distribution_ratio is bound
-    # to distribution_share (the same operations, so the same bits; +21 % measured)
-    dist = _jit_rebound(tor.distribution_share, "always", **g)
-    decay = _jit_rebound(tor.cycle_decay, "always", **g)
-    cons = _jit_rebound(tor.consumption_kernel, "always", interaction_factor=f_i, **g)
-    inter = _jit_rebound(tor.interaction_kernel, "always", tor_friction_coefficient=fric,
-                         consumption_kernel=cons, distribution_ratio=dist, **g)
+    inter, decay = lane_interaction_kernels()
     load, store, select = _lanes.lane_ops(lanes)
     gather, scatter = _lanes.lane_gather_ops(lanes)
     # the Hertz primitive and the outer-lane rule of physics.lanes, compiled from their

@@ -35,8 +35,6 @@ import functools
 import numpy as np
 
 from torcreep import _kernels
-from torcreep.physics import _vmath as _vexp
-from torcreep.physics import tor
 
 __all__ = ["LANES", "run_lanes", "load"]
 
@@ -45,26 +43,14 @@ __all__ = ["LANES", "run_lanes", "load"]
 LANES = 16
 
 
-def _compile(func, inline="never", **bind):
-    return _kernels.compile_kernel(func, bind, error_model="numpy", inline=inline)
-
-
 @functools.cache
 def _kernel(lanes: int):
-    """The compiled loop for ``lanes`` scenario lanes. The tor functions are bound as
-    torcreep.sim._wavefront._kernel binds them (the same lane numpy, vexp, the tabulated
-    decay): one helper for both once the wavefront's module can expose its bindings
-    (it is being rewritten with a lane dimension; kept apart here meanwhile)."""
+    """The compiled loop for ``lanes`` scenario lanes, with the tor functions compiled for
+    Lanes as the wavefront binds them (:func:`torcreep.sim._wavefront.lane_interaction_kernels`)."""
     from torcreep.sim import _lanes
+    from torcreep.sim._wavefront import lane_interaction_kernels
 
-    g = {"np": _lanes.lane_numpy(exp=_vexp.compiled())}
-    fric = _compile(tor.tor_friction_coefficient, "always", **g)
-    f_i = _compile(tor.interaction_factor, "always", **g)
-    dist = _compile(tor.distribution_share, "always", **g)
-    decay = _compile(tor.cycle_decay, "always", **g)
-    cons = _compile(tor.consumption_kernel, "always", interaction_factor=f_i, **g)
-    inter = _compile(tor.interaction_kernel, "always", tor_friction_coefficient=fric,
-                     consumption_kernel=cons, distribution_ratio=dist, **g)
+    inter, decay = lane_interaction_kernels()
     load_, store, select = _lanes.lane_ops(lanes)
     return _kernels.compile_kernel(
         _scenario_lanes_source, dict(interaction_kernel=inter, cycle_decay=decay, W=lanes,
