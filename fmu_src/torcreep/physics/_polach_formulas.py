@@ -52,12 +52,14 @@ def polach_core(xp, Q, v, cx, cy, spin, a, c11, c22, mu0, kA, kS, A, B, piGab, k
     Km, a916`` :func:`force_terms` of the contact.
 
     Returns ``(Fx, Fy, terms)`` with ``terms = (s, syc, sc, mu, exp(-B v s), c_jj, Q mu,
-    kA eps, (kA eps)^2, kS eps, atan(kS eps), |syc|, eps_m, eps_m^2, f(d))``, the
-    values at a loaded contact with creepage (placeholders elsewhere).
+    kA eps, (kA eps)^2, kS eps, atan(kS eps), |syc|, eps_m, eps_m^2, f(d), s_y + phi a,
+    |s_y + phi a|, |s_y|)``, the values at a loaded contact with creepage (placeholders
+    elsewhere).
     """
     s = xp.sqrt(cx * cx + cy * cy)
     sy_spin = cy + spin * a
-    syc = xp.where(xp.abs(sy_spin) > xp.abs(cy), sy_spin, cy)
+    asp, acy = xp.abs(sy_spin), xp.abs(cy)
+    syc = xp.where(asp > acy, sy_spin, cy)
     sc = xp.sqrt(cx * cx + syc * syc)
     loaded = (Q > 0.0) & (sc > 0.0)  # bools or boolean arrays alike
     sc_ = xp.where(loaded, sc, 1.0)
@@ -93,7 +95,8 @@ def polach_core(xp, Q, v, cx, cy, spin, a, c11, c22, mu0, kA, kS, A, B, piGab, k
     # R19.6: components in Polach's convention, then the force on the wheel opposes creep
     Fx = xp.where(loaded, -(F * cx / sc_), 0.0)
     Fy = xp.where(loaded, -(F * cy / sc_ + Fys), 0.0)
-    return Fx, Fy, (s, syc, sc, mu, ebvs, cjj, Qmu, kAe, x2, z, atan_z, m, eps_m, e2, fd)
+    return Fx, Fy, (s, syc, sc, mu, ebvs, cjj, Qmu, kAe, x2, z, atan_z, m, eps_m, e2, fd,
+                    sy_spin, asp, acy)
 
 
 def polach_forces(xp, Q, v, cx, cy, spin, a, b, c11, c22, c23, G, p):

@@ -464,15 +464,13 @@ def polach_creep_stiffness_scaled(Q, v, cx, cy, spin, a, b, c11, c22, c23, G,
         return tuple([x * scale for x in _ZERO_STIFFNESS])
     piGab, kpsi, Km, kab, S, a916 = polach_contact_terms(a, b, c23, G) if terms is None else terms
     mu0, kA, kS, A, B = params.mu0, params.kA, params.kS, params.A, params.B
-    Fx, Fy, (s, syc, sc, mu, ebvs, cjj, Qmu, kAe, x2, z, atan_kz, m, eps_m, e2, fd) = \
-        polach_core(MATH, Q, v, cx, cy, spin, a, c11, c22, mu0, kA, kS, A, B, piGab, kpsi, Km,
-                     a916)
+    Fx, Fy, (s, syc, sc, mu, ebvs, cjj, Qmu, kAe, x2, z, atan_kz, m, eps_m, e2, fd, sy_spin,
+             asp, acy) = polach_core(MATH, Q, v, cx, cy, spin, a, c11, c22, mu0, kA, kS, A, B,
+                                     piGab, kpsi, Km, a916)
     if sc == 0.0:  # no creepage: the exact limit (polach_creep_force_jacobian's Notes)
         kred = 0.5 * (kA + kS)
         return tuple([x * scale for x in (0.0, 0.0, -G * a * b * c11 * kred, 0.0, 0.0,
                                           -G * a * b * c22 * kred, 0.0, -G * (a * b) ** 1.5 * c23)])
-    sy_spin = cy + spin * a
-    asp, acy = abs(sy_spin), abs(cy)
 
     # --- derivatives by (cx, cy, spin): the chain rule of polach_creep_force_jacobian's Notes,
     # sharing the force's intermediate terms; reciprocals taken once

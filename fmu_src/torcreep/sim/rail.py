@@ -21,10 +21,11 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, fields, replace
-from operator import lt
+from operator import ge, lt
 
 import numpy as np
 
+from torcreep._kernels import inline_calls
 from torcreep._validation import check_range
 from torcreep.defaults import DEFAULTS, NOMINAL, Defaults
 from torcreep.errors import TorcreepInputError
@@ -856,7 +857,8 @@ class RailCoSimulation:
         # commit; a step back within the tolerance (position_floor) is no movement: the
         # screen's floors are the positions held (-max double for a wheel not placed)
         floors, thresholds = self._fast or self._fast_lists()  # this step's, as screened
-        held = list(map(max, xs, floors))
+        # max(x, floor) is x where x >= floor (the common step, every wheel moving on)
+        held = list(xs) if all(map(ge, xs, floors)) else list(map(max, xs, floors))
         for w, x in zip(self.wheels, held):
             w.x = x
         self._fast = None if events else (held, thresholds)
@@ -997,7 +999,7 @@ class RailCoSimulation:
                 except ArithmeticError:  # math raises on an overflow where numpy gives inf
                     Fx, Fy, kxx, kxy, kyx, kyy, kxs, kys = _NAN_STIFFNESS
                 adh = hypot(Fx, Fy) / Q
-                tg = t_gamma(Fx, Fy, cx, cy)
+                tg = t_gamma(Fx, Fy, cx, cy)  # written in (below the class): no call per wheel
                 fi = adh - fi0  # torcreep.physics.damage.surface_fatigue_index, in scalar math
                 values = (Fx, Fy, mu, adh, m_rail, m_wheel, kxx, kxy, kyx, kyy, kxs, kys, tg, fi)
                 # The screen: adhesion <= bound also rejects a non-finite force (hypot of
@@ -1234,3 +1236,10 @@ class RailCoSimulation:
         self._mass_parts = _exact_partials(
             L.rail.ravel().tolist() + [v for w in self.wheels if 0 <= w.point < n
                                        for v in w.lanes])
+
+
+# The host calls _outputs every step for every wheel: torcreep.physics.damage.t_gamma's body
+# written in (the same operations, so the same bits; tests/test_fmu_damage.py), one Python
+# call less per wheel and step (torcreep._kernels.inline_calls)
+RailCoSimulation._outputs = inline_calls(RailCoSimulation._outputs,
+                                         {"t_gamma": (t_gamma, {})})
