@@ -61,7 +61,7 @@ def polach_core(xp, Q, v, cx, cy, spin, a, c11, c22, mu0, kA, kS, A, B, piGab, k
     asp, acy = xp.abs(sy_spin), xp.abs(cy)
     syc = xp.where(asp > acy, sy_spin, cy)
     sc = xp.sqrt(cx * cx + syc * syc)
-    loaded = (Q > 0.0) & (sc > 0.0)  # bools or boolean arrays alike
+    loaded = xp.where(Q > 0.0, sc > 0.0, False)  # bools or boolean arrays alike
     sc_ = xp.where(loaded, sc, 1.0)
     s_ = xp.where(s > 0.0, s, 1.0)
     Q_ = xp.where(loaded, Q, 1.0)
