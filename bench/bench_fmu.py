@@ -2,7 +2,7 @@
 slaves with the same variables, under fmpy and in a C host (issue 9's speed goals),
 and with lanes (issue 10's goal: a cycle with lanes <= 1.3x without).
 
-    python bench/bench_fmu.py [--steps 1400] [--runs 7] [--no-c]
+    python bench/bench_fmu.py [--steps 1400] [--runs 7] [--no-c] [--instructions]
 
 One step as a host does it: fmi2SetReal of all 36 inputs, fmi2DoStep, fmi2GetReal
 of all 60 Real outputs (forces, friction, masses, the creep stiffness, Tgamma, FI_surf, the ledger).
@@ -35,6 +35,15 @@ The C section compiles the test suite's C host (tests/c_host/torcreep_host.c, it
 with one Python thread state kept per host thread (the default,
 torcreep/_threadstate.py; goal: TorCreep cycle <= 30 us), beside the FMU-free
 floor of the same loop in C.
+
+``--instructions`` adds what a loaded machine cannot blur: the instructions one fmpy
+cycle executes, counted by valgrind's callgrind (the process's count with ``--steps``
+cycles minus its count with 200, per cycle; both prepare the same ``--steps`` rows of
+inputs, hash seed 0, one OpenBLAS thread: spinning workers would be counted too). Other
+processes do not change it (a few hundred instructions from run to run), so it compares
+two versions of the FMU, e.g. before and after a change, to about 0.1 %. It is no
+substitute for the time ratio of the goal: the empty slave's cycle executes about as
+many instructions as TorCreep's in far less time.
 """
 
 from __future__ import annotations
@@ -75,7 +84,10 @@ def build_empty(dest: Path, script: str = "torcreep_empty_slave.py") -> Path:
 LANE_PARAMS = {"lane_count": 36, "edge_share": 0.04}
 
 
-def measure(fmu_path: Path, steps: int, dt: float, params: dict | None = None) -> dict:
+def measure(fmu_path: Path, steps: int, dt: float, params: dict | None = None,
+            cycles: int | None = None) -> dict:
+    """Per-cycle figures of ``steps`` host cycles [us] (the first ``cycles`` only, if given,
+    of the ``steps`` rows of inputs prepared: what --instructions counts)."""
     md = read_model_description(str(fmu_path))
     d = extract(str(fmu_path))
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -106,6 +118,8 @@ def measure(fmu_path: Path, steps: int, dt: float, params: dict | None = None) -
         values[x_idx] = base[x_idx] + 20.0 * k * dt
         values[y_idx] = 0.01 * np.sin(2 * np.pi * values[x_idx] / 30.0)  # +-10 mm sway
         rows.append(values.tolist())
+    rows = rows[:cycles]
+    steps = len(rows)
     set_real, do_step, get_real = fmu.setReal, fmu.doStep, fmu.getReal
     t = 0.0
     t_do = 0.0
@@ -202,6 +216,29 @@ def c_section(tmp: Path, fmus: dict, steps: int, runs: int) -> None:
 
 
 DT = 0.01  # communication step [s]
+#: steps of the short run whose count is subtracted (--instructions)
+_BASE_STEPS = 200
+
+
+def instructions_per_cycle(fmu_path: Path, steps: int) -> float | None:
+    """Instructions of one fmpy cycle of ``fmu_path`` under callgrind, None without valgrind."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        return None
+    counts = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (_BASE_STEPS, steps):
+            r = subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={tmp}/cg",
+                                sys.executable, __file__, "--_cycle", str(fmu_path),
+                                str(steps), str(n)],
+                               env=dict(os.environ, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1",
+                                        OMP_NUM_THREADS="1"), capture_output=True,
+                               text=True, timeout=1800)
+            refs = [line for line in r.stderr.splitlines() if "refs:" in line]
+            if r.returncode != 0 or not refs:
+                raise RuntimeError(f"callgrind run failed: {r.stderr.strip()[-800:]}")
+            counts.append(int(refs[-1].split("refs:")[1].replace(",", "")))
+    return (counts[1] - counts[0]) / (steps - _BASE_STEPS)
 
 
 def main() -> None:
@@ -211,7 +248,14 @@ def main() -> None:
                     help="steps per run (beyond 1500 the wheels leave the 300 m track)")
     ap.add_argument("--runs", type=int, default=7, help="alternating runs; the minimum is shown")
     ap.add_argument("--no-c", action="store_true", help="skip the C host section")
+    ap.add_argument("--instructions", action="store_true",
+                    help="also count the instructions of one fmpy cycle with valgrind's callgrind")
+    ap.add_argument("--_cycle", nargs=3, metavar=("FMU", "STEPS", "CYCLES"),
+                    help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args._cycle:  # the child that --instructions runs under callgrind
+        measure(Path(args._cycle[0]), int(args._cycle[1]), DT, cycles=int(args._cycle[2]))
+        return
     print("load average (1, 5, 15 min) at the start: " +
           ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     with tempfile.TemporaryDirectory() as tmp:
@@ -242,6 +286,18 @@ def main() -> None:
               ", ".join(f"{x:.2f}" for x in os.getloadavg()))
         if not args.no_c:
             c_section(Path(tmp), fmus, args.steps, args.runs)
+        if args.instructions:
+            instructions_section(fmus, args.steps)
+
+
+def instructions_section(fmus: dict, steps: int) -> None:
+    print()
+    counts = {name: instructions_per_cycle(fmus[name], steps) for name in ("TorCreep", "empty")}
+    if counts["TorCreep"] is None:
+        print("instructions: skipped, no valgrind on PATH")
+        return
+    print(f"fmpy cycle, instructions per step (callgrind, {steps} - {_BASE_STEPS} steps): "
+          + ", ".join(f"{name} {n:,.0f}" for name, n in counts.items()))
 
 
 if __name__ == "__main__":
