@@ -66,8 +66,8 @@ from fmpy.fmi2 import FMU2Slave
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fmu_src"))
-
-import build_fmu  # noqa: E402
+# build_fmu (and so torcreep) is imported in main(), after the --_cycle child has returned:
+# that child runs the FMU's own torcreep, from its resources, not this tree's
 
 
 def build_empty(dest: Path, script: str = "torcreep_empty_slave.py") -> Path:
@@ -256,6 +256,7 @@ def main() -> None:
     if args._cycle:  # the child that --instructions runs under callgrind
         measure(Path(args._cycle[0]), int(args._cycle[1]), DT, cycles=int(args._cycle[2]))
         return
+    import build_fmu
     print("load average (1, 5, 15 min) at the start: " +
           ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     with tempfile.TemporaryDirectory() as tmp:
