@@ -534,9 +534,12 @@ def _block_end(b, nb, L, lane, wl, arrays, summaries, totals, sums):
 
 
 def _with_lane_axis(a, shape):
-    """A view of ``a`` with ``shape`` (a trailing lane axis of 1); never a copy."""
-    v = a.view()
-    v.shape = shape  # raises AttributeError rather than copy
+    """A view of ``a`` with ``shape`` (a trailing lane axis of 1); never a copy.
+
+    ``a[..., None]`` is basic indexing, always a view (the kernel writes through it), on
+    every numpy; setting ``.shape`` is deprecated from numpy 2.5."""
+    v = a[..., None]
+    assert v.shape == tuple(shape), (v.shape, shape)
     return v
 
 
