@@ -61,6 +61,12 @@ def one_blas_thread():
         import contextlib
 
         return contextlib.nullcontext()
+    # threadpoolctl limits the BLAS libraries loaded when the limit is set: scipy's own
+    # OpenBLAS (scipy.linalg, used by least_squares) is loaded first here, or it would come
+    # in during the fit with its threads free (they spun 1.1 s of a 3.3 s diagnosis on an
+    # idle 2-core machine; under load the spinning hides)
+    import scipy.linalg  # noqa: F401
+
     return threadpool_limits(limits=1, user_api="blas")
 
 
