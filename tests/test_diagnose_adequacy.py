@@ -34,6 +34,7 @@ from torcreep.diagnosis.measured import load_experiment  # noqa: E402
 NOISE = 0.005  # measurement noise of the blind logs, unless a case says otherwise [-]
 
 
+@pytest.mark.slow  # ~8-10 s: in CI's slow run, keeping the default suite under 10 min
 def test_generator_reproduces_the_baseline_independently(tmp_path):
     # The blind generator is a second implementation of the model: without noise and
     # with an effect switched on through both, it and the diagnosis's predictor agree

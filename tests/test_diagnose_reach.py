@@ -241,6 +241,7 @@ def test_an_effect_outside_the_candidates_is_unexplained_until_registered(tmp_pa
     assert "wet_patch" not in registered_position_candidates()
 
 
+@pytest.mark.slow  # ~8-10 s: in CI's slow run, keeping the default suite under 10 min
 def test_two_effects_at_once_stay_unexplained(tmp_path):
     # A limit of the greedy rounds, recorded: the curve survey (edge share 0.04) with the
     # wet patch on top. Alone, edge transfer would be accepted; with the patch unexplained

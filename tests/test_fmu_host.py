@@ -275,6 +275,7 @@ def _fuzz_value(rng, pool, typical):
     return v if rng.random() < 0.5 else -v
 
 
+@pytest.mark.slow  # ~8-10 s: in CI's slow run, keeping the default suite under 10 min
 def test_fuzz_never_returns_a_bad_output_with_ok(fmu_path):
     # Issue 9: >= 20 000 steps of absurd finite inputs (1e300, 1e154, subnormals,
     # negative zero, huge position jumps), seeded. Every OK step's outputs are

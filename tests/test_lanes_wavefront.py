@@ -75,7 +75,10 @@ def _compare(got, ref):
     assert got.lane_interactions == ref.lane_interactions
 
 
-@pytest.mark.parametrize("seed, block", [(1, None), (2, None), (3, None), (1, 32)])
+@pytest.mark.parametrize("seed, block", [
+    (1, None), (2, None),
+    # ~8 s each: in CI's slow run, keeping the default suite under 10 min
+    pytest.param(3, None, marks=pytest.mark.slow), pytest.param(1, 32, marks=pytest.mark.slow)])
 def test_lane_kernel_equals_the_reference_loop_over_several_blocks(seed, block, monkeypatch):
     # 70 passes = 4 full blocks of 16 and one of 6 (2 of 32 and one of 6); every 3rd
     # wheel unloaded from pass 20 on (an unloaded wheel does not interact, inside a
