@@ -1579,10 +1579,11 @@ def _plural(word: str) -> str:
     return word + ("es" if word.endswith("s") else "s")
 
 
-def _windows_left(exp, noise, r, score, min_effect) -> list:
+def _windows_left(exp, noise, r, score, min_effect, serial=None) -> list:
     """The systematic windows of a residual ``r`` (measured minus model, per row), in cycles or
-    passes and, on field surveys, positions; the noise read as AR(1) from ``r`` itself."""
-    serial = noise.serial(r)
+    passes and, on field surveys, positions; the noise read as AR(1) from ``r`` itself
+    (``serial``: that reading, when the caller has it already)."""
+    serial = noise.serial(r) if serial is None else serial
     idx = exp.data[exp.index_name]
     w = systematic_windows(idx[score], r[score], serial.marginal, min_effect,
                            label=exp.index_name, phi=serial.phi)
@@ -1664,7 +1665,7 @@ def _adequacy(exp, opts, noise, base_held, final_held, r_final, r_base, score, u
     out["noise"].update(serial.as_dict())
     scale = serial.marginal
     r_in = np.where(score, -r_final, np.nan)
-    windows = _windows_left(exp, noise, -r_final, score, opts.min_effect)
+    windows = _windows_left(exp, noise, -r_final, score, opts.min_effect, serial)
     base_serial = noise.serial(-r_base)
     idx = exp.data[exp.index_name]
     ratio_before = base_held / base_serial.marginal
